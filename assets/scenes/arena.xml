@@ -1,0 +1,33 @@
+<!-- The shared arena every task scene includes: options, floor, lights, the overview camera.
+     Render settings favour software rendering (llvmpipe): no shadows, no offscreen MSAA, no
+     reflections; they cost 5-20x there. -->
+<mujoco model="duet_arena">
+  <compiler angle="radian" autolimits="true"/>
+  <!-- 250 Hz physics (4 ms), 25 substeps per 10 Hz env step. implicitfast integrates the
+       actuators' damping implicitly; elliptic cones with impratio keep finger grasps from
+       slipping. The solver keeps MuJoCo's default iteration limits: capped at 30/10, resting
+       boxes on the board jumped with elliptic cones. See duet_envs/env.py for the timing table. -->
+  <option timestep="0.004" integrator="implicitfast" cone="elliptic" impratio="10">
+    <flag warmstart="enable"/>
+  </option>
+  <visual>
+    <global offwidth="640" offheight="480"/>
+    <quality shadowsize="0" offsamples="0"/>
+    <headlight ambient="0.45 0.45 0.45" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
+    <rgba haze="0.15 0.2 0.25 1"/>
+  </visual>
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" width="256" height="256"
+             rgb1="0.42 0.44 0.47" rgb2="0.36 0.38 0.41"/>
+    <material name="floor" texture="grid" texrepeat="8 8" reflectance="0"/>
+    <material name="wood" rgba="0.55 0.4 0.28 1" reflectance="0"/>
+    <material name="whiteboard" rgba="0.96 0.96 0.96 1" reflectance="0"/>
+    <material name="bin" rgba="0.2 0.35 0.6 1" reflectance="0"/>
+  </asset>
+  <worldbody>
+    <light name="sun" pos="0 0 4" dir="0 0 -1" directional="true" castshadow="false"
+           diffuse="0.6 0.6 0.6"/>
+    <geom name="floor" type="plane" size="6 6 0.05" material="floor" friction="1 0.005 0.0001"/>
+    <camera name="overview" pos="0.2 -2.6 2.1" xyaxes="1 0 0 0 0.62 0.78" fovy="55"/>
+  </worldbody>
+</mujoco>

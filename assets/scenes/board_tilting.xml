@@ -1,0 +1,55 @@
+<!-- T3 Board Tilting: a whiteboard on a table with three items, a bin beside the table's -y edge.
+     Poses here are nominal; duet_envs/tasks/board_tilting.py draws the episode's poses at reset.
+     Dimensions are half-sizes in metres. -->
+<mujoco model="board_tilting">
+  <include file="arena.xml"/>
+  <default>
+    <default class="prop">
+      <geom condim="3" friction="0.8 0.005 0.0001"/>
+    </default>
+    <default class="table_leg">
+      <geom type="box" size="0.025 0.025 0.36" material="wood"/>
+    </default>
+  </default>
+  <worldbody>
+    <body name="table" pos="0 0 0">
+      <geom name="table_top" class="prop" type="box" size="0.6 0.35 0.02" pos="0 0 0.74" material="wood"/>
+      <geom class="table_leg" pos="0.55 0.3 0.36"/>
+      <geom class="table_leg" pos="-0.55 0.3 0.36"/>
+      <geom class="table_leg" pos="0.55 -0.3 0.36"/>
+      <geom class="table_leg" pos="-0.55 -0.3 0.36"/>
+    </body>
+    <!-- A light foam-core whiteboard, longer than the table so that its ends overhang it and a
+         gripper can close on them. Its -y edge overhangs the table's -y edge by about 3 cm: tilted about it,
+         the items slide off toward the bin. -->
+    <body name="board" pos="0 -0.13 0.769">
+      <freejoint name="board"/>
+      <geom name="board" class="prop" type="box" size="0.7 0.25 0.009" mass="1.5"
+            material="whiteboard" friction="0.2 0.005 0.0001"/>
+    </body>
+    <body name="item_eraser" pos="-0.2 -0.13 0.793">
+      <freejoint name="item_eraser"/>
+      <geom name="item_eraser" class="prop" type="box" size="0.06 0.025 0.015" mass="0.08"
+            rgba="0.15 0.15 0.6 1" friction="0.2 0.005 0.0001"/>
+    </body>
+    <body name="item_notepad" pos="0 -0.13 0.788">
+      <freejoint name="item_notepad"/>
+      <geom name="item_notepad" class="prop" type="box" size="0.038 0.038 0.01" mass="0.06"
+            rgba="0.95 0.85 0.2 1" friction="0.2 0.005 0.0001"/>
+    </body>
+    <body name="item_block" pos="0.2 -0.1 0.803">
+      <freejoint name="item_block"/>
+      <geom name="item_block" class="prop" type="box" size="0.025 0.025 0.025" mass="0.12"
+            rgba="0.8 0.2 0.2 1" friction="0.2 0.005 0.0001"/>
+    </body>
+    <!-- The bin stands on the floor against the table's -y side; a mocap body so that a reset can
+         move it without recompiling. Inner half-sizes 0.45 x 0.25, walls 0.4 m high. -->
+    <body name="container" mocap="true" pos="0 -0.63 0">
+      <geom name="container_floor" class="prop" type="box" size="0.47 0.27 0.01" pos="0 0 0.01" material="bin"/>
+      <geom name="container_wall_px" class="prop" type="box" size="0.01 0.27 0.2" pos="0.46 0 0.2" material="bin"/>
+      <geom name="container_wall_nx" class="prop" type="box" size="0.01 0.27 0.2" pos="-0.46 0 0.2" material="bin"/>
+      <geom name="container_wall_py" class="prop" type="box" size="0.47 0.01 0.2" pos="0 0.26 0.2" material="bin"/>
+      <geom name="container_wall_ny" class="prop" type="box" size="0.47 0.01 0.2" pos="0 -0.26 0.2" material="bin"/>
+    </body>
+  </worldbody>
+</mujoco>

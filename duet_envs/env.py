@@ -1,0 +1,370 @@
+"""The centralised Gymnasium env: both robots, one Dict observation, one action.
+
+    env = gym.make("Duet/BoardTilting-v0", obs_mode="rgb")
+
+This is the view the paper's policy has: both egocentric cameras, the 57-number pose, one action
+for both robots. `duet_envs.parallel_env(...)` wraps it as a PettingZoo ParallelEnv.
+
+## Timing
+
+| quantity | value |
+|---|---|
+| env step (policy, recording) | 0.1 s (10 Hz, the paper's rate) |
+| physics time step | 4 ms (250 Hz), `implicitfast` integrator, elliptic friction cones |
+| substeps per env step | 25 |
+| Vega1 command smoothing | MuJoCo `filterexact` actuator dynamics, tau = 0.199 s: exactly the paper's EMA, a = 0.01 per 2 ms tick |
+
+The paper's low-level loops run at 500 Hz; the physics here runs at 250 Hz, and the EMA is
+converted by its time constant (`duet_envs.robots.base.ema_time_constant`), so the smoothing a
+command sees is the same. Objects at rest stay at rest at this step (tests check it).
+
+## Action
+
+The action is a flat float32 vector: G1's part, then Vega1's (see `duet_envs.action` for every
+index, units and limits). Targets out of range are clipped to the joint limits, grasp commands to
+[0, 1], base velocities to their limits. An action of the wrong shape, or with NaN or inf, raises
+`ValueError`.
+
+## Observation (`obs_mode`)
+
+| key | shape | modes | meaning |
+|---|---|---|---|
+| `g1_qpos`, `vega1_qpos` | (17,), (20,) | all | joint positions (rad), action order |
+| `g1_qvel`, `vega1_qvel` | (17,), (20,) | all | joint velocities (rad/s) |
+| `g1_grasp`, `vega1_grasp` | (2,) | all | measured closure of each hand, 0 open .. 1 closed |
+| `vega1_base` | (6,) | all | base x, y (m, world), yaw (rad); vx, vy (m/s), wz (rad/s) in the base frame |
+| `pose` | (57,) | all | the paper's pose: 9 keypoints per robot, head-relative, then Vega1's base velocity command |
+| `objects` | (7 n,) | `state` | each task object's position (m, world) and quaternion (w, x, y, z) |
+| `g1_rgb`, `vega1_rgb` | (H, W, 3) uint8 | `rgb` | G1 head RealSense, Vega1 ZED left eye; 224 x 224 by default (`image_size`) |
+
+`pose` frames: for each robot, the keypoints minus its head keypoint, expressed in the robot's
+root frame (G1 pelvis, Vega1 base; x forward, y left, z up), in metres. The head entry is
+therefore zero. The last three numbers are the base velocity command (vx, vy, wz) last sent to
+Vega1, in its base frame (the paper's velocity pseudo-joint).
+
+## Reward, termination, info
+
+Reward is the points gained this step (the paper's metric: 0.5 per milestone), so the return of an
+episode is its points. Episodes end by truncation at the task's clip length (T3: 20 s, 200
+steps); `terminate_on_success=True` ends them once every milestone is achieved. A physics
+instability (non-finite state or a MuJoCo bad-acceleration warning) ends the episode with
+`truncated=True` and `info["physics_unstable"] = True`.
+
+`info`: `milestones` (name -> achieved so far), `points`, `is_success`, `physics_unstable`, and
+the task's diagnostics.
+
+## Version history
+- v0: first release.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from duet_envs import milestones as ms
+from duet_envs.action import ActionLayout
+from duet_envs.pose import POSE_SIZE, pose_vector
+from duet_envs.registration import make_task
+from duet_envs.robots import ROBOTS
+from duet_envs.robots.g1 import PELVIS_HEIGHT
+from duet_envs.robots.vega1 import BASE_JOINTS
+from duet_envs.scene import build_scene
+from duet_envs.tasks.base import RootPose, Task
+
+CONTROL_HZ = 10
+OBS_MODES = ("state", "pose", "rgb")
+CONTROL_MODES = ("joint",)
+RENDER_SIZE = (480, 640)  # (height, width) of the third-person view
+
+
+class RobotHandles:
+    """Indices of one robot's joints, actuators, sites and camera in the compiled scene."""
+
+    def __init__(self, model: mujoco.MjModel, name: str):
+        robot = ROBOTS[name]
+        self.robot = robot
+        p = f"{name}/"
+        self.joint_qpos = np.array([model.jnt_qposadr[model.joint(p + j).id] for j in robot.joints])
+        self.joint_dof = np.array([model.jnt_dofadr[model.joint(p + j).id] for j in robot.joints])
+        self.joint_act = np.array([model.actuator(p + j).id for j in robot.joints])
+        self.finger_qpos = np.array([[model.jnt_qposadr[model.joint(p + f).id] for f in pair]
+                                     for pair in robot.finger_joints])
+        self.finger_act = np.array([[model.actuator(p + f).id for f in pair] for pair in robot.finger_joints])
+        self.keypoint_sites = np.array([model.site(p + k).id for k in robot.keypoints])
+        self.grasp_sites = np.array([model.site(p + s).id for s in robot.grasp_sites])
+        self.root_body = model.body(p + robot.root_body).id
+        self.camera = model.camera(p + robot.camera).id
+        self.mocap = int(model.body_mocapid[self.root_body])
+        if robot.base_velocity_limits is not None:
+            self.base_qpos = np.array([model.jnt_qposadr[model.joint(p + j).id] for j in BASE_JOINTS])
+            self.base_dof = np.array([model.jnt_dofadr[model.joint(p + j).id] for j in BASE_JOINTS])
+            self.base_act = np.array([model.actuator(p + a).id for a in ("base_vx", "base_vy", "base_wz")])
+        # Actuators with filter dynamics (Vega1's EMA) carry an activation state.
+        acts = list(self.joint_act) + (list(self.base_act) if robot.base_velocity_limits else [])
+        self.filtered_act = np.array([a for a in acts if model.actuator_dyntype[a] != 0], dtype=int)
+
+
+class DuetEnv(gym.Env):
+    """Centralised two-robot env for one DUET task. Keyword arguments are the configuration.
+
+    Args:
+        task: task name ("BoardTilting") or a registered id ("Duet/BoardTilting-v0").
+        obs_mode: "state", "pose" or "rgb" (see the module docstring).
+        render_mode: None or "rgb_array" (a third-person view, 480 x 640).
+        image_size: egocentric image size, an int (square) or (height, width). Default 224.
+        control_mode: "joint" (joint targets, the paper's action).
+        terminate_on_success: end the episode once every milestone is achieved.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
+
+    def __init__(self, task: str = "BoardTilting", obs_mode: str = "state",
+                 render_mode: str | None = None, image_size: int | tuple[int, int] = 224,
+                 control_mode: str = "joint", terminate_on_success: bool = False):
+        if obs_mode not in OBS_MODES:
+            raise ValueError(f"unknown obs_mode {obs_mode!r}; expected one of {OBS_MODES}")
+        if control_mode not in CONTROL_MODES:
+            raise ValueError(f"unknown control_mode {control_mode!r}; expected one of {CONTROL_MODES}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"unknown render_mode {render_mode!r}; expected None or 'rgb_array'")
+        if isinstance(image_size, (int, np.integer)):
+            image_size = (int(image_size), int(image_size))
+        image_size = tuple(int(v) for v in image_size)
+        if len(image_size) != 2 or min(image_size) < 8:
+            raise ValueError(f"image_size must be an int or (height, width) of at least 8, got {image_size}")
+        self.obs_mode = obs_mode
+        self.render_mode = render_mode
+        self.image_size = image_size
+        self.control_mode = control_mode
+        self.terminate_on_success = terminate_on_success
+
+        task_cls = make_task(task)
+        spec = build_scene(task_cls.scene_file,
+                           offscreen_size=(max(image_size[0], RENDER_SIZE[0]), max(image_size[1], RENDER_SIZE[1])))
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.task: Task = task_cls(self.model)
+        self.task_name = task_cls.name
+        self.n_substeps = int(round(1.0 / CONTROL_HZ / self.model.opt.timestep))
+        self.dt = self.n_substeps * self.model.opt.timestep
+        self.max_episode_steps = self.task.max_episode_steps
+
+        self.robots = {name: RobotHandles(self.model, name) for name in ROBOTS}
+        self.layout = ActionLayout.from_robots(ROBOTS.values())
+        low, high = self.layout.bounds()
+        self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+        self._action_low, self._action_high = low, high
+        self.observation_space = self._make_observation_space()
+
+        self._ego_renderer: mujoco.Renderer | None = None
+        self._view_renderer: mujoco.Renderer | None = None
+        self._base_command = np.zeros(3)
+        self._achieved: dict[str, bool] = {}
+        self._steps = 0
+        self._unstable = False
+
+    # ------------------------------------------------------------------ spaces
+    def _make_observation_space(self) -> spaces.Dict:
+        inf = np.inf
+        box = lambda n: spaces.Box(-inf, inf, shape=(n,), dtype=np.float64)  # noqa: E731
+        entries: dict[str, spaces.Space] = {}
+        for name, h in self.robots.items():
+            n = h.robot.n_joints
+            entries[f"{name}_qpos"] = box(n)
+            entries[f"{name}_qvel"] = box(n)
+            entries[f"{name}_grasp"] = box(h.robot.n_grasp)
+            if h.robot.base_velocity_limits is not None:
+                entries[f"{name}_base"] = box(6)
+        entries["pose"] = box(POSE_SIZE)
+        if self.obs_mode == "state":
+            entries["objects"] = box(self.task.object_observation_size)
+        if self.obs_mode == "rgb":
+            for name in self.robots:
+                entries[f"{name}_rgb"] = spaces.Box(0, 255, shape=(*self.image_size, 3), dtype=np.uint8)
+        return spaces.Dict(entries)
+
+    # ------------------------------------------------------------------ placement helpers
+    def place_robot(self, name: str, pose: RootPose) -> None:
+        """Put a robot's root at `pose` (world). G1 stands with its pelvis at PELVIS_HEIGHT."""
+        h = self.robots[name]
+        if h.mocap >= 0:
+            self.data.mocap_pos[h.mocap] = [pose.x, pose.y, PELVIS_HEIGHT]
+            self.data.mocap_quat[h.mocap] = [np.cos(pose.yaw / 2), 0.0, 0.0, np.sin(pose.yaw / 2)]
+        else:
+            self.data.qpos[h.base_qpos] = [pose.x, pose.y, pose.yaw]
+            self.data.qvel[h.base_dof] = 0.0
+
+    def set_robot_joints(self, name: str, qpos: np.ndarray, grasp: np.ndarray | None = None) -> None:
+        """Set a robot's joint positions (rad, action order), and hold them: the joint targets
+        (and the EMA filter state) start equal to them, so nothing moves at reset."""
+        h = self.robots[name]
+        qpos = np.clip(np.asarray(qpos, float), h.robot.joint_limits[:, 0], h.robot.joint_limits[:, 1])
+        self.data.qpos[h.joint_qpos] = qpos
+        self.data.qvel[h.joint_dof] = 0.0
+        self.data.ctrl[h.joint_act] = qpos
+        grasp = np.zeros(h.robot.n_grasp) if grasp is None else np.asarray(grasp, float)
+        q_finger = h.robot.gripper.joint_target(grasp)
+        for hand in range(h.robot.n_grasp):
+            self.data.qpos[h.finger_qpos[hand]] = q_finger[hand]
+            self.data.ctrl[h.finger_act[hand]] = q_finger[hand]
+        self._sync_filter_state(h)
+
+    def _sync_filter_state(self, h: RobotHandles) -> None:
+        for a in h.filtered_act:
+            self.data.act[self.model.actuator_actadr[a]] = self.data.ctrl[a]
+
+    def root_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """World position (m) and rotation matrix of a robot's root frame."""
+        h = self.robots[name]
+        return self.data.xpos[h.root_body].copy(), self.data.xmat[h.root_body].reshape(3, 3).copy()
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        mujoco.mj_resetData(self.model, self.data)
+        for name, h in self.robots.items():
+            self.set_robot_joints(name, h.robot.home_qpos())
+        self._base_command[:] = 0.0
+        self.task.initialize_episode(self, self.np_random)
+        mujoco.mj_forward(self.model, self.data)
+        self._steps = 0
+        self._unstable = False
+        self.task.update(self.data)
+        self._achieved = {m.name: False for m in self.task.milestones}
+        self._latch_milestones()
+        return self._observation(), self._info()
+
+    def step(self, action):
+        action = self._validate_action(action)
+        self._apply_action(action)
+        before = self._bad_warnings()
+        mujoco.mj_step(self.model, self.data, nstep=self.n_substeps)
+        self._steps += 1
+        unstable = self._bad_warnings() > before or not (
+            np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())
+        points_before = ms.points(self.task.milestones, self._achieved)
+        if unstable:
+            self._unstable = True
+            # MuJoCo may already have reset the state; leave a finite state behind for rendering.
+            if not np.isfinite(self.data.qpos).all():
+                mujoco.mj_resetData(self.model, self.data)
+                mujoco.mj_forward(self.model, self.data)
+        else:
+            self.task.update(self.data)
+            self._latch_milestones()
+        reward = ms.points(self.task.milestones, self._achieved) - points_before
+        success = ms.is_success(self.task.milestones, self._achieved)
+        terminated = bool(self.terminate_on_success and success and not unstable)
+        truncated = bool(unstable or self._steps >= self.max_episode_steps)
+        return self._observation(), float(reward), terminated, truncated, self._info()
+
+    def _validate_action(self, action) -> np.ndarray:
+        try:
+            action = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"action must be a numeric array of shape {self.action_space.shape}: {err}") from None
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"action has shape {action.shape}, expected {self.action_space.shape} "
+                             f"(see duet_envs.action for the layout)")
+        bad = ~np.isfinite(action)
+        if bad.any():
+            names = [self.layout.names[i] for i in np.flatnonzero(bad)[:5]]
+            raise ValueError(f"action contains NaN or inf at indices {np.flatnonzero(bad).tolist()} ({', '.join(names)})")
+        return np.clip(action, self._action_low, self._action_high)
+
+    def _apply_action(self, action: np.ndarray) -> None:
+        for name, h in self.robots.items():
+            part = self.layout.split(action)[name]
+            self.data.ctrl[h.joint_act] = part["joints"]
+            q_finger = h.robot.gripper.joint_target(part["grasp"])
+            self.data.ctrl[h.finger_act] = q_finger[:, None]
+            if "base" in part:
+                self.data.ctrl[h.base_act] = part["base"]
+                self._base_command[:] = part["base"]
+
+    def _bad_warnings(self) -> int:
+        w = self.data.warning
+        return int(w[mujoco.mjtWarning.mjWARN_BADQACC].number + w[mujoco.mjtWarning.mjWARN_BADQPOS].number
+                   + w[mujoco.mjtWarning.mjWARN_BADQVEL].number)
+
+    def _latch_milestones(self) -> None:
+        now = self.task.predicates(self.data)
+        for name, value in now.items():
+            self._achieved[name] = self._achieved[name] or bool(value)
+
+    # ------------------------------------------------------------------ observation
+    def proprioception(self, name: str) -> dict[str, np.ndarray]:
+        h = self.robots[name]
+        r = h.robot
+        d = self.data
+        finger = d.qpos[h.finger_qpos].mean(axis=1)
+        out = {
+            f"{name}_qpos": d.qpos[h.joint_qpos].copy(),
+            f"{name}_qvel": d.qvel[h.joint_dof].copy(),
+            f"{name}_grasp": np.clip((r.gripper.q_open - finger) / (r.gripper.q_open - r.gripper.q_close), 0.0, 1.0),
+        }
+        if r.base_velocity_limits is not None:
+            yaw = d.qpos[h.base_qpos[2]]
+            c, s = np.cos(yaw), np.sin(yaw)
+            vw = d.qvel[h.base_dof]
+            out[f"{name}_base"] = np.array([d.qpos[h.base_qpos[0]], d.qpos[h.base_qpos[1]], yaw,
+                                            c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1], vw[2]])
+        return out
+
+    def pose(self) -> np.ndarray:
+        """The paper's 57-number pose (see the module docstring for frames and order)."""
+        return pose_vector(self.data, self.robots["g1"], self.robots["vega1"], self._base_command)
+
+    def egocentric_image(self, name: str) -> np.ndarray:
+        if self._ego_renderer is None:
+            self._ego_renderer = mujoco.Renderer(self.model, *self.image_size)
+        self._ego_renderer.update_scene(self.data, camera=self.robots[name].camera)
+        return self._ego_renderer.render()
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        obs: dict[str, np.ndarray] = {}
+        for name in self.robots:
+            obs.update(self.proprioception(name))
+        obs["pose"] = self.pose()
+        if self.obs_mode == "state":
+            obs["objects"] = self.task.object_observation(self.data)
+        if self.obs_mode == "rgb":
+            for name in self.robots:
+                obs[f"{name}_rgb"] = self.egocentric_image(name)
+        return obs
+
+    def state(self) -> np.ndarray:
+        """The centralised state: qpos, qvel, actuator activations (the EMA filter) and mocap poses."""
+        d = self.data
+        return np.concatenate([d.qpos, d.qvel, d.act, d.mocap_pos.ravel(), d.mocap_quat.ravel()])
+
+    def _info(self) -> dict[str, Any]:
+        info: dict[str, Any] = {
+            "milestones": dict(self._achieved),
+            "points": ms.points(self.task.milestones, self._achieved),
+            "is_success": ms.is_success(self.task.milestones, self._achieved),
+            "physics_unstable": self._unstable,
+            "steps": self._steps,
+        }
+        info.update(self.task.diagnostics(self.data))
+        return info
+
+    # ------------------------------------------------------------------ render
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._view_renderer is None:
+            self._view_renderer = mujoco.Renderer(self.model, *RENDER_SIZE)
+        self._view_renderer.update_scene(self.data, camera="overview")
+        return self._view_renderer.render()
+
+    def close(self):
+        for r in (self._ego_renderer, self._view_renderer):
+            if r is not None:
+                r.close()
+        self._ego_renderer = self._view_renderer = None

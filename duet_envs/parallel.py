@@ -1,0 +1,95 @@
+"""PettingZoo ParallelEnv view of a DUET task: agents "g1" and "vega1".
+
+Each agent acts on its own part of the centralised action (see `duet_envs.action`) and observes
+its own proprioception, its own head-relative keypoints, its own camera (obs_mode "rgb") and, in
+obs_mode "state", the task's objects. Both agents receive the team reward (the points gained) and
+the same info. `state()` is the centralised simulator state, `state_space` its space.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from duet_envs.env import DuetEnv
+from duet_envs.pose import BASE_VELOCITY_SLICE, G1_SLICE, VEGA1_SLICE
+
+AGENTS = ("g1", "vega1")
+
+
+class DuetParallelEnv(ParallelEnv):
+    metadata = {"render_modes": ["rgb_array"], "name": "duet_v0", "render_fps": 10}
+
+    def __init__(self, task: str = "BoardTilting", **kwargs):
+        self.env = DuetEnv(task=task, **kwargs)
+        self.possible_agents = list(AGENTS)
+        self.agents: list[str] = []
+        self.render_mode = self.env.render_mode
+        self.metadata = dict(self.metadata, name=f"duet_{self.env.task_name}_v0")
+        self._last_action = None
+        n_state = self.env.state().shape[0]
+        self.state_space = spaces.Box(-np.inf, np.inf, shape=(n_state,), dtype=np.float64)
+
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent: str) -> spaces.Dict:
+        full = self.env.observation_space.spaces
+        keys = [k for k in full if k.startswith(f"{agent}_")]
+        entries = {k[len(agent) + 1:]: full[k] for k in keys}
+        n_pose = 27 + (3 if agent == "vega1" else 0)
+        entries["pose"] = spaces.Box(-np.inf, np.inf, shape=(n_pose,), dtype=np.float64)
+        if "objects" in full:
+            entries["objects"] = full["objects"]
+        return spaces.Dict(entries)
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent: str) -> spaces.Box:
+        sl = self.env.layout.agent_slices[agent]
+        box = self.env.action_space
+        return spaces.Box(box.low[sl], box.high[sl], dtype=np.float32)
+
+    def _split_obs(self, obs: dict) -> dict[str, dict]:
+        out = {}
+        for agent in self.possible_agents:
+            own = {k[len(agent) + 1:]: v for k, v in obs.items() if k.startswith(f"{agent}_")}
+            pose = obs["pose"]
+            own["pose"] = (pose[G1_SLICE] if agent == "g1"
+                           else np.concatenate([pose[VEGA1_SLICE], pose[BASE_VELOCITY_SLICE]]))
+            if "objects" in obs:
+                own["objects"] = obs["objects"]
+            out[agent] = own
+        return out
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.agents = list(self.possible_agents)
+        return self._split_obs(obs), {a: dict(info) for a in self.agents}
+
+    def step(self, actions: dict):
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"actions missing for agents {missing}; expected one per agent in {self.agents}")
+        action = np.zeros(self.env.action_space.shape, dtype=np.float64)
+        for agent in self.agents:
+            sl = self.env.layout.agent_slices[agent]
+            part = np.asarray(actions[agent], dtype=np.float64)
+            if part.shape != (sl.stop - sl.start,):
+                raise ValueError(f"action for {agent!r} has shape {part.shape}, expected {(sl.stop - sl.start,)}")
+            action[sl] = part
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        agents = list(self.agents)
+        if terminated or truncated:
+            self.agents = []
+        return (self._split_obs(obs), {a: reward for a in agents}, {a: terminated for a in agents},
+                {a: truncated for a in agents}, {a: dict(info) for a in agents})
+
+    def state(self) -> np.ndarray:
+        return self.env.state()
+
+    def render(self):
+        return self.env.render()
+
+    def close(self):
+        self.env.close()

@@ -1,0 +1,144 @@
+"""T3 Board Tilting: G1 and Vega1 tilt a shared whiteboard so that three items slide into a bin.
+
+Agents: G1 stands at the board's -x end, Vega1 at its +x end (facing -x). The whiteboard lies on
+the table, its -y edge just over the table's -y edge, with three items on it; an open bin stands on
+the floor against the table's -y side. Together the robots grasp the board's far (+y) corners and
+lift them: the board pivots about its -y edge, the items slide off into the bin, and the board must
+stay on the table. The paper's focus: collaborative manipulation and collective balance.
+
+Clip length: 20 s (200 steps at 10 Hz), the paper's robot clip length for T3.
+
+Milestones (paper, "Detail Evaluation Metrics"), 0.5 points each:
+- `partial_containment`: the board remains on the table and at least one item is in the bin.
+- `full_containment`: the board remains on the table and all three items are in the bin.
+"The board remains on the table" is false from the first step on which the board's centre leaves
+the table top's footprint or drops below its surface, for the rest of the episode.
+
+Scene: assets/scenes/board_tilting.xml (table top 0.76 m high, board 1.4 x 0.5 m, bin inner
+0.9 x 0.5 x 0.4 m). Simulation choices: the board is longer than the table so that its ends
+overhang and a parallel gripper can close on them (the real board is lifted by its edge); the
+board is slick (friction 0.2 against the items, as a whiteboard is), so the items slide at a tilt
+of about 11 degrees.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from duet_envs.milestones import Milestone
+from duet_envs.tasks.base import RootPose, Task, UniformBox, set_free_body, yaw_quat
+
+TABLE_TOP_Z = 0.76
+TABLE_HALF_XY = (0.6, 0.35)
+BOARD_HALF = (0.7, 0.25, 0.009)
+BIN_INNER_HALF_XY = (0.45, 0.25)
+BIN_RIM_Z = 0.40
+ITEMS = ("item_eraser", "item_notepad", "item_block")
+ITEM_HALF_HEIGHT = {"item_eraser": 0.015, "item_notepad": 0.01, "item_block": 0.025}
+
+# Nominal poses (world, m and rad) and the reset distributions around them. All draws come from
+# the env's seeded generator.
+# The board's -y edge overhangs the table's -y edge by 2-4 cm: the board pivots on the table's edge.
+# (An edge that coincides with the table's is a degenerate box-box contact in MuJoCo: the board
+# would jump.)
+BOARD_NOMINAL_XY = (0.0, -0.13)
+BOARD_OFFSET = UniformBox((-0.03, -0.01, -0.015), (0.03, 0.01, 0.015))  # dx, dy (m), dyaw (rad)
+# Items in the board's frame: anywhere within 0.15 m of the long axis and 0.33 m of the centre
+# (the bin is 0.9 m long, so every item's path leads into it), never closer than ITEM_MIN_GAP.
+ITEM_REGION = UniformBox((-0.33, -0.15), (0.33, 0.14))
+ITEM_MIN_GAP = 0.13
+BIN_NOMINAL_XY = (0.0, -0.63)
+BIN_OFFSET = UniformBox((-0.05, -0.01), (0.05, 0.01))
+G1_NOMINAL = RootPose(-0.93, 0.0, 0.0)
+G1_OFFSET = UniformBox((-0.02, -0.03, -0.05), (0.02, 0.03, 0.05))
+# Vega1 starts a little back from its working spot at the +x end and drives in.
+VEGA1_WORK = RootPose(1.16, -0.13, np.pi)
+VEGA1_START_OFFSET = UniformBox((0.05, -0.10, -0.15), (0.30, 0.10, 0.15))
+JOINT_NOISE = 0.05  # rad, uniform, on each arm joint around the home posture
+
+
+def board_on_table(task: "BoardTilting", data) -> bool:
+    """The board's centre is above the table top's footprint and not below its surface."""
+    x, y, z = data.xpos[task.board_id]
+    return bool(abs(x) < TABLE_HALF_XY[0] and abs(y) < TABLE_HALF_XY[1] and z > TABLE_TOP_Z)
+
+
+def items_in_bin(task: "BoardTilting", data) -> int:
+    """How many items rest inside the bin's walls, below its rim."""
+    cx, cy, _ = data.mocap_pos[task.bin_mocap]
+    count = 0
+    for body in task.item_ids:
+        x, y, z = data.xpos[body]
+        if abs(x - cx) < BIN_INNER_HALF_XY[0] and abs(y - cy) < BIN_INNER_HALF_XY[1] and 0.0 < z < BIN_RIM_Z:
+            count += 1
+    return count
+
+
+def partial_containment(task: "BoardTilting", data) -> bool:
+    return task.board_stayed_on_table and board_on_table(task, data) and items_in_bin(task, data) >= 1
+
+
+def full_containment(task: "BoardTilting", data) -> bool:
+    return task.board_stayed_on_table and board_on_table(task, data) and items_in_bin(task, data) == len(ITEMS)
+
+
+class BoardTilting(Task):
+    name = "BoardTilting"
+    scene_file = "scenes/board_tilting.xml"
+    episode_seconds = 20.0
+    milestones = (
+        Milestone("partial_containment", partial_containment, 0.5,
+                  "board on the table and at least one item in the bin"),
+        Milestone("full_containment", full_containment, 0.5,
+                  "board on the table and all three items in the bin"),
+    )
+    object_names = ("board",) + ITEMS + ("container",)
+
+    def __init__(self, model):
+        super().__init__(model)
+        self.board_id = model.body("board").id
+        self.item_ids = [model.body(n).id for n in ITEMS]
+        self.bin_mocap = int(model.body_mocapid[model.body("container").id])
+        self.board_stayed_on_table = True
+
+    def initialize_episode(self, env, rng: np.random.Generator) -> None:
+        model, data = env.model, env.data
+        dx, dy, dyaw = BOARD_OFFSET.sample(rng)
+        board_xy = np.array(BOARD_NOMINAL_XY) + (dx, dy)
+        set_free_body(model, data, "board", np.array([*board_xy, TABLE_TOP_Z + BOARD_HALF[2]]), yaw_quat(dyaw))
+        c, s = np.cos(dyaw), np.sin(dyaw)
+        placed: list[np.ndarray] = []
+        for name in ITEMS:
+            for _ in range(100):
+                local = ITEM_REGION.sample(rng)
+                if all(np.linalg.norm(local - p) >= ITEM_MIN_GAP for p in placed):
+                    break
+            placed.append(local)
+            xy = board_xy + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
+            z = TABLE_TOP_Z + 2 * BOARD_HALF[2] + ITEM_HALF_HEIGHT[name]
+            set_free_body(model, data, name, np.array([*xy, z]), yaw_quat(rng.uniform(-np.pi, np.pi)))
+        bx, by = BIN_OFFSET.sample(rng)
+        data.mocap_pos[self.bin_mocap] = [BIN_NOMINAL_XY[0] + bx, BIN_NOMINAL_XY[1] + by, 0.0]
+
+        gx, gy, gyaw = G1_OFFSET.sample(rng)
+        env.place_robot("g1", RootPose(G1_NOMINAL.x + gx, G1_NOMINAL.y + gy, G1_NOMINAL.yaw + gyaw))
+        vx, vy, vyaw = VEGA1_START_OFFSET.sample(rng)
+        env.place_robot("vega1", RootPose(VEGA1_WORK.x + vx, VEGA1_WORK.y + vy, VEGA1_WORK.yaw + vyaw))
+        for name, handles in env.robots.items():
+            home = handles.robot.home_qpos()
+            noise = rng.uniform(-JOINT_NOISE, JOINT_NOISE, size=home.shape)
+            arm = np.array([("arm" in j or "shoulder" in j or "elbow" in j or "wrist" in j)
+                            for j in handles.robot.joints])
+            env.set_robot_joints(name, home + noise * arm)
+        self.board_stayed_on_table = True
+
+    def update(self, data) -> None:
+        if not board_on_table(self, data):
+            self.board_stayed_on_table = False
+
+    def diagnostics(self, data) -> dict:
+        rot = data.xmat[self.board_id].reshape(3, 3)
+        tilt = float(np.degrees(np.arccos(np.clip(rot[2, 2], -1.0, 1.0))))
+        return {"items_in_container": items_in_bin(self, data),
+                "board_on_table": board_on_table(self, data) and self.board_stayed_on_table,
+                "board_tilt_deg": tilt}
