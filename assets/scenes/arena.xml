@@ -28,6 +28,6 @@
     <light name="sun" pos="0 0 4" dir="0 0 -1" directional="true" castshadow="false"
            diffuse="0.6 0.6 0.6"/>
     <geom name="floor" type="plane" size="6 6 0.05" material="floor" friction="1 0.005 0.0001"/>
-    <camera name="overview" pos="0.2 -2.6 2.1" xyaxes="1 0 0 0 0.62 0.78" fovy="55"/>
+    <camera name="overview" pos="1.3 -2.3 2.3" xyaxes="0.838 0.545 -0.000 -0.322 0.496 0.806" fovy="50"/>
   </worldbody>
 </mujoco>

@@ -45,7 +45,9 @@
     <!-- The bin stands on the floor against the table's -y side; a mocap body so that a reset can
          move it without recompiling. Inner half-sizes 0.45 x 0.25, walls 0.4 m high. -->
     <body name="container" mocap="true" pos="0 -0.63 0">
-      <geom name="container_floor" class="prop" type="box" size="0.47 0.27 0.01" pos="0 0 0.01" material="bin"/>
+      <!-- A thick floor: a thin item falling 0.7 m moves 1.6 cm per physics step and tunnels through
+           a thin one. -->
+      <geom name="container_floor" class="prop" type="box" size="0.47 0.27 0.03" pos="0 0 0.03" material="bin"/>
       <geom name="container_wall_px" class="prop" type="box" size="0.01 0.27 0.2" pos="0.46 0 0.2" material="bin"/>
       <geom name="container_wall_nx" class="prop" type="box" size="0.01 0.27 0.2" pos="-0.46 0 0.2" material="bin"/>
       <geom name="container_wall_py" class="prop" type="box" size="0.47 0.01 0.2" pos="0 0.26 0.2" material="bin"/>

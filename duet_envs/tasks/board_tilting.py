@@ -33,6 +33,7 @@ TABLE_HALF_XY = (0.6, 0.35)
 BOARD_HALF = (0.7, 0.25, 0.009)
 BIN_INNER_HALF_XY = (0.45, 0.25)
 BIN_RIM_Z = 0.40
+SETTLED_SPEED = 0.2  # m/s: an item counts as in the bin once it rests there, not while bouncing
 ITEMS = ("item_eraser", "item_notepad", "item_block")
 ITEM_HALF_HEIGHT = {"item_eraser": 0.015, "item_notepad": 0.01, "item_block": 0.025}
 
@@ -64,12 +65,14 @@ def board_on_table(task: "BoardTilting", data) -> bool:
 
 
 def items_in_bin(task: "BoardTilting", data) -> int:
-    """How many items rest inside the bin's walls, below its rim."""
+    """How many items rest inside the bin: within its walls, below its rim, slower than
+    SETTLED_SPEED (so an item bouncing through the bin on its way out does not count)."""
     cx, cy, _ = data.mocap_pos[task.bin_mocap]
     count = 0
-    for body in task.item_ids:
+    for body, dof in zip(task.item_ids, task.item_dofs):
         x, y, z = data.xpos[body]
-        if abs(x - cx) < BIN_INNER_HALF_XY[0] and abs(y - cy) < BIN_INNER_HALF_XY[1] and 0.0 < z < BIN_RIM_Z:
+        inside = abs(x - cx) < BIN_INNER_HALF_XY[0] and abs(y - cy) < BIN_INNER_HALF_XY[1] and 0.0 < z < BIN_RIM_Z
+        if inside and np.linalg.norm(data.qvel[dof:dof + 3]) < SETTLED_SPEED:
             count += 1
     return count
 
@@ -98,6 +101,7 @@ class BoardTilting(Task):
         super().__init__(model)
         self.board_id = model.body("board").id
         self.item_ids = [model.body(n).id for n in ITEMS]
+        self.item_dofs = [int(model.jnt_dofadr[model.body(n).jntadr[0]]) for n in ITEMS]
         self.bin_mocap = int(model.body_mocapid[model.body("container").id])
         self.board_stayed_on_table = True
 

@@ -1,0 +1,17 @@
+"""Scripted, coordinated experts: one per task, waypoints per robot, mink IK."""
+
+from __future__ import annotations
+
+import importlib
+
+EXPERTS = {
+    "BoardTilting": "policies.experts.board_tilting:BoardTiltingExpert",
+}
+
+
+def make_expert(task: str, **kwargs):
+    """The scripted expert for `task` (a canonical task name)."""
+    if task not in EXPERTS:
+        raise ValueError(f"no scripted expert for task {task!r}; experts exist for {sorted(EXPERTS)}")
+    module, _, attr = EXPERTS[task].partition(":")
+    return getattr(importlib.import_module(module), attr)(**kwargs)
