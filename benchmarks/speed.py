@@ -1,0 +1,87 @@
+"""Env speed: steps per second (state and rgb observations) and reset time, every registered task.
+
+    python benchmarks/speed.py [--steps 400] [--repeats 3] [--json PATH]
+
+One process, the env alone (no policy): the action holds the reset posture, so the physics sees
+resting contacts, as most of an episode does. Reported per task and obs mode: env steps per
+second (median of `repeats` timed windows), simulated seconds per wall second, and reset time
+(median over resets with fresh seeds). Floors of issue 2: >= 300 steps/s with state obs, reset
+< 10 ms without recompiling.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import numpy as np
+
+import duet_envs
+from duet_envs.registration import TASKS
+
+
+def hold(env) -> np.ndarray:
+    action = np.zeros(env.action_space.shape)
+    parts = env.layout.split(action)
+    for name in env.robots:
+        parts[name]["joints"][:] = env.proprioception(name)[f"{name}_qpos"]
+    return action
+
+
+def steps_per_second(task: str, obs_mode: str, steps: int, repeats: int) -> float:
+    env = duet_envs.make(task, obs_mode=obs_mode)
+    env.reset(seed=0)
+    action = hold(env)
+    for _ in range(5):  # warm up (renderer creation, caches)
+        env.step(action)
+    rates = []
+    for r in range(repeats):
+        env.reset(seed=r)
+        action = hold(env)
+        start = time.perf_counter()
+        for _ in range(steps):
+            env.step(action)
+        rates.append(steps / (time.perf_counter() - start))
+    env.close()
+    return statistics.median(rates)
+
+
+def reset_ms(task: str, n: int = 50) -> float:
+    env = duet_envs.make(task)
+    env.reset(seed=0)
+    times = []
+    for seed in range(1, n + 1):
+        start = time.perf_counter()
+        env.reset(seed=seed)
+        times.append((time.perf_counter() - start) * 1000)
+    env.close()
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=400)
+    parser.add_argument("--rgb-steps", type=int, default=100)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--json", default=None)
+    args = parser.parse_args()
+    rows = []
+    print("| task | state steps/s | state sim s/s | rgb (2 x 224^2) steps/s | reset ms |")
+    print("|---|---|---|---|---|")
+    for task in TASKS:
+        state = steps_per_second(task, "state", args.steps, args.repeats)
+        rgb = steps_per_second(task, "rgb", args.rgb_steps, args.repeats)
+        reset = reset_ms(task)
+        rows.append({"task": task, "state_steps_per_s": state, "state_sim_s_per_s": state / 10,
+                     "rgb_steps_per_s": rgb, "reset_ms": reset})
+        print(f"| {task} | {state:.0f} | {state / 10:.1f} | {rgb:.1f} | {reset:.2f} |")
+    if args.json:
+        from duet_envs.io import write_json_atomic
+
+        write_json_atomic(args.json, rows)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,123 @@
+"""The evaluator: N seeded episodes per task, scored by the paper's milestones.
+
+Episode i of a run with seed S is reset with seed S + i, so any episode can be replayed alone.
+Results are reported as the paper does (milestone counts, points summed over the trials, success
+rate) plus a 95 % Wilson interval on the success rate, which the paper's 10 trials lack.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+from duet_envs.io import write_json_atomic, write_text_atomic
+from duet_envs.registration import canonical_task_name, make_task
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95 % Wilson score interval of a binomial proportion."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def run_episodes(task: str, policy: str, seeds: Sequence[int], obs_mode: str = "state",
+                 progress: bool = False) -> list[dict[str, Any]]:
+    """Run one episode per seed; returns the per-episode records."""
+    from duet_envs.env import DuetEnv
+    from duet_envs.policy import resolve_policy
+
+    env = DuetEnv(task=task, obs_mode=obs_mode)
+    agent = resolve_policy(policy, task)
+    records = []
+    iterator = seeds
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(seeds, desc=f"{task}", unit="ep")
+    for seed in iterator:
+        obs, info = env.reset(seed=int(seed))
+        agent.reset(env=env, seed=int(seed))
+        steps = 0
+        while True:
+            obs, _, terminated, truncated, info = env.step(agent(obs))
+            steps += 1
+            if terminated or truncated:
+                break
+        records.append({"seed": int(seed), "points": info["points"], "success": bool(info["is_success"]),
+                        "milestones": dict(info["milestones"]), "steps": steps,
+                        "physics_unstable": bool(info["physics_unstable"])})
+    env.close()
+    return records
+
+
+def _worker(args):
+    return run_episodes(*args)
+
+
+def evaluate_task(task: str, policy: str, episodes: int, seed: int, workers: int = 1,
+                  obs_mode: str = "state", progress: bool = True) -> dict[str, Any]:
+    """Evaluate `policy` on `task`; returns the task's block of results.json."""
+    task = canonical_task_name(task)
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1, got {episodes}")
+    seeds = [seed + i for i in range(episodes)]
+    start = time.perf_counter()
+    if workers <= 1:
+        records = run_episodes(task, policy, seeds, obs_mode, progress)
+    else:
+        chunks = [seeds[i::workers] for i in range(workers)]
+        with mp.get_context("spawn").Pool(workers) as pool:
+            parts = pool.map(_worker, [(task, policy, c, obs_mode, False) for c in chunks if c])
+        records = sorted((r for part in parts for r in part), key=lambda r: r["seed"])
+    wall = time.perf_counter() - start
+    milestones = [m.name for m in make_task(task).milestones]
+    successes = sum(r["success"] for r in records)
+    points_total = float(sum(r["points"] for r in records))
+    low, high = wilson_interval(successes, len(records))
+    return {
+        "episodes": len(records),
+        "seed": seed,
+        "success_rate": successes / len(records),
+        "success_rate_ci95": [low, high],
+        "points_total": points_total,
+        "points_mean": points_total / len(records),
+        "milestones": {name: sum(r["milestones"][name] for r in records) for name in milestones},
+        "physics_unstable_episodes": sum(r["physics_unstable"] for r in records),
+        "wall_seconds": wall,
+        "per_episode": [{k: r[k] for k in ("seed", "points", "milestones", "steps")} for r in records],
+    }
+
+
+def paper_table(results: dict[str, Any]) -> str:
+    """A markdown table in the paper's style: milestone counts, points, success rate."""
+    lines = ["| task | milestones (count / trials) | points | success rate (95 % CI) |",
+             "|---|---|---|---|"]
+    for task, r in results["tasks"].items():
+        n = r["episodes"]
+        counts = ", ".join(f"{name} {count}/{n}" for name, count in r["milestones"].items())
+        lo, hi = r["success_rate_ci95"]
+        lines.append(f"| {task} | {counts} | {r['points_total']:g} / {n} | "
+                     f"{100 * r['success_rate']:.0f} % ({100 * lo:.0f}-{100 * hi:.0f} %) |")
+    return "\n".join(lines)
+
+
+def evaluate(tasks: Sequence[str], policy: str, episodes: int, seed: int, out: str | Path | None = None,
+             workers: int = 1, obs_mode: str = "state", progress: bool = True) -> dict[str, Any]:
+    """Evaluate on several tasks; writes `out/results.json` and `out/results.md` when `out` is given."""
+    results = {"policy": policy, "tasks": {}}
+    for task in tasks:
+        name = canonical_task_name(task)
+        results["tasks"][name] = evaluate_task(name, policy, episodes, seed, workers, obs_mode, progress)
+    if out is not None:
+        out = Path(out)
+        write_json_atomic(out / "results.json", results)
+        write_text_atomic(out / "results.md", paper_table(results) + "\n")
+    return results

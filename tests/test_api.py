@@ -1,0 +1,72 @@
+"""The standard API checks of Gymnasium and PettingZoo, over every registered id and obs mode."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+import duet_envs
+from duet_envs.env import OBS_MODES
+from tests.conftest import ALL_IDS, ALL_TASKS
+
+
+@pytest.mark.parametrize("env_id", ALL_IDS)
+@pytest.mark.parametrize("obs_mode", OBS_MODES)
+def test_gymnasium_check_env(env_id, obs_mode):
+    env = gym.make(env_id, obs_mode=obs_mode, image_size=64)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ALL_IDS)
+def test_registered_with_clip_length(env_id):
+    env = gym.make(env_id)
+    assert env.spec.max_episode_steps == env.unwrapped.max_episode_steps
+    env.close()
+
+
+@pytest.mark.parametrize("task", ALL_TASKS)
+@pytest.mark.parametrize("obs_mode", OBS_MODES)
+def test_pettingzoo_parallel_api(task, obs_mode):
+    env = duet_envs.parallel_env(task, obs_mode=obs_mode, image_size=32)
+    parallel_api_test(env, num_cycles=20)
+    env.close()
+
+
+@pytest.mark.parametrize("task", ALL_TASKS)
+def test_pettingzoo_parallel_seed(task):
+    parallel_seed_test(lambda: duet_envs.parallel_env(task, obs_mode="state"), num_cycles=10)
+
+
+@pytest.mark.parametrize("task", ALL_TASKS)
+def test_agents_act_on_their_own_part(task):
+    penv = duet_envs.parallel_env(task)
+    obs, _ = penv.reset(seed=0)
+    assert penv.agents == ["g1", "vega1"]
+    sizes = {a: penv.action_space(a).shape[0] for a in penv.agents}
+    assert sum(sizes.values()) == penv.env.action_space.shape[0]
+    assert obs["g1"]["pose"].shape == (27,) and obs["vega1"]["pose"].shape == (30,)
+    assert "rgb" not in obs["g1"]
+    assert penv.state().shape == penv.state_space.shape
+    penv.close()
+
+
+@pytest.mark.parametrize("task", ALL_TASKS)
+def test_rgb_observations_are_the_egocentric_cameras(task):
+    env = duet_envs.make(task, obs_mode="rgb", image_size=(48, 64))
+    obs, _ = env.reset(seed=0)
+    for name in ("g1", "vega1"):
+        img = obs[f"{name}_rgb"]
+        assert img.shape == (48, 64, 3) and img.dtype == np.uint8
+        assert img.std() > 5.0, f"{name} camera image is flat"
+    assert not np.array_equal(obs["g1_rgb"], obs["vega1_rgb"])
+    env.close()
+
+
+def test_render_third_person():
+    env = duet_envs.make(ALL_TASKS[0], render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (480, 640, 3) and frame.std() > 5.0
+    env.close()

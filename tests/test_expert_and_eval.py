@@ -1,0 +1,79 @@
+"""A short expert rollout, the evaluator's results.json, the command line, the docs."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import duet_envs
+from duet_envs.action import ActionLayout, action_doc
+from duet_envs.cli import main
+from duet_envs.evaluation import wilson_interval
+from duet_envs.policy import resolve_policy
+from duet_envs.registration import CLIP_SECONDS, TASKS, make_task
+from duet_envs.robots import ROBOTS
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_expert_reaches_the_first_milestone():
+    env = duet_envs.make("BoardTilting")
+    expert = resolve_policy("expert", "BoardTilting")
+    obs, info = env.reset(seed=11)
+    expert.reset(env=env, seed=11)
+    for _ in range(110):
+        obs, reward, terminated, truncated, info = env.step(expert(obs))
+        if info["milestones"]["partial_containment"]:
+            break
+    assert info["milestones"]["partial_containment"], info
+    assert info["board_on_table"]
+    env.close()
+
+
+def test_duet_eval_writes_results(tmp_path, capsys):
+    code = main(["eval", "--task", "BoardTilting", "--policy", "zero", "--episodes", "2", "--seed", "5",
+                 "--out", str(tmp_path), "--quiet"])
+    assert code == 0
+    results = json.loads((tmp_path / "results.json").read_text())
+    r = results["tasks"]["BoardTilting"]
+    assert results["policy"] == "zero"
+    assert r["episodes"] == 2 and r["seed"] == 5
+    assert [e["seed"] for e in r["per_episode"]] == [5, 6]
+    assert r["points_total"] == sum(e["points"] for e in r["per_episode"]) == 0.0
+    assert r["milestones"] == {"partial_containment": 0, "full_containment": 0}
+    assert all(e["steps"] == 200 for e in r["per_episode"])
+    out = capsys.readouterr().out
+    assert "| BoardTilting |" in out and "0 / 2" in out
+
+
+def test_unknown_policy_is_a_clear_error(capsys):
+    assert main(["eval", "--task", "BoardTilting", "--policy", "nobody", "--episodes", "1", "--quiet"]) == 2
+    assert "unknown policy 'nobody'" in capsys.readouterr().err
+
+
+def test_wilson_interval():
+    lo, hi = wilson_interval(10, 10)
+    assert hi == pytest.approx(1.0) and 0.69 < lo < 0.73
+    lo, hi = wilson_interval(5, 10)
+    assert lo < 0.5 < hi
+
+
+def test_action_doc_is_up_to_date():
+    text = (ROOT / "docs" / "action.md").read_text()
+    assert text == action_doc(ActionLayout(ROBOTS.values())), "run `duet action-table --write docs/action.md`"
+
+
+@pytest.mark.parametrize("task", list(TASKS))
+def test_registry_clip_lengths_match_the_tasks(task):
+    assert CLIP_SECONDS[task] == make_task(task).episode_seconds
+
+
+def test_env_suite_does_not_import_torch_or_policies():
+    import subprocess
+    import sys
+
+    code = ("import sys, duet_envs; e = duet_envs.make('BoardTilting'); e.reset(seed=0); "
+            "print('torch' in sys.modules, any(m.startswith('policies') for m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "False"]
