@@ -278,8 +278,9 @@ class DuetEnv(gym.Env):
         return np.clip(action, self._action_low, self._action_high)
 
     def _apply_action(self, action: np.ndarray) -> None:
+        parts = self.layout.split(action)
         for name, h in self.robots.items():
-            part = self.layout.split(action)[name]
+            part = parts[name]
             self.data.ctrl[h.joint_act] = part["joints"]
             q_finger = h.robot.gripper.joint_target(part["grasp"])
             self.data.ctrl[h.finger_act] = q_finger[:, None]

@@ -44,10 +44,9 @@ class HoldPolicy:
 
     def reset(self, *, env, seed: int | None) -> None:
         action = np.zeros(env.action_space.shape)
-        obs = env.proprioception
-        for name, h in env.robots.items():
-            part = env.layout.split(action)[name]
-            part["joints"][:] = obs(name)[f"{name}_qpos"]
+        parts = env.layout.split(action)
+        for name in env.robots:
+            parts[name]["joints"][:] = env.proprioception(name)[f"{name}_qpos"]
         self._action = action
 
     def __call__(self, observation):

@@ -155,6 +155,7 @@ G1 = Robot(
     camera="head_camera",
     root_body="pelvis",
     build=build,
+    arm_joints=tuple(l.joint for l in LEFT_ARM + RIGHT_ARM),
     base_velocity_limits=None,
     home=HOME,
 )

@@ -28,6 +28,7 @@ class Robot:
     base_velocity_limits: (vx m/s, vy m/s, wz rad/s) for a mobile base; None for a fixed root.
     build:           `build(fixed_root: bool) -> MjSpec`; fixed_root welds the root at the origin
                      (the model mink's IK runs on).
+    arm_joints:      the joints of both arms (a subset of `joints`).
     """
 
     name: str
@@ -41,6 +42,7 @@ class Robot:
     camera: str
     root_body: str
     build: Callable[..., mujoco.MjSpec]
+    arm_joints: tuple[str, ...] = ()
     base_velocity_limits: tuple[float, float, float] | None = None
     home: dict[str, float] = dataclasses.field(default_factory=dict)
 
@@ -59,6 +61,10 @@ class Robot:
     @property
     def action_size(self) -> int:
         return self.n_joints + self.n_grasp + self.n_base
+
+    def arm_mask(self) -> np.ndarray:
+        """Boolean mask over `joints`: True for arm joints."""
+        return np.isin(np.array(self.joints), np.array(self.arm_joints))
 
     def home_qpos(self) -> np.ndarray:
         """Joint positions of the home posture, in `joints` order (rad)."""

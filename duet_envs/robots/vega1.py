@@ -203,6 +203,7 @@ VEGA1 = Robot(
     camera="zed_left",
     root_body="base",
     build=build,
+    arm_joints=tuple(l.joint for l in LEFT_ARM + RIGHT_ARM),
     base_velocity_limits=BASE_VELOCITY_LIMITS,
     home=HOME,
 )

@@ -131,9 +131,7 @@ class BoardTilting(Task):
         for name, handles in env.robots.items():
             home = handles.robot.home_qpos()
             noise = rng.uniform(-JOINT_NOISE, JOINT_NOISE, size=home.shape)
-            arm = np.array([("arm" in j or "shoulder" in j or "elbow" in j or "wrist" in j)
-                            for j in handles.robot.joints])
-            env.set_robot_joints(name, home + noise * arm)
+            env.set_robot_joints(name, home + noise * handles.robot.arm_mask())
         self.board_stayed_on_table = True
 
     def update(self, data) -> None:

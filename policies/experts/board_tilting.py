@@ -21,6 +21,7 @@ import dataclasses
 
 import numpy as np
 
+from duet_envs.robots.g1 import G1
 from duet_envs.robots.vega1 import VEGA1
 from duet_envs.tasks import board_tilting as T
 from policies.experts.common import LeadCompensator, axis_angle, drive_base, phase, rot_z, to_root
@@ -48,9 +49,7 @@ class BoardTiltingExpert:
     def __init__(self, task: str = "BoardTilting", plan: BoardTiltingPlan | None = None):
         self.plan = plan or BoardTiltingPlan()
         g1_frozen = ("waist_roll", "waist_pitch")
-        vega_frozen = tuple(j for j in VEGA1.joints if j.startswith(("torso", "head")))
-        from duet_envs.robots.g1 import G1
-
+        vega_frozen = tuple(j for j in VEGA1.joints if j not in VEGA1.arm_joints)
         self.ik = {"g1": ArmIK(G1, frozen=g1_frozen), "vega1": ArmIK(VEGA1, frozen=vega_frozen)}
         self.hand = {"g1": 0, "vega1": 1}  # G1 left hand, Vega1 right hand
         self.env = None
