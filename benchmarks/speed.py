@@ -22,24 +22,16 @@ import duet_envs
 from duet_envs.registration import TASKS
 
 
-def hold(env) -> np.ndarray:
-    action = np.zeros(env.action_space.shape)
-    parts = env.layout.split(action)
-    for name in env.robots:
-        parts[name]["joints"][:] = env.proprioception(name)[f"{name}_qpos"]
-    return action
-
-
 def steps_per_second(task: str, obs_mode: str, steps: int, repeats: int) -> float:
     env = duet_envs.make(task, obs_mode=obs_mode)
     env.reset(seed=0)
-    action = hold(env)
+    action = env.hold_action()
     for _ in range(5):  # warm up (renderer creation, caches)
         env.step(action)
     rates = []
     for r in range(repeats):
         env.reset(seed=r)
-        action = hold(env)
+        action = env.hold_action()
         start = time.perf_counter()
         for _ in range(steps):
             env.step(action)

@@ -38,9 +38,12 @@ class Segment:
 
 
 class ActionLayout:
-    """Index map of the centralised action."""
+    """Index map of the centralised action for one control mode ("joint" or "ee")."""
 
-    def __init__(self, robots: Iterable[Robot]):
+    def __init__(self, robots: Iterable[Robot], control_mode: str = "joint"):
+        if control_mode not in ("joint", "ee"):
+            raise ValueError(f"unknown control_mode {control_mode!r}; expected 'joint' or 'ee'")
+        self.control_mode = control_mode
         self.robots = tuple(robots)
         self.segments: list[Segment] = []
         self.names: list[str] = []
@@ -48,20 +51,30 @@ class ActionLayout:
         lows, highs = [], []
         i = 0
         for r in self.robots:
-            lo, hi = r.action_bounds()
-            lows.append(lo)
-            highs.append(hi)
-            for kind, n, unit in (("joints", r.n_joints, "rad"), ("grasp", r.n_grasp, "1"),
-                                  ("base", r.n_base, None)):
-                if n == 0:
-                    continue
-                self.segments.append(Segment(r.name, kind, i, i + n))
-                i += n
-                if unit is not None:
-                    self.units += [unit] * n
-                else:
-                    self.units += ["m/s", "m/s", "rad/s"]
-            self.names += r.action_names()
+            if control_mode == "joint":
+                first = ("joints", [f"{r.name}/{j}" for j in r.joints], ["rad"] * r.n_joints,
+                         r.joint_limits[:, 0], r.joint_limits[:, 1])
+            else:
+                names, units, lo, hi = [], [], [], []
+                for hand in r.grippers:
+                    names += [f"{r.name}/{hand}_{a}" for a in ("x", "y", "z", "qw", "qx", "qy", "qz")]
+                    units += ["m"] * 3 + ["1"] * 4
+                    lo += list(r.ee_workspace[0]) + [-1.0] * 4
+                    hi += list(r.ee_workspace[1]) + [1.0] * 4
+                first = ("ee", names, units, np.array(lo), np.array(hi))
+            blocks = [first, ("grasp", [f"{r.name}/{h}_grasp" for h in r.grippers], ["1"] * r.n_grasp,
+                                np.zeros(r.n_grasp), np.ones(r.n_grasp))]
+            if r.base_velocity_limits is not None:
+                lim = np.asarray(r.base_velocity_limits, float)
+                blocks.append(("base", [f"{r.name}/base_vx", f"{r.name}/base_vy", f"{r.name}/base_wz"],
+                               ["m/s", "m/s", "rad/s"], -lim, lim))
+            for kind, names, units, lo, hi in blocks:
+                self.segments.append(Segment(r.name, kind, i, i + len(names)))
+                i += len(names)
+                self.names += names
+                self.units += units
+                lows.append(np.asarray(lo, float))
+                highs.append(np.asarray(hi, float))
         self._low = np.concatenate(lows)
         self._high = np.concatenate(highs)
         self.size = i
@@ -70,14 +83,14 @@ class ActionLayout:
                              for r in self.robots}
 
     @classmethod
-    def from_robots(cls, robots: Iterable[Robot]) -> "ActionLayout":
-        return cls(robots)
+    def from_robots(cls, robots: Iterable[Robot], control_mode: str = "joint") -> "ActionLayout":
+        return cls(robots, control_mode)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return self._low.copy(), self._high.copy()
 
     def split(self, action: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
-        """{robot: {"joints": ..., "grasp": ..., "base": ...}} views into `action`."""
+        """{robot: {"joints" or "ee": ..., "grasp": ..., "base": ...}} views into `action`."""
         out: dict[str, dict[str, np.ndarray]] = {r.name: {} for r in self.robots}
         for s in self.segments:
             out[s.robot][s.kind] = action[s.start:s.stop]
@@ -92,12 +105,27 @@ class ActionLayout:
         return "\n".join(lines)
 
 
-def action_doc(layout: ActionLayout) -> str:
-    """The text of docs/action.md."""
+def action_doc(robots: Iterable[Robot]) -> str:
+    """The text of docs/action.md: both control modes."""
+    robots = tuple(robots)
     return (
         "# The action\n\n"
         "Written by `duet action-table` from `duet_envs.action.ActionLayout`; do not edit by hand.\n\n"
         + (__doc__ or "").strip().split("\n\n", 1)[1]
         + "\n\nOut-of-range values are clipped to these limits; NaN, inf or a wrong shape raise "
-        "`ValueError`.\n\n" + layout.markdown_table() + "\n"
+        "`ValueError`.\n\n## `control_mode=\"joint\"` (default, the paper's action)\n\n"
+        + ActionLayout(robots, "joint").markdown_table()
+        + "\n\n## `control_mode=\"ee\"`\n\n" + EE_DOC + "\n\n"
+        + ActionLayout(robots, "ee").markdown_table() + "\n"
     )
+
+
+EE_DOC = """Per hand a target pose of the grasp site (the point between the finger pads) in the robot's
+root frame (G1 pelvis, Vega1 base; x forward, y left, z up): position in metres, then orientation
+as a unit quaternion (w, x, y, z) of the grasp site's axes (x toward the fingertips, z along which
+the fingers open). The quaternion is normalised (a zero quaternion raises `ValueError`; q and -q
+are the same target); positions are clipped to the workspace box below. Then the grasp commands
+and, for Vega1, the base velocity, as in the joint mode. Inside the env, mink's differential IK
+(`duet_envs.ik.ArmIK`, the code the scripted experts use) turns the poses into joint targets every
+step, starting from the previous step's solution; it moves the arms only: G1's waist and Vega1's
+torso and head hold their reset posture. Unreachable targets give the closest reachable pose."""

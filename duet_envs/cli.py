@@ -37,11 +37,11 @@ def _cmd_eval(args) -> int:
 
 
 def _cmd_action_table(args) -> int:
-    from duet_envs.action import ActionLayout, action_doc
+    from duet_envs.action import action_doc
     from duet_envs.io import write_text_atomic
     from duet_envs.robots import ROBOTS
 
-    text = action_doc(ActionLayout(ROBOTS.values()))
+    text = action_doc(ROBOTS.values())
     if args.write:
         write_text_atomic(args.write, text)
         print(f"wrote {args.write}")

@@ -68,6 +68,7 @@ from gymnasium import spaces
 
 from duet_envs import milestones as ms
 from duet_envs.action import ActionLayout
+from duet_envs.ik import ArmIK
 from duet_envs.pose import POSE_SIZE, pose_vector
 from duet_envs.registration import make_task
 from duet_envs.robots import ROBOTS
@@ -78,7 +79,7 @@ from duet_envs.tasks.base import RootPose, Task
 
 CONTROL_HZ = 10
 OBS_MODES = ("state", "pose", "rgb")
-CONTROL_MODES = ("joint",)
+CONTROL_MODES = ("joint", "ee")
 RENDER_SIZE = (480, 640)  # (height, width) of the third-person view
 
 
@@ -95,6 +96,9 @@ class RobotHandles:
         self.finger_qpos = np.array([[model.jnt_qposadr[model.joint(p + f).id] for f in pair]
                                      for pair in robot.finger_joints])
         self.finger_act = np.array([[model.actuator(p + f).id for f in pair] for pair in robot.finger_joints])
+        # The pad geom of each finger (the finger body's only geom), per hand: (hand, 2).
+        self.finger_pads = np.array([[int(model.body(p + f).geomadr[0]) for f in pair]
+                                     for pair in robot.finger_joints])
         self.keypoint_sites = np.array([model.site(p + k).id for k in robot.keypoints])
         self.grasp_sites = np.array([model.site(p + s).id for s in robot.grasp_sites])
         self.root_body = model.body(p + robot.root_body).id
@@ -117,7 +121,8 @@ class DuetEnv(gym.Env):
         obs_mode: "state", "pose" or "rgb" (see the module docstring).
         render_mode: None or "rgb_array" (a third-person view, 480 x 640).
         image_size: egocentric image size, an int (square) or (height, width). Default 224.
-        control_mode: "joint" (joint targets, the paper's action).
+        control_mode: "joint" (joint targets, the paper's action) or "ee" (hand poses in each
+            robot's root frame, solved to joint targets by mink IK; see docs/action.md).
         terminate_on_success: end the episode once every milestone is achieved.
     """
 
@@ -155,7 +160,10 @@ class DuetEnv(gym.Env):
         self.max_episode_steps = self.task.max_episode_steps
 
         self.robots = {name: RobotHandles(self.model, name) for name in ROBOTS}
-        self.layout = ActionLayout.from_robots(ROBOTS.values())
+        self.layout = ActionLayout.from_robots(ROBOTS.values(), control_mode)
+        # End-effector mode: one IK per robot on the arms; waist, torso and head hold still.
+        self._ik = ({name: ArmIK(r, frozen=tuple(j for j in r.joints if j not in r.arm_joints))
+                     for name, r in ROBOTS.items()} if control_mode == "ee" else {})
         low, high = self.layout.bounds()
         self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self._action_low, self._action_high = low, high
@@ -232,6 +240,8 @@ class DuetEnv(gym.Env):
         self._base_command[:] = 0.0
         self.task.initialize_episode(self, self.np_random)
         mujoco.mj_forward(self.model, self.data)
+        for name, ik in self._ik.items():
+            ik.reset(self.data.qpos[self.robots[name].joint_qpos])
         self._steps = 0
         self._unstable = False
         self.task.update(self.data)
@@ -275,18 +285,60 @@ class DuetEnv(gym.Env):
         if bad.any():
             names = [self.layout.names[i] for i in np.flatnonzero(bad)[:5]]
             raise ValueError(f"action contains NaN or inf at indices {np.flatnonzero(bad).tolist()} ({', '.join(names)})")
-        return np.clip(action, self._action_low, self._action_high)
+        action = np.clip(action, self._action_low, self._action_high)
+        if self.control_mode == "ee":
+            for name, part in self.layout.split(action).items():
+                poses = part["ee"].reshape(-1, 7)  # view: normalising writes into `action`
+                for hand, pose in zip(ROBOTS[name].grippers, poses):
+                    norm = np.linalg.norm(pose[3:])
+                    if norm < 1e-6:
+                        raise ValueError(f"{name} {hand} hand target has a zero quaternion; expected a unit (w, x, y, z)")
+                    pose[3:] /= norm
+        return action
 
     def _apply_action(self, action: np.ndarray) -> None:
         parts = self.layout.split(action)
         for name, h in self.robots.items():
             part = parts[name]
-            self.data.ctrl[h.joint_act] = part["joints"]
+            self.data.ctrl[h.joint_act] = part["joints"] if "joints" in part else self._solve_ik(name, part["ee"])
             q_finger = h.robot.gripper.joint_target(part["grasp"])
             self.data.ctrl[h.finger_act] = q_finger[:, None]
             if "base" in part:
                 self.data.ctrl[h.base_act] = part["base"]
                 self._base_command[:] = part["base"]
+
+    def _solve_ik(self, name: str, ee: np.ndarray) -> np.ndarray:
+        ik = self._ik[name]
+        rot = np.zeros(9)
+        for hand, pose in enumerate(ee.reshape(-1, 7)):
+            mujoco.mju_quat2Mat(rot, pose[3:])
+            ik.set_target(hand, pose[:3], rot.reshape(3, 3))
+        return ik.solve(self.dt, iterations=3)
+
+    def hand_poses(self, name: str) -> np.ndarray:
+        """Each hand's grasp-site pose in the robot's root frame, (hands, 7): x, y, z (m), then a
+        quaternion (w, x, y, z): the end-effector action that holds the hands where they are."""
+        h = self.robots[name]
+        root_pos, root_rot = self.root_pose(name)
+        out = np.zeros((len(h.grasp_sites), 7))
+        for i, site in enumerate(h.grasp_sites):
+            out[i, :3] = root_rot.T @ (self.data.site_xpos[site] - root_pos)
+            rel = root_rot.T @ self.data.site_xmat[site].reshape(3, 3)
+            mujoco.mju_mat2Quat(out[i, 3:], rel.ravel())
+        return out
+
+    def hold_action(self) -> np.ndarray:
+        """The action (in this env's control mode) that holds both robots where they are, hands
+        as they are, base still."""
+        action = np.zeros(self.action_space.shape)
+        parts = self.layout.split(action)
+        for name, h in self.robots.items():
+            if "joints" in parts[name]:
+                parts[name]["joints"][:] = self.data.qpos[h.joint_qpos]
+            else:
+                parts[name]["ee"][:] = self.hand_poses(name).ravel()
+            parts[name]["grasp"][:] = self.proprioception(name)[f"{name}_grasp"]
+        return action
 
     def _bad_warnings(self) -> int:
         w = self.data.warning

@@ -43,11 +43,7 @@ class HoldPolicy:
         self._action: np.ndarray | None = None
 
     def reset(self, *, env, seed: int | None) -> None:
-        action = np.zeros(env.action_space.shape)
-        parts = env.layout.split(action)
-        for name in env.robots:
-            parts[name]["joints"][:] = env.proprioception(name)[f"{name}_qpos"]
-        self._action = action
+        self._action = env.hold_action()
 
     def __call__(self, observation):
         return self._action.copy()

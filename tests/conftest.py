@@ -13,12 +13,8 @@ ALL_IDS = [ENV_IDS[t] for t in ALL_TASKS]
 
 
 def hold_action(env) -> np.ndarray:
-    """An action holding every joint where it is, hands open, base still."""
-    action = np.zeros(env.action_space.shape)
-    parts = env.layout.split(action)
-    for name in env.robots:
-        parts[name]["joints"][:] = env.proprioception(name)[f"{name}_qpos"]
-    return action
+    """An action holding both robots where they are, base still."""
+    return env.hold_action()
 
 
 @pytest.fixture(params=ALL_TASKS)

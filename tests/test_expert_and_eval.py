@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import duet_envs
-from duet_envs.action import ActionLayout, action_doc
+from duet_envs.action import action_doc
 from duet_envs.cli import main
 from duet_envs.evaluation import wilson_interval
 from duet_envs.policy import resolve_policy
@@ -61,7 +61,7 @@ def test_wilson_interval():
 
 def test_action_doc_is_up_to_date():
     text = (ROOT / "docs" / "action.md").read_text()
-    assert text == action_doc(ActionLayout(ROBOTS.values())), "run `duet action-table --write docs/action.md`"
+    assert text == action_doc(ROBOTS.values()), "run `duet action-table --write docs/action.md`"
 
 
 @pytest.mark.parametrize("task", list(TASKS))

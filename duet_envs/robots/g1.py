@@ -156,6 +156,7 @@ G1 = Robot(
     root_body="pelvis",
     build=build,
     arm_joints=tuple(l.joint for l in LEFT_ARM + RIGHT_ARM),
+    ee_workspace=((-0.3, -0.8, -0.7), (0.8, 0.8, 0.8)),
     base_velocity_limits=None,
     home=HOME,
 )

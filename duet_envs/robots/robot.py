@@ -29,6 +29,8 @@ class Robot:
     build:           `build(fixed_root: bool) -> MjSpec`; fixed_root welds the root at the origin
                      (the model mink's IK runs on).
     arm_joints:      the joints of both arms (a subset of `joints`).
+    ee_workspace:    (low xyz, high xyz) box in the root frame (m) that end-effector targets are
+                     clipped to (control_mode "ee").
     """
 
     name: str
@@ -43,6 +45,7 @@ class Robot:
     root_body: str
     build: Callable[..., mujoco.MjSpec]
     arm_joints: tuple[str, ...] = ()
+    ee_workspace: tuple[tuple[float, float, float], tuple[float, float, float]] = ((-1.0,) * 3, (1.0,) * 3)
     base_velocity_limits: tuple[float, float, float] | None = None
     home: dict[str, float] = dataclasses.field(default_factory=dict)
 
@@ -70,19 +73,3 @@ class Robot:
         """Joint positions of the home posture, in `joints` order (rad)."""
         return np.array([self.home.get(j, 0.0) for j in self.joints])
 
-    def action_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper bounds of this robot's part of the action."""
-        lo = [self.joint_limits[:, 0], np.zeros(self.n_grasp)]
-        hi = [self.joint_limits[:, 1], np.ones(self.n_grasp)]
-        if self.base_velocity_limits is not None:
-            lim = np.asarray(self.base_velocity_limits)
-            lo.append(-lim)
-            hi.append(lim)
-        return np.concatenate(lo), np.concatenate(hi)
-
-    def action_names(self) -> list[str]:
-        names = [f"{self.name}/{j}" for j in self.joints]
-        names += [f"{self.name}/{h}_grasp" for h in self.grippers]
-        if self.base_velocity_limits is not None:
-            names += [f"{self.name}/base_vx", f"{self.name}/base_vy", f"{self.name}/base_wz"]
-        return names

@@ -204,6 +204,7 @@ VEGA1 = Robot(
     root_body="base",
     build=build,
     arm_joints=tuple(l.joint for l in LEFT_ARM + RIGHT_ARM),
+    ee_workspace=((-0.6, -1.1, 0.0), (1.4, 1.1, 2.0)),
     base_velocity_limits=BASE_VELOCITY_LIMITS,
     home=HOME,
 )

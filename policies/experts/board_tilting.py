@@ -25,7 +25,7 @@ from duet_envs.robots.g1 import G1
 from duet_envs.robots.vega1 import VEGA1
 from duet_envs.tasks import board_tilting as T
 from policies.experts.common import LeadCompensator, axis_angle, drive_base, phase, rot_z, to_root
-from policies.experts.ik import ArmIK
+from duet_envs.ik import ArmIK
 
 
 @dataclasses.dataclass

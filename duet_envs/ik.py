@@ -1,5 +1,8 @@
 """Differential IK for one robot's hands with mink, in the robot's root frame.
 
+Used by the env's end-effector control mode and by the scripted experts (policies/experts): one
+implementation for both.
+
 Each robot gets its own IK model, the robot alone with its root fixed at the origin (G1 pelvis,
 Vega1 base), so targets are expressed in the root frame and the task objects never enter the
 problem. One `ArmIK` keeps its own commanded configuration between calls: the expert sends that
