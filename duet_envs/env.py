@@ -151,6 +151,7 @@ class DuetEnv(gym.Env):
         task_cls = make_task(task)
         spec = build_scene(task_cls.scene_file,
                            offscreen_size=(max(image_size[0], RENDER_SIZE[0]), max(image_size[1], RENDER_SIZE[1])))
+        task_cls.edit_scene(spec)
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         self.task: Task = task_cls(self.model)

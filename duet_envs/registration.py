@@ -9,10 +9,11 @@ import gymnasium as gym
 # name -> entry point "module:Class". Add a task here and nowhere else.
 TASKS: dict[str, str] = {
     "BoardTilting": "duet_envs.tasks.board_tilting:BoardTilting",
+    "BoardTilting-OOD": "duet_envs.tasks.board_tilting:BoardTiltingOOD",
 }
 # The paper's robot clip lengths (s), kept here so that registration imports no task module; a test
 # checks them against each task's `episode_seconds`.
-CLIP_SECONDS: dict[str, float] = {"BoardTilting": 20.0}
+CLIP_SECONDS: dict[str, float] = {"BoardTilting": 20.0, "BoardTilting-OOD": 20.0}
 ENV_IDS = {name: f"Duet/{name}-v0" for name in TASKS}
 
 
@@ -29,7 +30,7 @@ def canonical_task_name(task: str) -> str:
     if task in TASKS:
         return task
     for name, env_id in ENV_IDS.items():
-        if task == env_id or task.replace("_", "").lower() == name.lower():
+        if task == env_id or task.replace("_", "").lower() == name.lower().replace("-", ""):
             return name
     known = ", ".join(f"{n} ({ENV_IDS[n]})" for n in TASKS)
     raise ValueError(f"unknown task {task!r}; known tasks: {known}")

@@ -51,6 +51,10 @@ class Task(abc.ABC):
         self.model = model
 
     # --- hooks -----------------------------------------------------------------------------
+    @classmethod
+    def edit_scene(cls, spec: mujoco.MjSpec) -> None:
+        """Change the scene before it compiles (variants: colours, masses, frictions)."""
+
     @abc.abstractmethod
     def initialize_episode(self, env, rng: np.random.Generator) -> None:
         """Draw the episode's start from `rng` and write it into `env.data` (before mj_forward)."""

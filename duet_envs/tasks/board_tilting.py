@@ -14,6 +14,9 @@ Milestones (paper, "Detail Evaluation Metrics"), 0.5 points each:
 "The board remains on the table" is false from the first step on which the board's centre leaves
 the table top's footprint or drops below its surface, for the rest of the episode.
 
+Variant `Duet/BoardTilting-OOD-v0` (the paper's generalisation test): the whiteboard is covered in
+black; physics and milestones are unchanged.
+
 Scene: assets/scenes/board_tilting.xml (table top 0.76 m high, board 1.4 x 0.5 m, bin inner
 0.9 x 0.5 x 0.4 m). Simulation choices: the board is longer than the table so that its ends
 overhang and a parallel gripper can close on them (the real board is lifted by its edge); the
@@ -144,3 +147,13 @@ class BoardTilting(Task):
         return {"items_in_container": items_in_bin(self, data),
                 "board_on_table": board_on_table(self, data) and self.board_stayed_on_table,
                 "board_tilt_deg": tilt}
+
+
+class BoardTiltingOOD(BoardTilting):
+    """The paper's out-of-distribution T3: the white board entirely covered by a black cover."""
+
+    name = "BoardTilting-OOD"
+
+    @classmethod
+    def edit_scene(cls, spec) -> None:
+        spec.material("whiteboard").rgba = [0.04, 0.04, 0.045, 1.0]

@@ -6,6 +6,7 @@ import importlib
 
 EXPERTS = {
     "BoardTilting": "policies.experts.board_tilting:BoardTiltingExpert",
+    "BoardTilting-OOD": "policies.experts.board_tilting:BoardTiltingExpert",
 }
 
 
@@ -14,4 +15,4 @@ def make_expert(task: str, **kwargs):
     if task not in EXPERTS:
         raise ValueError(f"no scripted expert for task {task!r}; experts exist for {sorted(EXPERTS)}")
     module, _, attr = EXPERTS[task].partition(":")
-    return getattr(importlib.import_module(module), attr)(**kwargs)
+    return getattr(importlib.import_module(module), attr)(task=task, **kwargs)
