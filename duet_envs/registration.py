@@ -10,10 +10,13 @@ import gymnasium as gym
 TASKS: dict[str, str] = {
     "BoardTilting": "duet_envs.tasks.board_tilting:BoardTilting",
     "BoardTilting-OOD": "duet_envs.tasks.board_tilting:BoardTiltingOOD",
+    "TrashCollection": "duet_envs.tasks.trash_collection:TrashCollection",
 }
 # The paper's robot clip lengths (s), kept here so that registration imports no task module; a test
 # checks them against each task's `episode_seconds`.
-CLIP_SECONDS: dict[str, float] = {"BoardTilting": 20.0, "BoardTilting-OOD": 20.0}
+CLIP_SECONDS: dict[str, float] = {
+    "BoardTilting": 20.0, "BoardTilting-OOD": 20.0, "TrashCollection": 30.0,
+}
 ENV_IDS = {name: f"Duet/{name}-v0" for name in TASKS}
 
 

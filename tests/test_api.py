@@ -7,7 +7,7 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import duet_envs
-from duet_envs.env import OBS_MODES
+from duet_envs.env import CONTROL_MODES, OBS_MODES
 from tests.conftest import ALL_IDS, ALL_TASKS
 
 
@@ -15,6 +15,13 @@ from tests.conftest import ALL_IDS, ALL_TASKS
 @pytest.mark.parametrize("obs_mode", OBS_MODES)
 def test_gymnasium_check_env(env_id, obs_mode):
     env = gym.make(env_id, obs_mode=obs_mode, image_size=64)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ALL_IDS)
+def test_gymnasium_check_env_end_effector_mode(env_id):
+    env = gym.make(env_id, control_mode="ee")
     check_env(env.unwrapped, skip_render_check=True)
     env.close()
 
@@ -31,6 +38,13 @@ def test_registered_with_clip_length(env_id):
 def test_pettingzoo_parallel_api(task, obs_mode):
     env = duet_envs.parallel_env(task, obs_mode=obs_mode, image_size=32)
     parallel_api_test(env, num_cycles=20)
+    env.close()
+
+
+@pytest.mark.parametrize("task", ALL_TASKS)
+def test_pettingzoo_parallel_api_end_effector_mode(task):
+    env = duet_envs.parallel_env(task, control_mode="ee")
+    parallel_api_test(env, num_cycles=10)
     env.close()
 
 

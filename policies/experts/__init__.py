@@ -7,6 +7,7 @@ import importlib
 EXPERTS = {
     "BoardTilting": "policies.experts.board_tilting:BoardTiltingExpert",
     "BoardTilting-OOD": "policies.experts.board_tilting:BoardTiltingExpert",
+    "TrashCollection": "policies.experts.trash_collection:TrashCollectionExpert",
 }
 
 

@@ -1,0 +1,161 @@
+"""T1 Trash Collection: Vega1 brings a bin to the table's edge and holds it there while G1 sweeps
+two pieces of trash off the table top into it.
+
+Agents: G1 stands at the table's -x end facing +x; two pieces of crumpled paper lie on the table in
+front of it. Vega1 starts away from the table carrying a light bin in both grippers (by two side
+tabs), drives to the table's -y edge and holds the bin under the edge in front of G1. G1 sweeps its
+open right hand across the table toward -y and the pieces fall off the edge. The paper's focus:
+asymmetric spatial-temporal coordination and time synchronisation: the bin must be there when the
+trash falls.
+
+Clip length: 30 s (300 steps at 10 Hz), the paper's robot clip length for T1.
+
+Milestones (paper, "Detail Evaluation Metrics"), 0.5 points each:
+- `single_item`: at least one piece of trash is in the bin.
+- `both_items`: both pieces are in the bin.
+A piece is in the bin when it rests inside the bin's walls, below its rim, with the bin upright;
+"rests" means it moves with the bin (relative speed below SETTLED_SPEED), so a piece bouncing
+through the bin does not count.
+
+Scene: assets/scenes/trash_collection.xml (table top 0.76 m high, legs inset so that the bin fits
+under the edge; bin inner 0.3 x 0.25 x 0.2 m). Simulation choices: the episode starts with the bin
+already in Vega1's grippers (the paper's Vega1 carries the bag from its start); the bin has tabs
+that the parallel grippers close on, a grasp aid a real basket's handles give; the paper's trash
+bag becomes a rigid open bin.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from duet_envs.ik import ArmIK
+from duet_envs.milestones import Milestone
+from duet_envs.robots.vega1 import VEGA1
+from duet_envs.tasks.base import RootPose, Task, UniformBox, set_free_body, yaw_quat
+
+TABLE_TOP_Z = 0.76
+TABLE_HALF_XY = (0.6, 0.35)
+TRASH = ("trash_0", "trash_1")
+TRASH_HALF = (0.05, 0.035, 0.03)
+BIN_INNER_HALF = (0.14, 0.115)
+BIN_FLOOR_TOP = 0.03      # in the bin frame (m)
+BIN_RIM = 0.23            # in the bin frame (m)
+BIN_TAB_CENTRE = (0.19, 0.0, 0.224)  # +-x tab centres in the bin frame (m)
+BIN_TAB_HALF_THICKNESS = 0.006
+SETTLED_SPEED = 0.2       # m/s relative to the bin
+UPRIGHT_COS = 0.8         # the bin's z axis within ~37 degrees of vertical
+
+# Vega1 holds the bin with both hands: grasp sites in its base frame (m), fingers above and below
+# each tab. The site sits 1 cm behind the tab's centre so that the palm clears the tab.
+VEGA1_HOLD_SITE = (0.45, 0.19, 0.557)
+HOLD_SITE_BEHIND_TAB = 0.01
+
+# Where the bin goes: under the table's -y edge, its far wall 3 cm under the table top.
+BIN_GOAL_XY = (-0.53, -0.455)
+# Nominal poses (world, m and rad) and the reset distributions. All draws come from the env's
+# seeded generator.
+# G1 stands off-centre toward the -y edge: its right hand's sweep (0.13 m left of the pelvis to
+# 0.14 m right of it, fingers down) then ends past the edge. G1's arms are short (0.38 m from
+# shoulder to wrist): a longer sweep at table height leaves the arm's reach.
+G1_NOMINAL = RootPose(-0.75, -0.26, 0.0)
+G1_OFFSET = UniformBox((-0.015, -0.02, -0.04), (0.015, 0.02, 0.04))
+# Vega1's working spot puts the bin at BIN_GOAL_XY; it starts 1.2-1.8 m back and to either side.
+VEGA1_WORK = RootPose(BIN_GOAL_XY[0], BIN_GOAL_XY[1] - (VEGA1_HOLD_SITE[0] + HOLD_SITE_BEHIND_TAB), np.pi / 2)
+VEGA1_START_OFFSET = UniformBox((-0.4, -1.8, -0.35), (0.4, -1.2, 0.35))
+SWEEP_LINE_X = -0.53
+# The trash lies on G1's sweep line (x), one piece behind the other across y, at least
+# TRASH_GAP_Y apart (centre to centre) so that they never overlap.
+TRASH_DX = UniformBox((-0.025, -0.25), (0.025, 0.25))  # dx (m), yaw (rad), per piece
+TRASH_Y_RANGE = (-0.31, -0.205)
+TRASH_GAP_Y = 0.085
+JOINT_NOISE = 0.05  # rad on G1's arm joints around the home posture
+
+
+def bin_upright(task: "TrashCollection", data) -> bool:
+    return bool(data.xmat[task.bin_id][8] > UPRIGHT_COS)
+
+
+def trash_in_bin(task: "TrashCollection", data) -> int:
+    """How many pieces rest inside the upright bin."""
+    if not bin_upright(task, data):
+        return 0
+    origin = data.xpos[task.bin_id]
+    rot = data.xmat[task.bin_id].reshape(3, 3)
+    bin_vel = data.qvel[task.bin_dof:task.bin_dof + 3]
+    count = 0
+    for body, dof in zip(task.trash_ids, task.trash_dofs):
+        x, y, z = rot.T @ (data.xpos[body] - origin)
+        inside = abs(x) < BIN_INNER_HALF[0] and abs(y) < BIN_INNER_HALF[1] and BIN_FLOOR_TOP < z < BIN_RIM
+        if inside and np.linalg.norm(data.qvel[dof:dof + 3] - bin_vel) < SETTLED_SPEED:
+            count += 1
+    return count
+
+
+def single_item(task: "TrashCollection", data) -> bool:
+    return trash_in_bin(task, data) >= 1
+
+
+def both_items(task: "TrashCollection", data) -> bool:
+    return trash_in_bin(task, data) == len(TRASH)
+
+
+class TrashCollection(Task):
+    name = "TrashCollection"
+    scene_file = "scenes/trash_collection.xml"
+    episode_seconds = 30.0
+    milestones = (
+        Milestone("single_item", single_item, 0.5, "one piece of trash in the bin"),
+        Milestone("both_items", both_items, 0.5, "both pieces of trash in the bin"),
+    )
+    object_names = TRASH + ("bin",)
+
+    def __init__(self, model):
+        super().__init__(model)
+        self.bin_id = model.body("bin").id
+        self.bin_dof = int(model.jnt_dofadr[model.body("bin").jntadr[0]])
+        self.trash_ids = [model.body(n).id for n in TRASH]
+        self.trash_dofs = [int(model.jnt_dofadr[model.body(n).jntadr[0]]) for n in TRASH]
+        # Vega1's holding posture, solved once: both grasp sites on the tabs, fingers level.
+        ik = ArmIK(VEGA1, frozen=tuple(j for j in VEGA1.joints if j not in VEGA1.arm_joints))
+        ik.reset(VEGA1.home_qpos())
+        x, y, z = VEGA1_HOLD_SITE
+        level = np.diag([1.0, -1.0, -1.0])  # approach forward, fingers opening vertically
+        ik.set_target(0, np.array([x, y, z]), level)
+        ik.set_target(1, np.array([x, -y, z]), level)
+        for _ in range(60):
+            q = ik.solve(0.1, iterations=2)
+        self.vega1_hold_qpos = q
+
+    def initialize_episode(self, env, rng: np.random.Generator) -> None:
+        model, data = env.model, env.data
+        gx, gy, gyaw = G1_OFFSET.sample(rng)
+        env.place_robot("g1", RootPose(G1_NOMINAL.x + gx, G1_NOMINAL.y + gy, G1_NOMINAL.yaw + gyaw))
+        g1 = env.robots["g1"].robot
+        env.set_robot_joints("g1", g1.home_qpos() + rng.uniform(-JOINT_NOISE, JOINT_NOISE, g1.n_joints) * g1.arm_mask())
+
+        vx, vy, vyaw = VEGA1_START_OFFSET.sample(rng)
+        start = RootPose(VEGA1_WORK.x + vx, VEGA1_WORK.y + vy, VEGA1_WORK.yaw + vyaw)
+        env.place_robot("vega1", start)
+        env.set_robot_joints("vega1", self.vega1_hold_qpos, grasp=np.ones(2))
+        h = env.robots["vega1"]
+        # Fingers resting on the tab faces; the closed command then squeezes at the force limit.
+        data.qpos[h.finger_qpos.ravel()] = BIN_TAB_HALF_THICKNESS
+        mujoco.mj_kinematics(model, data)
+        sites = data.site_xpos[h.grasp_sites]
+        forward = np.array([np.cos(start.yaw), np.sin(start.yaw), 0.0])
+        bin_yaw = start.yaw - np.pi / 2
+        centre = sites.mean(axis=0) + forward * HOLD_SITE_BEHIND_TAB - np.array([0, 0, BIN_TAB_CENTRE[2]])
+        set_free_body(model, data, "bin", centre, yaw_quat(bin_yaw))
+
+        lo, hi = TRASH_Y_RANGE
+        near = rng.uniform(lo, hi - TRASH_GAP_Y)      # the piece nearer the -y edge
+        far = rng.uniform(near + TRASH_GAP_Y, hi)
+        ys = (near, far) if rng.random() < 0.5 else (far, near)
+        for name, y in zip(TRASH, ys):
+            dx, yaw = TRASH_DX.sample(rng)
+            pos = np.array([SWEEP_LINE_X + dx, y, TABLE_TOP_Z + TRASH_HALF[2]])
+            set_free_body(model, data, name, pos, yaw_quat(yaw))
+
+    def diagnostics(self, data) -> dict:
+        return {"items_in_bin": trash_in_bin(self, data), "bin_upright": bin_upright(self, data)}
