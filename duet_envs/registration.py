@@ -11,11 +11,15 @@ TASKS: dict[str, str] = {
     "BoardTilting": "duet_envs.tasks.board_tilting:BoardTilting",
     "BoardTilting-OOD": "duet_envs.tasks.board_tilting:BoardTiltingOOD",
     "TrashCollection": "duet_envs.tasks.trash_collection:TrashCollection",
+    "BoxOrganization": "duet_envs.tasks.box_organization:BoxOrganization",
+    "BoxOrganization-OOD": "duet_envs.tasks.box_organization:BoxOrganizationOOD",
+    "DollPassing": "duet_envs.tasks.doll_passing:DollPassing",
 }
 # The paper's robot clip lengths (s), kept here so that registration imports no task module; a test
 # checks them against each task's `episode_seconds`.
 CLIP_SECONDS: dict[str, float] = {
     "BoardTilting": 20.0, "BoardTilting-OOD": 20.0, "TrashCollection": 30.0,
+    "BoxOrganization": 60.0, "BoxOrganization-OOD": 60.0, "DollPassing": 30.0,
 }
 ENV_IDS = {name: f"Duet/{name}-v0" for name in TASKS}
 

@@ -57,7 +57,8 @@ def test_out_of_range_targets_are_clipped_to_joint_limits(env):
     assert np.all(low < high)
 
 
-def test_physics_instability_truncates_with_flag(env):
+def test_physics_instability_truncates_with_flag(env, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs the warning to MUJOCO_LOG.TXT in the working dir
     env.reset(seed=0)
     env.data.qvel[:] = 1e12  # an exploded state
     obs, reward, terminated, truncated, info = env.step(hold_action(env))

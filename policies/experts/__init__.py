@@ -8,6 +8,9 @@ EXPERTS = {
     "BoardTilting": "policies.experts.board_tilting:BoardTiltingExpert",
     "BoardTilting-OOD": "policies.experts.board_tilting:BoardTiltingExpert",
     "TrashCollection": "policies.experts.trash_collection:TrashCollectionExpert",
+    "BoxOrganization": "policies.experts.box_organization:BoxOrganizationExpert",
+    "BoxOrganization-OOD": "policies.experts.box_organization:BoxOrganizationExpert",
+    "DollPassing": "policies.experts.doll_passing:DollPassingExpert",
 }
 
 

@@ -1,0 +1,213 @@
+"""T2 Box Organization: G1 clears a workspace region; Vega1 brings a box and sets it down there.
+
+Agents: G1 stands at the table's -x side, Vega1 starts beside a low stand off the table's -y side,
+facing -x. G1 sweeps its object (a white box with a black band) sideways out of a taped workspace
+region on the table while Vega1 picks the box off the stand with both grippers, carries it over
+and sets it down at its perception boundary: against the region's -x edge (the boundary line), a
+little past it. G1 then nudges the box back inside. The paper's focus: collaborative vision and
+long-horizon execution.
+
+Clip length: 60 s (600 steps at 10 Hz), the paper's robot clip length for T2.
+
+Milestones (paper, "Detail Evaluation Metrics"), 0.5 points each:
+- `clear_and_secure`: G1's object lies on the table entirely outside the workspace region, and
+  Vega1 holds the box: at least one of its hands pinches it (both finger pads touching) and the
+  box is lifted off its stand (not touching it, its lowest point above the stand's top).
+- `in_bound_placement`: the box rests on the table (touching the table top, slower than
+  SETTLED_SPEED), entirely inside the workspace region (every corner of every box geom, tabs
+  included), and Vega1 has let go (no Vega1 geom touches it). Whoever put it there, a recovery by
+  G1 counts.
+"Entirely outside" means every corner of the object lies beyond one edge of the region.
+
+Variant `Duet/BoxOrganization-OOD-v0` (the paper's generalisation test): the box is a black foam
+box, 0.35 kg instead of 0.7 kg (its shell 0.25 kg instead of 0.6 kg), sliding friction 1.2
+instead of 0.8; G1's object is green and black, 0.35 kg instead of 0.25 kg, sliding friction 1.1
+instead of 0.8. Scene layout and milestones are unchanged.
+
+Scene: assets/scenes/box_organization.xml (table top 0.76 m high, x -0.31 .. 0.25,
+y -0.45 .. 0.45; workspace region x -0.10 .. 0.20, y -0.18 .. 0.18, outlined in tape; box
+0.16 x 0.24 x 0.12 m on a stand whose top is 0.60 m high; object 0.06 x 0.06 x 0.08 m).
+Simulation choices:
+- The box carries two handle tabs on the face toward Vega1 (4.5 cm deep, 4 cm wide, 2 cm thick,
+  8 cm above its bottom). Vega1's grippers close on them with a finger above and a finger below,
+  the way Board Tilting grips the board's overhanging end. Tabs on that face (rather than on the
+  box's sides) let Vega1 set the box down 0.1 m farther from its base, at the line, with its
+  chassis only just under the table; at 8 cm up they keep the grippers' palms (10 cm tall) clear of
+  the table when the box stands on it. They are 2 cm thick so that the fingers, position-servoed
+  toward touching pads, squeeze with their full 25 N (a 1.2 cm tab gets 15 N): the grip holds the
+  box's weight and its pitching torque of about 0.65 N m (its centre of mass is 0.1 m beyond the
+  tabs).
+- The stand's top is 2 cm longer and 4 cm narrower than the box's bottom, so that no edges of
+  the two faces coincide (a degenerate box-box contact: the box would jump).
+- G1's hands push: the sweep uses the side of one palm, the nudge the closed fingertips of both
+  hands, one either side of the box's centre so that it does not turn.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from duet_envs.contacts import body_geoms, hand_holds, touching
+from duet_envs.milestones import Milestone
+from duet_envs.robots import ROBOTS
+from duet_envs.tasks.base import RootPose, Task, UniformBox, set_free_body, yaw_quat
+
+TABLE_TOP_Z = 0.76
+TABLE_CENTER_XY = (-0.03, 0.0)
+TABLE_HALF_XY = (0.28, 0.45)
+# The workspace region on the table (world x, y, m): low and high corners. Its -x edge is the
+# boundary line.
+REGION_LOW = (-0.10, -0.18)
+REGION_HIGH = (0.20, 0.18)
+BOX_HALF = (0.08, 0.12, 0.06)
+# The handle tabs in the box's frame (m): centres and half-sizes (depth along x, width, thickness).
+TAB_CENTERS = ((0.1025, 0.07, 0.02), (0.1025, -0.07, 0.02))
+TAB_HALF = (0.0225, 0.02, 0.01)
+OBJECT_HALF = (0.03, 0.03, 0.04)
+STAND_TOP_Z = 0.60
+SETTLED_SPEED = 0.05  # m/s: the box counts as placed once it rests, not while it slides
+LIFT_CLEARANCE = 0.02  # m: the box's lowest point above the stand's top when lifted off it
+
+# Nominal poses (world, m and rad) and the reset distributions around them. All draws come from
+# the env's generator.
+# The stand sits off the table's -y side, close enough for Vega1 to carry the box over in a few
+# seconds, far enough (20 cm) that the box on it clears the table.
+STAND_NOMINAL_XY = (0.10, -0.78)
+STAND_OFFSET = UniformBox((-0.04, -0.04), (0.04, 0.04))
+# The box on the stand's top: dx, dy (m), dyaw (rad). |dx| stays under 1 cm (the stand's top is
+# 1 cm longer at each end) so that the box's +x and -x edges never coincide with the stand's.
+BOX_ON_STAND_OFFSET = UniformBox((-0.008, -0.015, -0.08), (0.008, 0.015, 0.08))
+# G1's object: x, y (m, world) and yaw (rad), inside the workspace region near its -x edge (within
+# G1's reach) and away from its y edges, so that clearing it takes a sweep of 0.2 m or more.
+OBJECT_POSE = UniformBox((-0.05, -0.06, -0.25), (-0.01, 0.06, 0.25))
+G1_NOMINAL = RootPose(-0.38, 0.0, 0.0)
+G1_OFFSET = UniformBox((-0.02, -0.03, -0.05), (0.02, 0.03, 0.05))
+# Vega1 starts facing the stand from +x, 0.7-0.9 m from its centre (its hands 0.15-0.35 m short of
+# the box's tabs): dx, dy (m) from the stand's centre, and yaw (rad).
+VEGA1_START_FROM_STAND = UniformBox((0.70, -0.10, np.pi - 0.15), (0.90, 0.10, np.pi + 0.15))
+JOINT_NOISE = 0.05  # rad, uniform, on each arm joint around the home posture
+
+
+def box_corners(model, data, geom: int) -> np.ndarray:
+    """The eight corners (m, world) of box geom `geom`, (8, 3)."""
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    rot = data.geom_xmat[geom].reshape(3, 3)
+    return data.geom_xpos[geom] + (signs * model.geom_size[geom]) @ rot.T
+
+
+def _corners_of(task: "BoxOrganization", data, geoms) -> np.ndarray:
+    return np.concatenate([box_corners(task.model, data, g) for g in geoms])
+
+
+def object_cleared(task: "BoxOrganization", data) -> bool:
+    """G1's object is on the table top and every corner of it lies beyond one edge of the region."""
+    x, y, z = data.xpos[task.object_id]
+    on_table = (abs(x - TABLE_CENTER_XY[0]) < TABLE_HALF_XY[0] and abs(y - TABLE_CENTER_XY[1]) < TABLE_HALF_XY[1]
+                and z > TABLE_TOP_Z)
+    c = _corners_of(task, data, task.object_geoms)
+    beyond = (np.all(c[:, 0] < REGION_LOW[0]) or np.all(c[:, 0] > REGION_HIGH[0])
+              or np.all(c[:, 1] < REGION_LOW[1]) or np.all(c[:, 1] > REGION_HIGH[1]))
+    return bool(on_table and beyond)
+
+
+def vega1_holds_box(task: "BoxOrganization", data) -> bool:
+    """A Vega1 hand pinches the box, and the box is off its stand, its lowest point LIFT_CLEARANCE
+    above the stand's top."""
+    held = any(hand_holds(data, pads, task.box_geom_set) for pads in task.vega1_pads)
+    lowest = _corners_of(task, data, task.box_geoms)[:, 2].min()
+    lifted = lowest > STAND_TOP_Z + LIFT_CLEARANCE and not touching(data, task.box_geom_set, task.stand_geoms)
+    return bool(held and lifted)
+
+
+def box_inside_region(task: "BoxOrganization", data) -> bool:
+    """Every corner of every box geom (tabs included) lies inside the region's footprint."""
+    c = _corners_of(task, data, task.box_geoms)
+    return bool(np.all(c[:, 0] > REGION_LOW[0]) and np.all(c[:, 0] < REGION_HIGH[0])
+                and np.all(c[:, 1] > REGION_LOW[1]) and np.all(c[:, 1] < REGION_HIGH[1]))
+
+
+def clear_and_secure(task: "BoxOrganization", data) -> bool:
+    return object_cleared(task, data) and vega1_holds_box(task, data)
+
+
+def in_bound_placement(task: "BoxOrganization", data) -> bool:
+    dof = task.box_dof
+    settled = np.linalg.norm(data.qvel[dof:dof + 3]) < SETTLED_SPEED
+    on_table = touching(data, task.box_geom_set, {task.table_top})
+    released = not touching(data, task.box_geom_set, task.vega1_geoms)
+    return bool(on_table and settled and released and box_inside_region(task, data))
+
+
+class BoxOrganization(Task):
+    name = "BoxOrganization"
+    scene_file = "scenes/box_organization.xml"
+    episode_seconds = 60.0
+    milestones = (
+        Milestone("clear_and_secure", clear_and_secure, 0.5,
+                  "G1's object out of the workspace region and the box held up by Vega1"),
+        Milestone("in_bound_placement", in_bound_placement, 0.5,
+                  "the box resting on the table entirely inside the region, released by Vega1"),
+    )
+    object_names = ("box", "object", "stand")
+
+    def __init__(self, model):
+        super().__init__(model)
+        self.box_id = model.body("box").id
+        self.object_id = model.body("object").id
+        self.box_dof = int(model.jnt_dofadr[model.body("box").jntadr[0]])
+        self.box_geom_set = body_geoms(model, self.box_id)
+        self.box_geoms = sorted(self.box_geom_set)
+        # The object's collision geom only: its black band is a slightly larger visual shell.
+        self.object_geoms = [model.geom("object").id]
+        self.stand_geoms = body_geoms(model, model.body("stand").id)
+        self.stand_mocap = int(model.body_mocapid[model.body("stand").id])
+        self.table_top = model.geom("table_top").id
+        vega1_bodies = [b for b in range(model.nbody) if model.body(b).name.startswith("vega1/")]
+        self.vega1_geoms = body_geoms(model, vega1_bodies)
+        self.vega1_pads = tuple(tuple(int(model.body(f"vega1/{f}").geomadr[0]) for f in pair)
+                                for pair in ROBOTS["vega1"].finger_joints)
+
+    def initialize_episode(self, env, rng: np.random.Generator) -> None:
+        model, data = env.model, env.data
+        stand_xy = np.array(STAND_NOMINAL_XY) + STAND_OFFSET.sample(rng)
+        data.mocap_pos[self.stand_mocap] = [*stand_xy, 0.0]
+        dx, dy, dyaw = BOX_ON_STAND_OFFSET.sample(rng)
+        box_pos = np.array([stand_xy[0] + dx, stand_xy[1] + dy, STAND_TOP_Z + BOX_HALF[2]])
+        set_free_body(model, data, "box", box_pos, yaw_quat(dyaw))
+        ox, oy, oyaw = OBJECT_POSE.sample(rng)
+        set_free_body(model, data, "object", np.array([ox, oy, TABLE_TOP_Z + OBJECT_HALF[2]]), yaw_quat(oyaw))
+
+        gx, gy, gyaw = G1_OFFSET.sample(rng)
+        env.place_robot("g1", RootPose(G1_NOMINAL.x + gx, G1_NOMINAL.y + gy, G1_NOMINAL.yaw + gyaw))
+        vx, vy, vyaw = VEGA1_START_FROM_STAND.sample(rng)
+        env.place_robot("vega1", RootPose(stand_xy[0] + vx, stand_xy[1] + vy, vyaw))
+        for name, handles in env.robots.items():
+            home = handles.robot.home_qpos()
+            noise = rng.uniform(-JOINT_NOISE, JOINT_NOISE, size=home.shape)
+            env.set_robot_joints(name, home + noise * handles.robot.arm_mask())
+
+    def diagnostics(self, data) -> dict:
+        lowest_x = _corners_of(self, data, self.box_geoms)[:, 0].min()
+        return {"object_cleared": object_cleared(self, data),
+                "box_held": vega1_holds_box(self, data),
+                "box_inside_region": box_inside_region(self, data),
+                "box_past_boundary_m": float(REGION_LOW[0] - lowest_x)}
+
+
+class BoxOrganizationOOD(BoxOrganization):
+    """The paper's out-of-distribution T2: a black foam box and a green-and-black object.
+
+    Foam box: shell 0.25 kg (0.35 kg with its tabs, against 0.7 kg), sliding friction 1.2 (against
+    0.8). Object: 0.35 kg (against 0.25 kg), sliding friction 1.1 (against 0.8)."""
+
+    name = "BoxOrganization-OOD"
+
+    @classmethod
+    def edit_scene(cls, spec) -> None:
+        spec.material("cardboard").rgba = [0.04, 0.04, 0.045, 1.0]
+        spec.material("object_light").rgba = [0.15, 0.65, 0.25, 1.0]
+        spec.geom("box").mass = 0.25
+        for name in ("box", "box_tab_left", "box_tab_right"):
+            spec.geom(name).friction = [1.2, 0.005, 0.0001]
+        spec.geom("object").mass = 0.35
+        spec.geom("object").friction = [1.1, 0.005, 0.0001]

@@ -1,0 +1,152 @@
+"""Doll Passing's milestone predicates on constructed states, reset ranges, rest, and the expert."""
+
+import mujoco
+import numpy as np
+import pytest
+
+import duet_envs
+from duet_envs import milestones as ms
+from duet_envs.policy import resolve_policy
+from duet_envs.tasks import doll_passing as dp
+from duet_envs.tasks.base import set_free_body
+from tests.conftest import hold_action
+
+NOTHING = {"initial_grasp": False, "successful_handover": False}
+# The doll's axes in a grasp site's frame (x approach, y side, z closing): its thickness (x) along
+# the closing axis, its width (y) against the approach, as both robots grasp it.
+DOLL_IN_SITE = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
+
+
+@pytest.fixture
+def env():
+    e = duet_envs.make("DollPassing")
+    e.reset(seed=0)
+    yield e
+    e.close()
+
+
+def _score(env):
+    env.task.update(env.data)
+    return env.task.predicates(env.data)
+
+
+def _put_in_hand(env, robot: str, hand: int = 0, pads: int = 2):
+    """Place the doll between `robot`'s finger pads as they are, and close `pads` of them on it."""
+    h = env.robots[robot]
+    site = env.data.site(h.grasp_sites[hand])
+    rot = site.xmat.reshape(3, 3) @ DOLL_IN_SITE
+    pos = site.xpos - rot @ np.array([0.0, 0.01, 0.0])
+    set_free_body(env.model, env.data, "doll", pos, _quat(rot))
+    for finger in h.finger_qpos[hand][:pads]:
+        env.data.qpos[finger] = dp.TORSO_HALF[0] - 5e-4  # 0.5 mm into the torso's face
+    mujoco.mj_forward(env.model, env.data)
+
+
+def _quat(rot):
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, rot.ravel())
+    return q
+
+
+def test_doll_on_its_stand_scores_nothing(env):
+    assert _score(env) == NOTHING
+    assert env.data.body("doll").xpos[2] == pytest.approx(dp.DOLL_REST_Z, abs=1e-9)
+
+
+def test_doll_held_by_vega1_off_the_stand_is_the_initial_grasp(env):
+    _put_in_hand(env, "vega1")
+    assert _score(env) == {"initial_grasp": True, "successful_handover": False}
+
+
+def test_one_pad_touching_is_no_grasp(env):
+    _put_in_hand(env, "vega1", pads=1)
+    assert _score(env) == NOTHING
+
+
+def test_doll_held_by_g1_with_vega1_away_is_the_handover(env):
+    _put_in_hand(env, "g1")
+    assert env.data.body("doll").xpos[2] > dp.HELD_MIN_Z
+    assert _score(env) == {"initial_grasp": False, "successful_handover": True}
+
+
+def test_doll_on_the_floor_scores_no_handover(env):
+    set_free_body(env.model, env.data, "doll", np.array([0.3, 0.6, dp.TORSO_HALF[0]]),
+                  np.array([np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]))  # lying on its back
+    mujoco.mj_forward(env.model, env.data)
+    assert _score(env) == NOTHING
+    # Held by G1 but pressed down onto the floor (G1's pelvis lowered): still no handover.
+    g1 = env.robots["g1"]
+    env.data.mocap_pos[g1.mocap, 2] -= env.data.site(g1.grasp_sites[0]).xpos[2] - 0.035
+    mujoco.mj_forward(env.model, env.data)
+    _put_in_hand(env, "g1")
+    assert env.task.predicates(env.data)["successful_handover"] is False
+
+
+@pytest.mark.parametrize("achieved, points, success", [
+    (NOTHING, 0.0, False),
+    ({"initial_grasp": True, "successful_handover": False}, 0.5, False),
+    ({"initial_grasp": True, "successful_handover": True}, 1.0, True),
+])
+def test_points_follow_from_milestones(achieved, points, success):
+    assert ms.points(dp.DollPassing.milestones, achieved) == points
+    assert ms.is_success(dp.DollPassing.milestones, achieved) is success
+
+
+def _yaw(rot):
+    return float(np.arctan2(rot[1, 0], rot[0, 0]))
+
+
+def _within(value, nominal, box, index):
+    return nominal + box.low[index] - 1e-9 <= value <= nominal + box.high[index] + 1e-9
+
+
+def test_reset_draws_within_the_named_ranges():
+    env = duet_envs.make("DollPassing")
+    for seed in range(5):
+        obs, _ = env.reset(seed=seed)
+        stand = env.data.mocap_pos[env.task.stand_mocap]
+        assert all(_within(stand[i], dp.STAND_NOMINAL_XY[i], dp.STAND_OFFSET, i) for i in range(2))
+        doll = env.data.body("doll")
+        assert all(_within(doll.xpos[i], stand[i] + dp.DOLL_ON_STAND[i], dp.DOLL_OFFSET, i) for i in range(2))
+        assert _within(_yaw(doll.xmat.reshape(3, 3)), dp.DOLL_NOMINAL_YAW, dp.DOLL_OFFSET, 2)
+        assert doll.xpos[2] == pytest.approx(dp.DOLL_REST_Z, abs=1e-9)
+        base = obs["vega1_base"]
+        start = (dp.VEGA1_START.x, dp.VEGA1_START.y, dp.VEGA1_START.yaw)
+        assert all(_within(base[i], start[i], dp.VEGA1_START_OFFSET, i) for i in range(3))
+        g1_pos, g1_rot = env.root_pose("g1")
+        nominal = (dp.G1_NOMINAL.x, dp.G1_NOMINAL.y, dp.G1_NOMINAL.yaw)
+        assert all(_within(v, nominal[i], dp.G1_OFFSET, i) for i, v in enumerate((*g1_pos[:2], _yaw(g1_rot))))
+    env.close()
+
+
+def test_objects_at_rest_stay_at_rest():
+    env = duet_envs.make("DollPassing")
+    for seed in range(3):
+        env.reset(seed=seed)
+        start = {n: env.data.body(n).xpos.copy() for n in dp.DOLL_PARTS}
+        action = hold_action(env)
+        for _ in range(50):  # 5 s
+            env.step(action)
+        for name, pos in start.items():
+            moved = np.linalg.norm(env.data.body(name).xpos - pos)
+            assert moved < 1e-3, f"{name} drifted {moved * 1000:.2f} mm at rest (seed {seed})"
+    env.close()
+
+
+def test_expert_lifts_the_doll_and_hands_it_over():
+    env = duet_envs.make("DollPassing")
+    expert = resolve_policy("expert", "DollPassing")
+    obs, info = env.reset(seed=3)
+    expert.reset(env=env, seed=3)
+    first = None
+    for step in range(190):
+        obs, reward, terminated, truncated, info = env.step(expert(obs))
+        if first is None and info["milestones"]["initial_grasp"]:
+            first = step
+        if info["milestones"]["successful_handover"]:
+            break
+    assert first is not None and first < 100, info
+    assert info["milestones"] == {"initial_grasp": True, "successful_handover": True}, info
+    # Latched: Vega1 has let go, and its grasp still counts.
+    assert not info["vega1_holds_doll"] and info["g1_holds_doll"] and info["points"] == 1.0
+    env.close()
