@@ -12,6 +12,20 @@ def body_geoms(model: mujoco.MjModel, body_ids) -> set[int]:
     return {g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in wanted}
 
 
+def robot_geoms(model: mujoco.MjModel, robot: str) -> set[int]:
+    """Every geom of one robot (its bodies carry the prefix "<robot>/")."""
+    prefix = f"{robot}/"
+    return {g for g in range(model.ngeom) if model.body(int(model.geom_bodyid[g])).name.startswith(prefix)}
+
+
+def finger_pad_geoms(model: mujoco.MjModel, robot: str) -> tuple[tuple[int, int], ...]:
+    """Per hand of `robot`, the pad geoms of its two fingers (each finger body's only geom)."""
+    from duet_envs.robots import ROBOTS
+
+    return tuple(tuple(int(model.body(f"{robot}/{finger}").geomadr[0]) for finger in pair)
+                 for pair in ROBOTS[robot].finger_joints)
+
+
 def touching(data: mujoco.MjData, geoms_a: set[int], geoms_b: set[int]) -> bool:
     """Whether any geom of `geoms_a` is in contact with any geom of `geoms_b`."""
     for i in range(data.ncon):

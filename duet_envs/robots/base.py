@@ -123,6 +123,17 @@ class GripperSpec:
     pad_width: float = 0.024
     pad_thickness: float = 0.012
     friction: float = 1.5
+    palm_depth: float = 0.02  # half-length of the palm box along the approach (m)
+
+    @property
+    def palm_half(self) -> tuple[float, float, float]:
+        """Half-sizes of the palm box (m) along (approach, side, closing)."""
+        return (self.palm_depth, 1.2 * self.pad_width, self.q_open + self.pad_thickness)
+
+    @property
+    def site_ahead_of_palm(self) -> float:
+        """Distance (m) along the approach from the palm's centre to the grasp site (the pads' centre)."""
+        return self.palm_depth + self.finger_length / 2
 
     def joint_target(self, grasp: np.ndarray) -> np.ndarray:
         g = np.clip(grasp, 0.0, 1.0)
@@ -144,7 +155,7 @@ def add_parallel_gripper(body: mujoco.MjsBody, prefix: str, gripper: GripperSpec
     approach = np.asarray(approach, float)
     closing = np.asarray(closing, float)
     side = np.cross(closing, approach)  # right-handed (approach, side, closing)
-    palm_half = [0.02, gripper.pad_width * 1.2, gripper.q_open + gripper.pad_thickness]
+    palm_half = list(gripper.palm_half)
     # Palm box axes: approach, side, closing.
     rot = np.stack([approach, side, closing], axis=1)
     quat = np.zeros(4)
@@ -153,7 +164,7 @@ def add_parallel_gripper(body: mujoco.MjsBody, prefix: str, gripper: GripperSpec
                          quat=list(quat), mass=0.15, rgba=list(rgba))
     palm.contype, palm.conaffinity = CONTACT_BIT, CONTACT_BIT
     joints = []
-    finger_centre = origin + approach * (0.02 + gripper.finger_length / 2)
+    finger_centre = origin + approach * gripper.site_ahead_of_palm
     for sign, tag in ((1.0, "a"), (-1.0, "b")):
         finger = body.add_body(name=f"{prefix}finger_{tag}", pos=list(finger_centre), quat=list(quat))
         finger.gravcomp = 1.0

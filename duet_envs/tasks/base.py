@@ -91,6 +91,23 @@ class Task(abc.ABC):
         return int(round(self.episode_seconds * CONTROL_HZ))
 
 
+def free_dof(model: mujoco.MjModel, body: str) -> int:
+    """Address in qvel of a free-jointed body's 6 velocities (linear first, world frame)."""
+    return int(model.jnt_dofadr[model.body(body).jntadr[0]])
+
+
+def perturbed(pose: RootPose, offset: UniformBox, rng: np.random.Generator) -> RootPose:
+    """`pose` moved by one draw (dx, dy, dyaw) of `offset`."""
+    dx, dy, dyaw = offset.sample(rng)
+    return RootPose(pose.x + dx, pose.y + dy, pose.yaw + dyaw)
+
+
+def home_with_arm_noise(robot, rng: np.random.Generator, noise: float) -> np.ndarray:
+    """A robot's home posture with uniform noise of +-`noise` rad on each arm joint."""
+    home = robot.home_qpos()
+    return home + rng.uniform(-noise, noise, size=home.shape) * robot.arm_mask()
+
+
 def set_free_body(model: mujoco.MjModel, data: mujoco.MjData, body: str,
                   pos: np.ndarray, quat: np.ndarray) -> None:
     """Place a free-jointed body at `pos` (m, world) with orientation `quat` (w, x, y, z), at rest."""

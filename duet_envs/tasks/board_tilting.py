@@ -29,7 +29,8 @@ from __future__ import annotations
 import numpy as np
 
 from duet_envs.milestones import Milestone
-from duet_envs.tasks.base import RootPose, Task, UniformBox, set_free_body, yaw_quat
+from duet_envs.tasks.base import (RootPose, Task, UniformBox, free_dof, home_with_arm_noise, perturbed,
+                                  set_free_body, yaw_quat)
 
 TABLE_TOP_Z = 0.76
 TABLE_HALF_XY = (0.6, 0.35)
@@ -104,7 +105,7 @@ class BoardTilting(Task):
         super().__init__(model)
         self.board_id = model.body("board").id
         self.item_ids = [model.body(n).id for n in ITEMS]
-        self.item_dofs = [int(model.jnt_dofadr[model.body(n).jntadr[0]]) for n in ITEMS]
+        self.item_dofs = [free_dof(model, n) for n in ITEMS]
         self.bin_mocap = int(model.body_mocapid[model.body("container").id])
         self.board_stayed_on_table = True
 
@@ -127,14 +128,10 @@ class BoardTilting(Task):
         bx, by = BIN_OFFSET.sample(rng)
         data.mocap_pos[self.bin_mocap] = [BIN_NOMINAL_XY[0] + bx, BIN_NOMINAL_XY[1] + by, 0.0]
 
-        gx, gy, gyaw = G1_OFFSET.sample(rng)
-        env.place_robot("g1", RootPose(G1_NOMINAL.x + gx, G1_NOMINAL.y + gy, G1_NOMINAL.yaw + gyaw))
-        vx, vy, vyaw = VEGA1_START_OFFSET.sample(rng)
-        env.place_robot("vega1", RootPose(VEGA1_WORK.x + vx, VEGA1_WORK.y + vy, VEGA1_WORK.yaw + vyaw))
+        env.place_robot("g1", perturbed(G1_NOMINAL, G1_OFFSET, rng))
+        env.place_robot("vega1", perturbed(VEGA1_WORK, VEGA1_START_OFFSET, rng))
         for name, handles in env.robots.items():
-            home = handles.robot.home_qpos()
-            noise = rng.uniform(-JOINT_NOISE, JOINT_NOISE, size=home.shape)
-            env.set_robot_joints(name, home + noise * handles.robot.arm_mask())
+            env.set_robot_joints(name, home_with_arm_noise(handles.robot, rng, JOINT_NOISE))
         self.board_stayed_on_table = True
 
     def update(self, data) -> None:

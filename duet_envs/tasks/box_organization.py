@@ -47,10 +47,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from duet_envs.contacts import body_geoms, hand_holds, touching
+from duet_envs.contacts import body_geoms, finger_pad_geoms, hand_holds, robot_geoms, touching
 from duet_envs.milestones import Milestone
-from duet_envs.robots import ROBOTS
-from duet_envs.tasks.base import RootPose, Task, UniformBox, set_free_body, yaw_quat
+from duet_envs.tasks.base import (RootPose, Task, UniformBox, free_dof, home_with_arm_noise, perturbed,
+                                  set_free_body, yaw_quat)
 
 TABLE_TOP_Z = 0.76
 TABLE_CENTER_XY = (-0.03, 0.0)
@@ -154,7 +154,7 @@ class BoxOrganization(Task):
         super().__init__(model)
         self.box_id = model.body("box").id
         self.object_id = model.body("object").id
-        self.box_dof = int(model.jnt_dofadr[model.body("box").jntadr[0]])
+        self.box_dof = free_dof(model, "box")
         self.box_geom_set = body_geoms(model, self.box_id)
         self.box_geoms = sorted(self.box_geom_set)
         # The object's collision geom only: its black band is a slightly larger visual shell.
@@ -162,10 +162,8 @@ class BoxOrganization(Task):
         self.stand_geoms = body_geoms(model, model.body("stand").id)
         self.stand_mocap = int(model.body_mocapid[model.body("stand").id])
         self.table_top = model.geom("table_top").id
-        vega1_bodies = [b for b in range(model.nbody) if model.body(b).name.startswith("vega1/")]
-        self.vega1_geoms = body_geoms(model, vega1_bodies)
-        self.vega1_pads = tuple(tuple(int(model.body(f"vega1/{f}").geomadr[0]) for f in pair)
-                                for pair in ROBOTS["vega1"].finger_joints)
+        self.vega1_geoms = robot_geoms(model, "vega1")
+        self.vega1_pads = finger_pad_geoms(model, "vega1")
 
     def initialize_episode(self, env, rng: np.random.Generator) -> None:
         model, data = env.model, env.data
@@ -177,14 +175,10 @@ class BoxOrganization(Task):
         ox, oy, oyaw = OBJECT_POSE.sample(rng)
         set_free_body(model, data, "object", np.array([ox, oy, TABLE_TOP_Z + OBJECT_HALF[2]]), yaw_quat(oyaw))
 
-        gx, gy, gyaw = G1_OFFSET.sample(rng)
-        env.place_robot("g1", RootPose(G1_NOMINAL.x + gx, G1_NOMINAL.y + gy, G1_NOMINAL.yaw + gyaw))
-        vx, vy, vyaw = VEGA1_START_FROM_STAND.sample(rng)
-        env.place_robot("vega1", RootPose(stand_xy[0] + vx, stand_xy[1] + vy, vyaw))
+        env.place_robot("g1", perturbed(G1_NOMINAL, G1_OFFSET, rng))
+        env.place_robot("vega1", perturbed(RootPose(*stand_xy, 0.0), VEGA1_START_FROM_STAND, rng))
         for name, handles in env.robots.items():
-            home = handles.robot.home_qpos()
-            noise = rng.uniform(-JOINT_NOISE, JOINT_NOISE, size=home.shape)
-            env.set_robot_joints(name, home + noise * handles.robot.arm_mask())
+            env.set_robot_joints(name, home_with_arm_noise(handles.robot, rng, JOINT_NOISE))
 
     def diagnostics(self, data) -> dict:
         lowest_x = _corners_of(self, data, self.box_geoms)[:, 0].min()

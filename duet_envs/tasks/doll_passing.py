@@ -36,10 +36,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from duet_envs.contacts import body_geoms, hand_holds, touching
+from duet_envs.contacts import body_geoms, finger_pad_geoms, hand_holds, robot_geoms, touching
 from duet_envs.milestones import Milestone
 from duet_envs.robots import ROBOTS
-from duet_envs.tasks.base import RootPose, Task, UniformBox, set_free_body, yaw_quat
+from duet_envs.tasks.base import RootPose, Task, UniformBox, home_with_arm_noise, perturbed, set_free_body, yaw_quat
 
 STAND_TOP_Z = 0.72
 TORSO_HALF = (0.025, 0.03, 0.075)  # thickness (front-back), width, height (m, doll frame)
@@ -102,14 +102,8 @@ class DollPassing(Task):
         self.stand_geoms = body_geoms(model, model.body("stand").id)
         self.support_geoms = self.stand_geoms | {model.geom("floor").id}
         self.stand_mocap = int(model.body_mocapid[model.body("stand").id])
-        # RobotHandles live on the env; the milestones need only each finger's pad (its body's
-        # only geom) and every geom of each robot.
-        self.finger_pads = {name: [tuple(int(model.body(f"{name}/{f}").geomadr[0]) for f in pair)
-                                   for pair in robot.finger_joints]
-                            for name, robot in ROBOTS.items()}
-        self.robot_geoms = {name: {g for g in range(model.ngeom)
-                                   if model.body(int(model.geom_bodyid[g])).name.startswith(f"{name}/")}
-                            for name in ROBOTS}
+        self.finger_pads = {name: finger_pad_geoms(model, name) for name in ROBOTS}
+        self.robot_geoms = {name: robot_geoms(model, name) for name in ROBOTS}
 
     def initialize_episode(self, env, rng: np.random.Generator) -> None:
         model, data = env.model, env.data
@@ -121,14 +115,10 @@ class DollPassing(Task):
         # has put them there, at rest.
         set_free_body(model, data, "doll", np.array([*doll_xy, DOLL_REST_Z]), yaw_quat(DOLL_NOMINAL_YAW + dyaw))
 
-        gx, gy, gyaw = G1_OFFSET.sample(rng)
-        env.place_robot("g1", RootPose(G1_NOMINAL.x + gx, G1_NOMINAL.y + gy, G1_NOMINAL.yaw + gyaw))
-        vx, vy, vyaw = VEGA1_START_OFFSET.sample(rng)
-        env.place_robot("vega1", RootPose(VEGA1_START.x + vx, VEGA1_START.y + vy, VEGA1_START.yaw + vyaw))
+        env.place_robot("g1", perturbed(G1_NOMINAL, G1_OFFSET, rng))
+        env.place_robot("vega1", perturbed(VEGA1_START, VEGA1_START_OFFSET, rng))
         for name, handles in env.robots.items():
-            home = handles.robot.home_qpos()
-            noise = rng.uniform(-JOINT_NOISE, JOINT_NOISE, size=home.shape)
-            env.set_robot_joints(name, home + noise * handles.robot.arm_mask())
+            env.set_robot_joints(name, home_with_arm_noise(handles.robot, rng, JOINT_NOISE))
 
     def diagnostics(self, data) -> dict:
         return {"doll_height": float(data.xpos[self.doll_id][2]),

@@ -32,7 +32,8 @@ import numpy as np
 from duet_envs.ik import ArmIK
 from duet_envs.milestones import Milestone
 from duet_envs.robots.vega1 import VEGA1
-from duet_envs.tasks.base import RootPose, Task, UniformBox, set_free_body, yaw_quat
+from duet_envs.tasks.base import (RootPose, Task, UniformBox, free_dof, home_with_arm_noise, perturbed,
+                                  set_free_body, yaw_quat)
 
 TABLE_TOP_Z = 0.76
 TABLE_HALF_XY = (0.6, 0.35)
@@ -113,9 +114,9 @@ class TrashCollection(Task):
     def __init__(self, model):
         super().__init__(model)
         self.bin_id = model.body("bin").id
-        self.bin_dof = int(model.jnt_dofadr[model.body("bin").jntadr[0]])
+        self.bin_dof = free_dof(model, "bin")
         self.trash_ids = [model.body(n).id for n in TRASH]
-        self.trash_dofs = [int(model.jnt_dofadr[model.body(n).jntadr[0]]) for n in TRASH]
+        self.trash_dofs = [free_dof(model, n) for n in TRASH]
         # Vega1's holding posture, solved once: both grasp sites on the tabs, fingers level.
         ik = ArmIK(VEGA1, frozen=tuple(j for j in VEGA1.joints if j not in VEGA1.arm_joints))
         ik.reset(VEGA1.home_qpos())
@@ -129,13 +130,10 @@ class TrashCollection(Task):
 
     def initialize_episode(self, env, rng: np.random.Generator) -> None:
         model, data = env.model, env.data
-        gx, gy, gyaw = G1_OFFSET.sample(rng)
-        env.place_robot("g1", RootPose(G1_NOMINAL.x + gx, G1_NOMINAL.y + gy, G1_NOMINAL.yaw + gyaw))
-        g1 = env.robots["g1"].robot
-        env.set_robot_joints("g1", g1.home_qpos() + rng.uniform(-JOINT_NOISE, JOINT_NOISE, g1.n_joints) * g1.arm_mask())
+        env.place_robot("g1", perturbed(G1_NOMINAL, G1_OFFSET, rng))
+        env.set_robot_joints("g1", home_with_arm_noise(env.robots["g1"].robot, rng, JOINT_NOISE))
 
-        vx, vy, vyaw = VEGA1_START_OFFSET.sample(rng)
-        start = RootPose(VEGA1_WORK.x + vx, VEGA1_WORK.y + vy, VEGA1_WORK.yaw + vyaw)
+        start = perturbed(VEGA1_WORK, VEGA1_START_OFFSET, rng)
         env.place_robot("vega1", start)
         env.set_robot_joints("vega1", self.vega1_hold_qpos, grasp=np.ones(2))
         h = env.robots["vega1"]

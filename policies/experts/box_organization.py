@@ -41,8 +41,8 @@ from duet_envs.robots.vega1 import VEGA1
 from duet_envs.tasks import box_organization as T
 from policies.experts.common import LeadCompensator, axis_angle, drive_base, phase, rot_z, to_root
 
-G1_PALM_HALF_SIDE = 0.029  # m: G1's palm box half-width (duet_envs.robots.base: 1.2 x pad width)
-G1_PALM_BEHIND_SITE = 0.045  # m: the palm's centre behind the grasp site (the palm is 4 cm long)
+G1_PALM_HALF_SIDE = G1.gripper.palm_half[1]  # m: G1's palm box half-width
+G1_PALM_BEHIND_SITE = G1.gripper.site_ahead_of_palm  # m: the palm's centre behind the grasp site
 # The pads' tips lie half a finger ahead of the grasp site.
 G1_FINGERTIP = G1.gripper.finger_length / 2
 VEGA1_FINGER_HALF = VEGA1.gripper.finger_length / 2
