@@ -12,11 +12,9 @@ second (median of `repeats` timed windows), simulated seconds per wall second, a
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import time
 
-import numpy as np
 
 import duet_envs
 from duet_envs.registration import TASKS

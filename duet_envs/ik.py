@@ -12,7 +12,6 @@ configuration as joint targets, so the commands are smooth whatever the measured
 from __future__ import annotations
 
 import mink
-import mujoco
 import numpy as np
 
 from duet_envs.robots import Robot

@@ -7,7 +7,7 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import duet_envs
-from duet_envs.env import CONTROL_MODES, OBS_MODES
+from duet_envs.env import OBS_MODES
 from tests.conftest import ALL_IDS, ALL_TASKS
 
 
@@ -84,3 +84,19 @@ def test_render_third_person():
     frame = env.render()
     assert frame.shape == (480, 640, 3) and frame.std() > 5.0
     env.close()
+
+
+@pytest.mark.parametrize("task", ALL_TASKS)
+def test_points_are_what_the_milestones_imply(task):
+    """Every milestone is worth 0.5; a trial scores 0, 0.5 or 1 and succeeds when all are met."""
+    import itertools
+
+    from duet_envs import milestones as ms
+    from duet_envs.registration import make_task
+
+    milestones = make_task(task).milestones
+    assert len(milestones) == 2 and all(m.points == 0.5 for m in milestones)
+    for values in itertools.product([False, True], repeat=len(milestones)):
+        achieved = {m.name: v for m, v in zip(milestones, values)}
+        assert ms.points(milestones, achieved) == 0.5 * sum(values)
+        assert ms.is_success(milestones, achieved) is all(values)

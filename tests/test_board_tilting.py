@@ -87,16 +87,6 @@ def test_tilted_board_is_still_on_the_table(env):
     assert bt.board_on_table(env.task, env.data)
 
 
-@pytest.mark.parametrize("achieved, points, success", [
-    ({"partial_containment": False, "full_containment": False}, 0.0, False),
-    ({"partial_containment": True, "full_containment": False}, 0.5, False),
-    ({"partial_containment": True, "full_containment": True}, 1.0, True),
-])
-def test_points_follow_from_milestones(achieved, points, success):
-    assert ms.points(bt.BoardTilting.milestones, achieved) == points
-    assert ms.is_success(bt.BoardTilting.milestones, achieved) is success
-
-
 def test_info_reports_latched_milestones_and_points(env):
     _put_in_bin(env, bt.ITEMS[:1])
     obs, reward, terminated, truncated, info = env.step(hold_action(env))

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 import duet_envs
-from duet_envs import milestones as ms
 from duet_envs.policy import resolve_policy
 from duet_envs.robots import ROBOTS
 from duet_envs.tasks import box_organization as bo
@@ -134,17 +133,6 @@ def test_sliding_box_is_not_placed_yet(fresh):
     dof = fresh.task.box_dof
     fresh.data.qvel[dof:dof + 3] = [0.2, 0.0, 0.0]
     assert not _score(fresh)["in_bound_placement"]
-
-
-@pytest.mark.parametrize("achieved, points, success", [
-    ({"clear_and_secure": False, "in_bound_placement": False}, 0.0, False),
-    ({"clear_and_secure": True, "in_bound_placement": False}, 0.5, False),
-    ({"clear_and_secure": False, "in_bound_placement": True}, 0.5, False),
-    ({"clear_and_secure": True, "in_bound_placement": True}, 1.0, True),
-])
-def test_points_follow_from_milestones(achieved, points, success):
-    assert ms.points(bo.BoxOrganization.milestones, achieved) == points
-    assert ms.is_success(bo.BoxOrganization.milestones, achieved) is success
 
 
 def test_info_reports_latched_milestones_and_points(fresh):

@@ -1,12 +1,10 @@
 """Seeds: the same seed gives the same episode, bit for bit, in any process."""
 
-import hashlib
 import subprocess
 import sys
 
 import numpy as np
 
-import duet_envs
 
 ROLLOUT = """
 import hashlib, numpy as np, duet_envs

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 import duet_envs
-from duet_envs import milestones as ms
 from duet_envs.policy import resolve_policy
 from duet_envs.tasks import doll_passing as dp
 from duet_envs.tasks.base import set_free_body
@@ -80,16 +79,6 @@ def test_doll_on_the_floor_scores_no_handover(env):
     mujoco.mj_forward(env.model, env.data)
     _put_in_hand(env, "g1")
     assert env.task.predicates(env.data)["successful_handover"] is False
-
-
-@pytest.mark.parametrize("achieved, points, success", [
-    (NOTHING, 0.0, False),
-    ({"initial_grasp": True, "successful_handover": False}, 0.5, False),
-    ({"initial_grasp": True, "successful_handover": True}, 1.0, True),
-])
-def test_points_follow_from_milestones(achieved, points, success):
-    assert ms.points(dp.DollPassing.milestones, achieved) == points
-    assert ms.is_success(dp.DollPassing.milestones, achieved) is success
 
 
 def _yaw(rot):

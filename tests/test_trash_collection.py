@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 import duet_envs
-from duet_envs import milestones as ms
 from duet_envs.policy import resolve_policy
 from duet_envs.tasks import trash_collection as tc
 from duet_envs.tasks.base import set_free_body
@@ -70,13 +69,6 @@ def test_piece_moving_through_the_bin_does_not_count(env):
     dof = env.task.trash_dofs[0]
     env.data.qvel[dof:dof + 3] = [0.0, 0.0, -1.5]
     assert tc.trash_in_bin(env.task, env.data) == 0
-
-
-@pytest.mark.parametrize("achieved, points", [({"single_item": False, "both_items": False}, 0.0),
-                                              ({"single_item": True, "both_items": False}, 0.5),
-                                              ({"single_item": True, "both_items": True}, 1.0)])
-def test_points_follow_from_milestones(achieved, points):
-    assert ms.points(tc.TrashCollection.milestones, achieved) == points
 
 
 def test_reset_draws_within_the_named_ranges(env):
