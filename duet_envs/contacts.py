@@ -28,9 +28,10 @@ def finger_pad_geoms(model: mujoco.MjModel, robot: str) -> tuple[tuple[int, int]
 
 def touching(data: mujoco.MjData, geoms_a: set[int], geoms_b: set[int]) -> bool:
     """Whether any geom of `geoms_a` is in contact with any geom of `geoms_b`."""
-    for i in range(data.ncon):
-        c = data.contact[i]
-        g1, g2 = int(c.geom[0]), int(c.geom[1])
+    if data.ncon == 0:
+        return False
+    # One read of the (ncon, 2) pair array; a plain loop over a few dozen pairs beats np.isin.
+    for g1, g2 in data.contact.geom[:data.ncon].tolist():
         if (g1 in geoms_a and g2 in geoms_b) or (g2 in geoms_a and g1 in geoms_b):
             return True
     return False

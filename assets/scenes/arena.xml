@@ -3,16 +3,20 @@
      reflections; they cost 5-20x there. -->
 <mujoco model="duet_arena">
   <compiler angle="radian" autolimits="true"/>
-  <!-- 250 Hz physics (4 ms), 25 substeps per 10 Hz env step. implicitfast integrates the
+  <!-- 200 Hz physics (5 ms), 20 substeps per 10 Hz env step (4 ms cost 25 % more and changed no
+       expert's success). implicitfast integrates the
        actuators' damping implicitly; elliptic cones with impratio keep finger grasps from
        slipping. The solver keeps MuJoCo's default iteration limits: capped at 30/10, resting
        boxes on the board jumped with elliptic cones. See duet_envs/env.py for the timing table. -->
-  <option timestep="0.004" integrator="implicitfast" cone="elliptic" impratio="10">
+  <option timestep="0.005" integrator="implicitfast" cone="elliptic" impratio="10">
     <flag warmstart="enable"/>
   </option>
   <visual>
     <global offwidth="640" offheight="480"/>
-    <quality shadowsize="0" offsamples="0"/>
+    <!-- Coarser tessellation of capsules, spheres and boxes: software rasterising is vertex-bound
+         here; 12 x 8 slices instead of 28 x 16 and one quad per box face halve the cost of an
+         egocentric image (benchmarks/speed.py) and look the same at 224 x 224. -->
+    <quality shadowsize="0" offsamples="0" numslices="12" numstacks="8" numquads="1"/>
     <headlight ambient="0.45 0.45 0.45" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
     <rgba haze="0.15 0.2 0.25 1"/>
   </visual>

@@ -13,6 +13,9 @@ Simulation choices (and why):
 - Hands: the Dex3 hand becomes a two-finger parallel gripper driven by one grasp command
   g in [0, 1], q = (1 - g) q_open + g q_close, as the paper drives Vega1's hand; 20 N per finger.
 - Links other than the hands are visual only (no collisions): see `duet_envs.robots.base`.
+- No joint friction loss (Menagerie's G1 has 0.3 / 0.1 N m): every friction-loss joint adds a
+  constraint row to every physics step (17 here, 15-28 % of the step's cost), and the position
+  servos hold the joints without it.
 
 Frames: the root frame is the pelvis body (x forward, y left, z up), at PELVIS_HEIGHT above the
 floor when standing.
@@ -105,9 +108,9 @@ def build(fixed_root: bool = False) -> mujoco.MjSpec:
 
     body = pelvis
     for link in WAIST[:-1]:
-        body = add_link(body, link, armature=0.01, damping=2.0, frictionloss=0.3)
+        body = add_link(body, link, armature=0.01, damping=2.0)
         add_capsule(body, (0, 0, 0), (0, 0, 0), 0.04, link.mass, _DARK)
-    torso = add_link(body, WAIST[-1], armature=0.01, damping=2.0, frictionloss=0.3)
+    torso = add_link(body, WAIST[-1], armature=0.01, damping=2.0)
     add_capsule(torso, (0.0, -0.08, 0.18), (0.0, 0.08, 0.18), 0.09, WAIST[-1].mass, _BODY)
     add_capsule(torso, (0.0, 0.0, 0.05), (0.0, 0.0, 0.2), 0.08, 0.0, _BODY)
     torso.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.055, 0, 0], pos=[0.0, 0.0, 0.41],
@@ -123,7 +126,7 @@ def build(fixed_root: bool = False) -> mujoco.MjSpec:
     for side, arm in (("left", LEFT_ARM), ("right", RIGHT_ARM)):
         body = torso
         for i, link in enumerate(arm):
-            body = add_link(body, link, armature=0.01, damping=1.0, frictionloss=0.1)
+            body = add_link(body, link, armature=0.01, damping=1.0)
             if link.joint in {f"{side}_shoulder_pitch", f"{side}_elbow", f"{side}_wrist_pitch"}:
                 body.add_site(name=link.joint, size=[0.01, 0, 0])
             nxt = arm[i + 1].pos if i + 1 < len(arm) else (PALM_OFFSET - 0.02, 0.0, 0.0)
