@@ -2,10 +2,11 @@
 
     python benchmarks/speed.py [--steps 400] [--repeats 3] [--json PATH]
 
-One process, the env alone (no policy): the action holds the reset posture, so the physics sees
-resting contacts, as most of an episode does. Reported per task and obs mode: env steps per
-second (median of `repeats` timed windows), simulated seconds per wall second, and reset time
-(median over resets with fresh seeds). Floors of issue 2: >= 300 steps/s with state obs, reset
+One process. "At rest": the env alone, the action holding the reset posture (resting contacts);
+"expert acting": one episode driven by the scripted expert, timing the env's step only (the
+contacts of real manipulation: grasps, sliding, falling objects). Reported per task and obs
+mode: env steps per second (median of `repeats` timed windows), simulated seconds per wall
+second, and reset time (median over resets with fresh seeds). Floors of issue 2: >= 300 steps/s with state obs, reset
 < 10 ms without recompiling.
 """
 
@@ -38,6 +39,28 @@ def steps_per_second(task: str, obs_mode: str, steps: int, repeats: int) -> floa
     return statistics.median(rates)
 
 
+def steps_per_second_with_expert(task: str, seed: int = 0) -> float:
+    """Env steps per second over one episode driven by the scripted expert: the env's time only
+    (the expert's IK is excluded), with the contacts of real manipulation."""
+    from duet_envs.policy import resolve_policy
+
+    env = duet_envs.make(task)
+    expert = resolve_policy("expert", task)
+    obs, _ = env.reset(seed=seed)
+    expert.reset(env=env, seed=seed)
+    spent, steps = 0.0, 0
+    while True:
+        action = expert(obs)
+        start = time.perf_counter()
+        obs, _, terminated, truncated, _ = env.step(action)
+        spent += time.perf_counter() - start
+        steps += 1
+        if terminated or truncated:
+            break
+    env.close()
+    return steps / spent
+
+
 def reset_ms(task: str, n: int = 50) -> float:
     env = duet_envs.make(task)
     env.reset(seed=0)
@@ -58,15 +81,17 @@ def main() -> None:
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
     rows = []
-    print("| task | state steps/s | state sim s/s | rgb (2 x 224^2) steps/s | reset ms |")
-    print("|---|---|---|---|---|")
+    print("| task | state steps/s (at rest) | state sim s/s | state steps/s (expert acting) | "
+          "rgb (2 x 224^2) steps/s | reset ms |")
+    print("|---|---|---|---|---|---|")
     for task in TASKS:
         state = steps_per_second(task, "state", args.steps, args.repeats)
+        acting = steps_per_second_with_expert(task)
         rgb = steps_per_second(task, "rgb", args.rgb_steps, args.repeats)
         reset = reset_ms(task)
         rows.append({"task": task, "state_steps_per_s": state, "state_sim_s_per_s": state / 10,
-                     "rgb_steps_per_s": rgb, "reset_ms": reset})
-        print(f"| {task} | {state:.0f} | {state / 10:.1f} | {rgb:.1f} | {reset:.2f} |")
+                     "state_steps_per_s_expert": acting, "rgb_steps_per_s": rgb, "reset_ms": reset})
+        print(f"| {task} | {state:.0f} | {state / 10:.1f} | {acting:.0f} | {rgb:.1f} | {reset:.2f} |")
     if args.json:
         from duet_envs.io import write_json_atomic
 

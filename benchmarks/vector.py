@@ -45,7 +45,8 @@ def rate_single(make, steps: int) -> float:
 
 
 def rate_vector(make, n: int, steps: int) -> float:
-    venv = gym.vector.AsyncVectorEnv([make] * n, shared_memory=True)
+    # spawn, not fork: a forked child of a process that has rendered inherits its EGL context and hangs.
+    venv = gym.vector.AsyncVectorEnv([make] * n, shared_memory=True, context="spawn")
     venv.reset(seed=list(range(n)))
     probe = make()
     probe.reset(seed=0)
