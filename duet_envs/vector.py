@@ -6,6 +6,9 @@
 refuses (it stacks agents, so their spaces must match). `parallel_to_gym` instead wraps the
 ParallelEnv as one Gymnasium env whose action and observation are Dicts keyed by agent; that
 vectorises with `gymnasium.vector` like any env, each worker process running one ParallelEnv.
+
+With rgb observations, give `AsyncVectorEnv` `context="spawn"` (or "forkserver"): a child forked
+from a process that has already rendered inherits its EGL context and hangs.
 """
 
 from __future__ import annotations
@@ -55,3 +58,4 @@ class ParallelToGym(gym.Env):
 
 def parallel_to_gym(penv) -> ParallelToGym:
     return ParallelToGym(penv)
+
