@@ -3,6 +3,9 @@
     duet tasks                                   list tasks, ids, milestones
     duet eval --task BoardTilting --policy expert --episodes 50 --seed 0 --out results/
     duet action-table [--write docs/action.md]   the action's index table
+    duet demos record --task BoardTilting --episodes 10 --seed 0 --out demos/board.hdf5
+    duet demos info demos/board.hdf5
+    duet demos replay demos/board.hdf5 --episode 0
 """
 
 from __future__ import annotations
@@ -50,6 +53,48 @@ def _cmd_action_table(args) -> int:
     return 0
 
 
+def _cmd_demos_record(args) -> int:
+    from duet_envs.datasets.record import record
+
+    summary = record(args.task, args.episodes, args.seed, args.out, policy=args.policy,
+                     image_size=args.image_size, keep_failures=args.keep_failures,
+                     max_attempts=args.max_attempts, overwrite=args.overwrite, progress=not args.quiet)
+    at = summary["amortised_time_per_success_s"]
+    print(f"attempts {summary['attempts']}, successes {summary['successes']}, kept {summary['episodes_kept']}, "
+          f"wall {summary['wall_time_s']:.1f} s, AT {'n/a' if at is None else f'{at:.2f} s'} per success")
+    print(f"wrote {args.out}")
+    return 0 if summary["episodes_kept"] == args.episodes else 1
+
+
+def _cmd_demos_info(args) -> int:
+    from duet_envs.datasets import DemoDataset
+
+    with DemoDataset(args.path) as ds:
+        meta = ds.meta
+        rec = meta.get("recording", {})
+        print(f"{args.path}: task {meta['task']}, modality {meta['modality']}, {meta['fps']} Hz, "
+              f"source {meta.get('source')}")
+        print(f"episodes {len(ds)}, steps {int(ds.lengths.sum())} (lengths {ds.lengths.min()}-{ds.lengths.max()}), "
+              f"successes {sum(bool(ds.episode_attrs(i)['success']) for i in range(len(ds)))}")
+        if rec:
+            at = rec.get("amortised_time_per_success_s")
+            print(f"recording: attempts {rec['attempts']}, successes {rec['successes']}, "
+                  f"AT {'n/a' if at is None else f'{at:.2f} s'}")
+        for name, shape in meta["features"].items():
+            print(f"  {name}: {shape}")
+    return 0
+
+
+def _cmd_demos_replay(args) -> int:
+    from duet_envs.datasets.record import replay
+
+    result = replay(args.path, args.episode)
+    print(f"episode {result['episode']} (seed {result['seed']}, {result['steps']} steps): recorded "
+          f"{result['recorded_final']}, replayed {result['replayed_final']}: "
+          f"{'same milestones at every step' if result['match'] else 'MISMATCH'}")
+    return 0 if result["match"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="duet", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -68,6 +113,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_eval)
 
+    demos = sub.add_parser("demos", help="record, inspect and replay demonstration datasets")
+    dsub = demos.add_subparsers(dest="demos_command", required=True)
+    p = dsub.add_parser("record", help="record episodes of a policy (the expert) into an HDF5 dataset")
+    p.add_argument("--task", required=True)
+    p.add_argument("--episodes", type=int, required=True, help="episodes to keep")
+    p.add_argument("--seed", type=int, default=0, help="attempt i uses seed + i")
+    p.add_argument("--out", required=True)
+    p.add_argument("--policy", default="expert")
+    p.add_argument("--image-size", type=int, default=224)
+    p.add_argument("--keep-failures", action="store_true", help="keep unsuccessful episodes too")
+    p.add_argument("--max-attempts", type=int, default=None, help="default: 3 x episodes")
+    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_demos_record)
+    p = dsub.add_parser("info", help="summarise a dataset")
+    p.add_argument("path")
+    p.set_defaults(func=_cmd_demos_info)
+    p = dsub.add_parser("replay", help="re-simulate an episode's actions and check its milestones")
+    p.add_argument("path")
+    p.add_argument("--episode", type=int, default=0)
+    p.set_defaults(func=_cmd_demos_replay)
+
     p = sub.add_parser("action-table", help="print (or write) the action's index table")
     p.add_argument("--write", default=None, metavar="PATH")
     p.set_defaults(func=_cmd_action_table)
@@ -78,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError, TypeError) as err:
+    except (ValueError, FileNotFoundError, FileExistsError, IndexError, TypeError) as err:
         print(f"duet: error: {err}", file=sys.stderr)
         return 2
 

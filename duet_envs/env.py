@@ -251,7 +251,7 @@ class DuetEnv(gym.Env):
         return self._observation(), self._info()
 
     def step(self, action):
-        action = self._validate_action(action)
+        action = self.validate_action(action)
         self._apply_action(action)
         before = self._bad_warnings()
         mujoco.mj_step(self.model, self.data, nstep=self.n_substeps)
@@ -274,7 +274,9 @@ class DuetEnv(gym.Env):
         truncated = bool(unstable or self._steps >= self.max_episode_steps)
         return self._observation(), float(reward), terminated, truncated, self._info()
 
-    def _validate_action(self, action) -> np.ndarray:
+    def validate_action(self, action) -> np.ndarray:
+        """The action as the robots receive it: checked (shape, finite: else ValueError), clipped
+        to its limits, quaternions normalised (ee mode). `step` applies exactly this."""
         try:
             action = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError) as err:

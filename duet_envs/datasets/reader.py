@@ -1,0 +1,140 @@
+"""Reading demonstration datasets: validation, and training windows as ACT takes them.
+
+No torch here: windows are numpy arrays; the ACT trainer (policies/) turns them into tensors.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from duet_envs.datasets.writer import FORMAT, FORMAT_VERSION, IMAGE_KEYS, _complete_episodes
+
+REQUIRED = ("obs/pose", "action/joints", "action/base_velocity", "milestones")
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+class DatasetError(ValueError):
+    """A dataset file that is missing, corrupt, of another format, or does not match."""
+
+
+class DemoDataset:
+    """A demonstration dataset opened read-only.
+
+    task: if given, the dataset must hold that task (canonical name), else DatasetError.
+    Everything but the images is loaded into memory at open; images are read per window.
+    """
+
+    def __init__(self, path: str | Path, task: str | None = None):
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise DatasetError(f"{self.path}: no such dataset file")
+        try:
+            self._file = h5py.File(self.path, "r")
+        except OSError as err:
+            raise DatasetError(f"{self.path}: not a readable HDF5 file (corrupt or truncated?): {err}") from None
+        f = self._file
+        if f.attrs.get("format") != FORMAT:
+            raise DatasetError(f"{self.path}: not a duet-demos dataset (format {f.attrs.get('format')!r})")
+        if int(f.attrs.get("format_version", -1)) != FORMAT_VERSION:
+            raise DatasetError(f"{self.path}: format version {f.attrs.get('format_version')}, "
+                               f"this reader reads {FORMAT_VERSION}")
+        self.meta: dict[str, Any] = json.loads(f.attrs["meta"])
+        if task is not None:
+            from duet_envs.registration import canonical_task_name
+
+            if canonical_task_name(task) != self.meta.get("task"):
+                raise DatasetError(f"{self.path}: holds task {self.meta.get('task')!r}, not {task!r}")
+        self.episode_names = _complete_episodes(f)
+        self.modality = self.meta.get("modality", "robot")
+        self._arrays: list[dict[str, np.ndarray]] = []
+        self._images: list[tuple[h5py.Dataset, ...]] = []
+        for name in self.episode_names:
+            group = f["data"][name]
+            missing = [k for k in REQUIRED if k not in group and not (k.startswith("action/joints")
+                                                                       and self.modality == "human")]
+            if missing:
+                raise DatasetError(f"{self.path}: episode {name} lacks {missing}")
+            arrays = {k: group[k][()] for k in REQUIRED if k in group}
+            lengths = {k: len(v) for k, v in arrays.items()}
+            lengths.update({k: group[f"obs/{k}"].shape[0] for k in IMAGE_KEYS if f"obs/{k}" in group})
+            if len(set(lengths.values())) != 1:
+                raise DatasetError(f"{self.path}: episode {name} has mismatched lengths {lengths}")
+            self._arrays.append(arrays)
+            # Dataset handles, looked up once: a lookup by path costs as much as reading a frame.
+            self._images.append(tuple(group[f"obs/{cam}"] for cam in IMAGE_KEYS))
+        self.lengths = np.array([len(a["obs/pose"]) for a in self._arrays], dtype=int)
+        self.stats = {key: {s: f["stats"][key][s][()] for s in ("mean", "std")}
+                      for key in (f["stats"] if "stats" in f else [])}
+
+    # ---------------------------------------------------------------- facts
+    def __len__(self) -> int:
+        return len(self.episode_names)
+
+    def episode_attrs(self, episode: int) -> dict[str, Any]:
+        return dict(self._file["data"][self.episode_names[episode]].attrs)
+
+    def episode(self, episode: int) -> dict[str, np.ndarray]:
+        """Every non-image array of one episode (in memory)."""
+        return dict(self._arrays[episode])
+
+    def images(self, episode: int, camera: str, steps: np.ndarray | slice) -> np.ndarray:
+        """Frames of one camera ("g1_rgb" or "vega1_rgb") of an episode, (n, H, W, 3) uint8."""
+        return self._images[episode][IMAGE_KEYS.index(camera)][steps]
+
+    # ---------------------------------------------------------------- windows
+    def window(self, episode: int, t: int, history: int, horizon: int) -> dict[str, np.ndarray]:
+        """The training sample at step t of an episode, as ACT takes it.
+
+        Returns:
+            images:        (K, 2, H, W, 3) uint8, steps t-K+1 .. t, cameras (G1, Vega1)
+            pose:          (K, 57) the pose at the same steps
+            history_mask:  (K,) False for steps before the episode's start (padded with step 0)
+            action_pose:   (H, 57) the pose at steps t+1 .. t+H (the future chunk)
+            action_joints: (H, 41) the joint block at steps t .. t+H-1 (robot modality)
+            action_mask:   (H,) True where step t+k+1 exists (padded entries repeat the last one)
+        """
+        arrays = self._arrays[episode]
+        length = int(self.lengths[episode])
+        if not 0 <= t < length:
+            raise IndexError(f"step {t} outside episode {episode} of length {length}")
+        past = np.arange(t - history + 1, t + 1)
+        history_mask = past >= 0
+        past = np.clip(past, 0, length - 1)
+        # Chunk step k pairs the action at t+k with the pose it leads to, at t+k+1: valid while
+        # that pose was recorded.
+        future = np.arange(t, t + horizon)
+        out = {
+            "pose": arrays["obs/pose"][past],
+            "history_mask": history_mask,
+            "action_pose": arrays["obs/pose"][np.clip(future + 1, 0, length - 1)],
+            "action_mask": future + 1 < length,
+        }
+        if "action/joints" in arrays:
+            out["action_joints"] = arrays["action/joints"][np.clip(future, 0, length - 1)]
+        # One contiguous slice per camera (fast in h5py, unlike fancy indexing); the history's
+        # padded steps before the start repeat step 0.
+        lo = int(past[0])
+        out["images"] = np.stack([images[lo:t + 1][past - lo] for images in self._images[episode]], axis=1)
+        return out
+
+    def sample_window(self, rng: np.random.Generator, history: int, horizon: int) -> dict[str, np.ndarray]:
+        """A window at a uniformly drawn step of the whole dataset."""
+        flat = int(rng.integers(int(self.lengths.sum())))
+        episode = int(np.searchsorted(np.cumsum(self.lengths), flat, side="right"))
+        t = flat - int(self.lengths[:episode].sum())
+        return self.window(episode, t, history, horizon)
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

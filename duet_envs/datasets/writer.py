@@ -1,0 +1,109 @@
+"""Writing demonstration datasets, one finished episode at a time.
+
+Each episode is written in one short critical section: the file is opened, the episode's group
+written, marked complete, flushed and closed. Ctrl-C during that section is held back until the
+episode is on disk, so an interruption loses at most the episode in progress; a reader ignores an
+episode group without its `complete` mark (a hard kill in the middle of a write).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import signal
+import threading
+from pathlib import Path
+from typing import Any, Mapping
+
+import h5py
+import numpy as np
+
+FORMAT = "duet-demos"
+FORMAT_VERSION = 1
+IMAGE_KEYS = ("g1_rgb", "vega1_rgb")
+STAT_KEYS = ("obs/pose", "action/joints")
+
+
+@contextlib.contextmanager
+def _sigint_deferred():
+    """Hold SIGINT (Ctrl-C) until the block ends, then raise it (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if received:
+            raise KeyboardInterrupt
+
+
+class DatasetWriter:
+    """Creates `path` and appends episodes to it.
+
+    meta: the dataset's metadata (see duet_envs.datasets), stored as JSON in the root's attrs.
+    """
+
+    def __init__(self, path: str | Path, meta: Mapping[str, Any], overwrite: bool = False):
+        self.path = Path(path)
+        if self.path.exists() and not overwrite:
+            raise FileExistsError(f"{self.path} exists; pass overwrite=True (--overwrite) to replace it")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.meta = dict(meta)
+        with _sigint_deferred(), h5py.File(self.path, "w") as f:
+            f.attrs["format"] = FORMAT
+            f.attrs["format_version"] = FORMAT_VERSION
+            f.attrs["meta"] = json.dumps(self.meta)
+            f.create_group("data")
+        self.n_episodes = 0
+
+    def add_episode(self, arrays: Mapping[str, np.ndarray], attrs: Mapping[str, Any]) -> int:
+        """Write one episode: `arrays` keyed by their path inside the episode group (e.g.
+        "obs/pose"), all with the same first dimension T. Returns the episode's index."""
+        lengths = {k: len(v) for k, v in arrays.items()}
+        if len(set(lengths.values())) != 1:
+            raise ValueError(f"episode arrays have different lengths: {lengths}")
+        index = self.n_episodes
+        with _sigint_deferred(), h5py.File(self.path, "a") as f:
+            group = f["data"].create_group(f"demo_{index}")
+            for key, value in arrays.items():
+                value = np.asarray(value)
+                if key.split("/")[-1] in IMAGE_KEYS:
+                    group.create_dataset(key, data=value, chunks=(1, *value.shape[1:]), compression="lzf")
+                else:
+                    group.create_dataset(key, data=value)
+            for key, value in attrs.items():
+                group.attrs[key] = value
+            group.attrs["length"] = next(iter(lengths.values()))
+            group.attrs["complete"] = True
+            f.flush()
+        self.n_episodes += 1
+        return index
+
+    def finalize(self, **meta_updates: Any) -> None:
+        """Store the normalisation statistics and the final metadata (counts, AT)."""
+        self.meta.update(meta_updates)
+        with _sigint_deferred(), h5py.File(self.path, "a") as f:
+            demos = [f["data"][name] for name in _complete_episodes(f)]
+            if "stats" in f:
+                del f["stats"]
+            stats = f.create_group("stats")
+            for key in STAT_KEYS:
+                if demos and key in demos[0]:
+                    values = np.concatenate([d[key][()] for d in demos]).astype(np.float64)
+                    mean, std = values.mean(axis=0), values.std(axis=0)
+                    # Constant dimensions (the head keypoint is always 0) get std 1, not 0, so that
+                    # standardising leaves them at 0 instead of dividing by zero.
+                    std = np.where(std < 1e-6, 1.0, std)
+                    g = stats.create_group(key.replace("/", "_"))
+                    g.create_dataset("mean", data=mean.astype(np.float32))
+                    g.create_dataset("std", data=std.astype(np.float32))
+            f.attrs["meta"] = json.dumps(self.meta)
+            f.flush()
+
+
+def _complete_episodes(f: h5py.File) -> list[str]:
+    names = [n for n in f["data"] if f["data"][n].attrs.get("complete", False)]
+    return sorted(names, key=lambda n: int(n.split("_")[1]))

@@ -1,0 +1,128 @@
+"""Demonstration datasets: recording, the HDF5 layout, training windows, replay, bad files."""
+
+import os
+import signal
+
+import h5py
+import numpy as np
+import pytest
+
+from duet_envs.cli import main
+from duet_envs.datasets import DatasetError, DatasetWriter, DemoDataset
+from duet_envs.datasets.record import record, replay
+from duet_envs.datasets.writer import _sigint_deferred
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    path = tmp_path_factory.mktemp("demos") / "board.hdf5"
+    summary = record("BoardTilting", 1, seed=3, out=path, image_size=32, progress=False)
+    return path, summary
+
+
+def test_recording_keeps_successes_and_reports_amortised_time(recorded):
+    path, summary = recorded
+    assert summary["episodes_kept"] == 1 and summary["successes"] >= 1
+    assert summary["amortised_time_per_success_s"] == pytest.approx(summary["wall_time_s"] / summary["successes"])
+    with DemoDataset(path, task="BoardTilting") as ds:
+        assert len(ds) == 1 and ds.lengths.tolist() == [200]
+        assert ds.meta["modality"] == "robot" and ds.meta["fps"] == 10
+        assert ds.meta["recording"]["attempts"] == summary["attempts"]
+        attrs = ds.episode_attrs(0)
+        assert attrs["seed"] == 3 and attrs["success"] and attrs["points"] == 1.0
+        ep = ds.episode(0)
+        assert ep["obs/pose"].shape == (200, 57) and ep["action/joints"].shape == (200, 41)
+        assert ep["milestones"][-1].all() and not ep["milestones"][0].any()
+        assert ds.images(0, "g1_rgb", slice(0, 2)).shape == (2, 32, 32, 3)
+        assert set(ds.stats) == {"obs_pose", "action_joints"}
+        assert np.all(ds.stats["obs_pose"]["std"] > 0)
+
+
+def test_windows_pad_history_and_mask_the_chunk(recorded):
+    path, _ = recorded
+    with DemoDataset(path) as ds:
+        w = ds.window(0, 0, history=3, horizon=40)
+        assert w["images"].shape == (3, 2, 32, 32, 3) and w["images"].dtype == np.uint8
+        assert w["pose"].shape == (3, 57) and w["action_pose"].shape == (40, 57)
+        assert w["action_joints"].shape == (40, 41)
+        assert w["history_mask"].tolist() == [False, False, True]
+        np.testing.assert_array_equal(w["images"][0], w["images"][2])  # padded with step 0
+        end = ds.window(0, 190, history=3, horizon=40)
+        assert end["action_mask"].sum() == 9  # steps 191..199 exist
+        ep = ds.episode(0)
+        np.testing.assert_array_equal(end["action_pose"][0], ep["obs/pose"][191])
+        np.testing.assert_array_equal(end["action_joints"][0], ep["action/joints"][190])
+        with pytest.raises(IndexError, match="outside episode 0 of length 200"):
+            ds.window(0, 200, 3, 40)
+
+
+def test_replay_reaches_the_recorded_milestones(recorded):
+    path, _ = recorded
+    result = replay(path, 0)
+    assert result["match"] and result["replayed_final"] == {"partial_containment": True, "full_containment": True}
+
+
+def test_cli_info_and_replay(recorded, capsys):
+    path, _ = recorded
+    assert main(["demos", "info", str(path)]) == 0
+    assert "episodes 1, steps 200" in capsys.readouterr().out
+    assert main(["demos", "replay", str(path), "--episode", "0"]) == 0
+    assert "same milestones at every step" in capsys.readouterr().out
+
+
+def test_corrupt_and_truncated_files_are_named(recorded, tmp_path):
+    garbage = tmp_path / "garbage.hdf5"
+    garbage.write_bytes(b"not an hdf5 file at all" * 100)
+    with pytest.raises(DatasetError, match="not a readable HDF5 file"):
+        DemoDataset(garbage)
+    path, _ = recorded
+    truncated = tmp_path / "truncated.hdf5"
+    truncated.write_bytes(path.read_bytes()[: path.stat().st_size // 3])
+    with pytest.raises(DatasetError):
+        DemoDataset(truncated)
+    with pytest.raises(DatasetError, match="no such dataset file"):
+        DemoDataset(tmp_path / "missing.hdf5")
+
+
+def test_wrong_format_or_task_is_named(recorded, tmp_path):
+    other = tmp_path / "other.hdf5"
+    with h5py.File(other, "w") as f:
+        f.attrs["format"] = "something-else"
+    with pytest.raises(DatasetError, match="not a duet-demos dataset"):
+        DemoDataset(other)
+    path, _ = recorded
+    with pytest.raises(DatasetError, match="holds task 'BoardTilting', not 'DollPassing'"):
+        DemoDataset(path, task="DollPassing")
+
+
+def _arrays(n=5):
+    return {"obs/pose": np.zeros((n, 57), np.float32), "action/joints": np.zeros((n, 41), np.float32),
+            "action/base_velocity": np.zeros((n, 3), np.float32), "milestones": np.zeros((n, 2), bool),
+            "obs/g1_rgb": np.zeros((n, 8, 8, 3), np.uint8), "obs/vega1_rgb": np.zeros((n, 8, 8, 3), np.uint8)}
+
+
+def test_incomplete_episode_is_ignored_and_mismatched_lengths_named(tmp_path):
+    path = tmp_path / "d.hdf5"
+    writer = DatasetWriter(path, {"task": "BoardTilting", "milestones": ["a", "b"], "features": {}})
+    writer.add_episode(_arrays(), {"seed": 0})
+    with h5py.File(path, "a") as f:  # what a hard kill in the middle of a write leaves
+        f["data"].create_group("demo_1").create_dataset("obs/pose", data=np.zeros((3, 57)))
+    with DemoDataset(path) as ds:
+        assert len(ds) == 1
+    bad = _arrays()
+    bad["obs/pose"] = np.zeros((4, 57), np.float32)
+    with pytest.raises(ValueError, match="different lengths"):
+        writer.add_episode(bad, {"seed": 1})
+    with pytest.raises(FileExistsError, match="exists"):
+        DatasetWriter(path, {})
+
+
+def test_ctrl_c_during_a_write_waits_for_the_episode(tmp_path):
+    path = tmp_path / "d.hdf5"
+    writer = DatasetWriter(path, {"task": "BoardTilting", "milestones": ["a", "b"], "features": {}})
+    with pytest.raises(KeyboardInterrupt):
+        with _sigint_deferred():
+            os.kill(os.getpid(), signal.SIGINT)  # arrives mid-write...
+            writer.add_episode(_arrays(), {"seed": 0})  # ...and the episode still lands
+    with DemoDataset(path) as ds:
+        assert len(ds) == 1
