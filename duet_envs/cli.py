@@ -58,7 +58,8 @@ def _cmd_demos_record(args) -> int:
 
     summary = record(args.task, args.episodes, args.seed, args.out, policy=args.policy,
                      image_size=args.image_size, keep_failures=args.keep_failures,
-                     max_attempts=args.max_attempts, overwrite=args.overwrite, progress=not args.quiet)
+                     max_attempts=args.max_attempts, overwrite=args.overwrite, progress=not args.quiet,
+                     vary_tempo=args.vary_tempo, vary_waypoints=args.vary_waypoints, perturb=args.perturb)
     at = summary["amortised_time_per_success_s"]
     print(f"attempts {summary['attempts']}, successes {summary['successes']}, kept {summary['episodes_kept']}, "
           f"wall {summary['wall_time_s']:.1f} s, AT {'n/a' if at is None else f'{at:.2f} s'} per success")
@@ -125,6 +126,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--keep-failures", action="store_true", help="keep unsuccessful episodes too")
     p.add_argument("--max-attempts", type=int, default=None, help="default: 3 x episodes")
     p.add_argument("--overwrite", action="store_true")
+    p.add_argument("--vary-tempo", type=float, default=0.1,
+                   help="per-episode tempo variation of the expert's plan (fraction; 0 for none)")
+    p.add_argument("--vary-waypoints", type=float, default=0.03,
+                   help="per-episode variation of the expert's waypoint parameters (fraction)")
+    p.add_argument("--perturb", type=float, default=0.0,
+                   help="DART noise (std, rad) added to the executed joint block; the expert's action is recorded")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_demos_record)
     p = dsub.add_parser("info", help="summarise a dataset")

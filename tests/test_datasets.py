@@ -126,3 +126,30 @@ def test_ctrl_c_during_a_write_waits_for_the_episode(tmp_path):
             writer.add_episode(_arrays(), {"seed": 0})  # ...and the episode still lands
     with DemoDataset(path) as ds:
         assert len(ds) == 1
+
+
+def test_plan_variation_keeps_phase_order_and_is_seeded():
+    from policies.experts.board_tilting import BoardTiltingPlan
+    from policies.experts.variation import vary_plan
+
+    base = BoardTiltingPlan()
+    a = vary_plan(base, np.random.default_rng(1), tempo=0.1, waypoints=0.03)
+    b = vary_plan(base, np.random.default_rng(1), tempo=0.1, waypoints=0.03)
+    assert a == b and a != base
+    times = ["reach_end", "approach_end", "close_end", "tilt_end", "hold_end", "lower_end", "release_end"]
+    assert [getattr(a, t) for t in times] == sorted(getattr(a, t) for t in times)
+    ratio = a.tilt_end / base.tilt_end
+    assert 0.9 <= ratio <= 1.1 and a.hold_end / base.hold_end == pytest.approx(ratio)
+    assert 0.97 <= a.tilt_deg / base.tilt_deg <= 1.03
+
+
+def test_dart_records_the_corrected_action_and_replays_the_executed_one(tmp_path):
+    path = tmp_path / "dart.hdf5"
+    record("BoardTilting", 1, seed=5, out=path, image_size=16, progress=False, vary_tempo=0.05,
+           vary_waypoints=0.02, perturb=0.02)
+    with DemoDataset(path) as ds:
+        group = ds._file["data"][ds.episode_names[0]]
+        clean, executed = group["action/full"][()], group["action/executed"][()]
+        assert 0.005 < np.abs(executed - clean).mean() < 0.05
+        assert ds.meta["diversity"] == {"vary_tempo": 0.05, "vary_waypoints": 0.02, "perturb": 0.02}
+    assert replay(path, 0)["match"]

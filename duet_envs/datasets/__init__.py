@@ -12,6 +12,8 @@ Layout (format version 1):
         action/base_velocity (T, 3) float32: Vega1's base command (vx, vy m/s, wz rad/s)
         action/full          (T, A) float64: the env action as the robots received it (A = 44),
                              full precision so that a replay reproduces the episode bit for bit
+        action/executed      (T, A) float64, only with DART noise (`--perturb`): what the robots
+                             executed; action/full then holds the expert's corrected action
         milestones           (T, M) bool: each milestone as achieved so far, after the step
     /stats/<name>/mean, std  per-dimension statistics of obs/pose and action/joints over the
                              dataset (the ACT trainer standardises with them; images use ImageNet's)

@@ -35,8 +35,16 @@ def _versions() -> dict[str, str]:
 
 def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str = "expert",
            image_size: int = 224, keep_failures: bool = False, max_attempts: int | None = None,
-           overwrite: bool = False, progress: bool = True) -> dict[str, Any]:
-    """Record `episodes` kept episodes into `out`; returns the summary stored in the metadata."""
+           overwrite: bool = False, progress: bool = True, vary_tempo: float = 0.0,
+           vary_waypoints: float = 0.0, perturb: float = 0.0) -> dict[str, Any]:
+    """Record `episodes` kept episodes into `out`; returns the summary stored in the metadata.
+
+    vary_tempo, vary_waypoints: per-episode diversity of a scripted expert's plan (fractions, see
+        policies.experts.variation; needs an expert with a plan).
+    perturb: DART-style injected noise: the robots execute the policy's joint block plus Gaussian
+        noise of this standard deviation (rad, and grasp units), while the dataset records the
+        policy's own, corrected action.
+    """
     from duet_envs.env import CONTROL_HZ, DuetEnv
     from duet_envs.policy import resolve_policy
     from duet_envs.registration import canonical_task_name
@@ -46,7 +54,12 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     env = DuetEnv(task=task, obs_mode="rgb", image_size=image_size)
     agent = resolve_policy(policy, task)
+    if vary_tempo or vary_waypoints:
+        from duet_envs.registration import load
+
+        agent = load("policies.experts.variation:VariedExpert")(agent, vary_tempo, vary_waypoints)
     joints = joint_block_indices(env.layout)
+    noise_rng = np.random.default_rng([0xDA27, seed])
     milestone_names = [m.name for m in env.task.milestones]
     meta = {
         "task": task, "fps": CONTROL_HZ, "modality": "robot", "source": f"policy:{policy}",
@@ -56,6 +69,7 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
                      "obs/pose": [57], "action/joints": [len(joints)], "action/base_velocity": [3],
                      "action/full": [env.action_space.shape[0]], "milestones": [len(milestone_names)]},
         "versions": _versions(),
+        "diversity": {"vary_tempo": vary_tempo, "vary_waypoints": vary_waypoints, "perturb": perturb},
     }
     writer = DatasetWriter(out, meta, overwrite=overwrite)
     max_attempts = max_attempts or 3 * episodes
@@ -70,7 +84,8 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
         while kept < episodes and attempts < max_attempts:
             episode_seed = seed + attempts
             attempts += 1
-            buffers: dict[str, list] = {k: [] for k in ("g1_rgb", "vega1_rgb", "pose", "action", "milestones")}
+            buffers: dict[str, list] = {k: [] for k in ("g1_rgb", "vega1_rgb", "pose", "action", "executed",
+                                                        "milestones")}
             obs, info = env.reset(seed=episode_seed)
             agent.reset(env=env, seed=episode_seed)
             while True:
@@ -78,10 +93,15 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
                 buffers["g1_rgb"].append(obs["g1_rgb"])
                 buffers["vega1_rgb"].append(obs["vega1_rgb"])
                 buffers["pose"].append(obs["pose"])
-                # What the robots received: the action after the env's clipping.
-                sent = env.validate_action(action)
-                buffers["action"].append(sent)
-                obs, _, terminated, truncated, info = env.step(action)
+                # Recorded: the policy's action as the env applies it (clipped). Executed: the same,
+                # or with DART's noise on the joint block.
+                buffers["action"].append(env.validate_action(action))
+                executed = action
+                if perturb > 0:
+                    executed = action.copy()
+                    executed[joints] += noise_rng.normal(0.0, perturb, size=len(joints))
+                    buffers["executed"].append(env.validate_action(executed))
+                obs, _, terminated, truncated, info = env.step(executed)
                 buffers["milestones"].append([info["milestones"][n] for n in milestone_names])
                 if terminated or truncated:
                     break
@@ -96,6 +116,8 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
                     "action/full": full, "action/joints": full[:, joints].astype(np.float32),
                     "action/base_velocity": full[:, -3:].astype(np.float32),
                     "milestones": np.asarray(buffers["milestones"], dtype=bool),
+                    # With DART's noise, what the robots actually executed (replay needs it).
+                    **({"action/executed": np.asarray(buffers["executed"], dtype=np.float64)} if perturb > 0 else {}),
                 }, {"seed": episode_seed, "task": task, "success": bool(info["is_success"]),
                     "points": float(info["points"])})
                 kept += 1
@@ -123,7 +145,8 @@ def replay(path: str | Path, episode: int) -> dict[str, Any]:
             raise IndexError(f"episode {episode} not in {path} ({len(ds)} episodes)")
         attrs = ds.episode_attrs(episode)
         arrays = ds.episode(episode)
-        actions = ds._file["data"][ds.episode_names[episode]]["action/full"][()]
+        group = ds._file["data"][ds.episode_names[episode]]
+        actions = group["action/executed" if "action/executed" in group else "action/full"][()]
         names = ds.meta["milestones"]
         task = ds.meta["task"]
     env = DuetEnv(task=task, obs_mode="state")
