@@ -6,6 +6,7 @@
     duet demos record --task BoardTilting --episodes 10 --seed 0 --out demos/board.hdf5
     duet demos info demos/board.hdf5
     duet demos replay demos/board.hdf5 --episode 0
+    duet demos video demos/board.hdf5 --episode 0 --out board.mp4
 """
 
 from __future__ import annotations
@@ -96,6 +97,13 @@ def _cmd_demos_replay(args) -> int:
     return 0 if result["match"] else 1
 
 
+def _cmd_demos_video(args) -> int:
+    from duet_envs.datasets.video import episode_video
+
+    print(f"wrote {episode_video(args.path, args.episode, args.out)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="duet", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -141,6 +149,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("path")
     p.add_argument("--episode", type=int, default=0)
     p.set_defaults(func=_cmd_demos_replay)
+    p = dsub.add_parser("video", help="both cameras of an episode, side by side, as an MP4")
+    p.add_argument("path")
+    p.add_argument("--episode", type=int, default=0)
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=_cmd_demos_video)
 
     p = sub.add_parser("action-table", help="print (or write) the action's index table")
     p.add_argument("--write", default=None, metavar="PATH")
@@ -152,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError, FileExistsError, IndexError, TypeError) as err:
+    except (ValueError, FileNotFoundError, FileExistsError, IndexError, TypeError, ImportError) as err:
         print(f"duet: error: {err}", file=sys.stderr)
         return 2
 

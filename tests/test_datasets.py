@@ -153,3 +153,16 @@ def test_dart_records_the_corrected_action_and_replays_the_executed_one(tmp_path
         assert 0.005 < np.abs(executed - clean).mean() < 0.05
         assert ds.meta["diversity"] == {"vary_tempo": 0.05, "vary_waypoints": 0.02, "perturb": 0.02}
     assert replay(path, 0)["match"]
+
+
+def test_video_puts_both_cameras_side_by_side(recorded, tmp_path):
+    av = pytest.importorskip("av")
+    path, _ = recorded
+    out = tmp_path / "ep0.mp4"
+    assert main(["demos", "video", str(path), "--episode", "0", "--out", str(out)]) == 0
+    with av.open(str(out)) as container:
+        frames = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
+    assert len(frames) == 200 and frames[0].shape == (32, 64, 3)
+    with DemoDataset(path) as ds:
+        first = np.concatenate([ds.images(0, "g1_rgb", 0), ds.images(0, "vega1_rgb", 0)], axis=1)
+    assert np.abs(frames[0].astype(int) - first).mean() < 12  # lossy, but the same picture
