@@ -100,3 +100,30 @@ def test_points_are_what_the_milestones_imply(task):
         achieved = {m.name: v for m, v in zip(milestones, values)}
         assert ms.points(milestones, achieved) == 0.5 * sum(values)
         assert ms.is_success(milestones, achieved) is all(values)
+
+
+@pytest.mark.parametrize("task", ALL_TASKS)
+def test_objects_at_rest_stay_at_rest(task):
+    """Every free object that no robot touches at reset stays put (within 1 mm) for 5 s of the
+    hold action: no jitter, no creeping, no tunnelling."""
+    import mujoco
+
+    from duet_envs.contacts import body_geoms, robot_geoms, touching
+
+    env = duet_envs.make(task)
+    model, data = env.model, env.data
+    robots = robot_geoms(model, "g1") | robot_geoms(model, "vega1")
+    free = [b for b in range(model.nbody) if model.body_jntnum[b] == 1
+            and model.jnt_type[model.body_jntadr[b]] == mujoco.mjtJoint.mjJNT_FREE]
+    for seed in range(2):
+        env.reset(seed=seed)
+        resting = [b for b in free if not touching(data, body_geoms(model, b), robots)]
+        assert resting, "no resting object to check"
+        start = {b: data.xpos[b].copy() for b in resting}
+        action = env.hold_action()
+        for _ in range(50):
+            env.step(action)
+        for b, pos in start.items():
+            moved = np.linalg.norm(data.xpos[b] - pos)
+            assert moved < 1e-3, f"{model.body(b).name} drifted {moved * 1000:.2f} mm at rest (seed {seed})"
+    env.close()

@@ -112,16 +112,3 @@ def test_reset_draws_within_the_named_ranges():
             assert env.data.body(name).xpos[2] > bt.TABLE_TOP_Z
     env.close()
 
-
-def test_objects_at_rest_stay_at_rest():
-    env = duet_envs.make("BoardTilting")
-    for seed in range(3):
-        env.reset(seed=seed)
-        start = {n: env.data.body(n).xpos.copy() for n in ("board",) + bt.ITEMS}
-        action = hold_action(env)
-        for _ in range(50):  # 5 s
-            env.step(action)
-        for name, pos in start.items():
-            moved = np.linalg.norm(env.data.body(name).xpos - pos)
-            assert moved < 1e-3, f"{name} drifted {moved * 1000:.2f} mm at rest (seed {seed})"
-    env.close()

@@ -170,18 +170,6 @@ def test_reset_draws_within_the_named_ranges(env):
         assert _within([*(base[:2] - stand[:2]), base[2]], bo.VEGA1_START_FROM_STAND)
 
 
-def test_objects_at_rest_stay_at_rest(env):
-    for seed in range(3):
-        env.reset(seed=seed)
-        start = {n: env.data.body(n).xpos.copy() for n in ("box", "object")}
-        action = hold_action(env)
-        for _ in range(50):  # 5 s
-            env.step(action)
-        for name, pos in start.items():
-            moved = np.linalg.norm(env.data.body(name).xpos - pos)
-            assert moved < 1e-3, f"{name} drifted {moved * 1000:.2f} mm at rest (seed {seed})"
-
-
 def test_ood_variant_differs_in_colour_mass_and_friction(env):
     ood = duet_envs.make("BoxOrganization-OOD")
     a, b = env.model, ood.model

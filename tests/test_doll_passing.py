@@ -8,7 +8,6 @@ import duet_envs
 from duet_envs.policy import resolve_policy
 from duet_envs.tasks import doll_passing as dp
 from duet_envs.tasks.base import set_free_body
-from tests.conftest import hold_action
 
 NOTHING = {"initial_grasp": False, "successful_handover": False}
 # The doll's axes in a grasp site's frame (x approach, y side, z closing): its thickness (x) along
@@ -105,20 +104,6 @@ def test_reset_draws_within_the_named_ranges():
         g1_pos, g1_rot = env.root_pose("g1")
         nominal = (dp.G1_NOMINAL.x, dp.G1_NOMINAL.y, dp.G1_NOMINAL.yaw)
         assert all(_within(v, nominal[i], dp.G1_OFFSET, i) for i, v in enumerate((*g1_pos[:2], _yaw(g1_rot))))
-    env.close()
-
-
-def test_objects_at_rest_stay_at_rest():
-    env = duet_envs.make("DollPassing")
-    for seed in range(3):
-        env.reset(seed=seed)
-        start = {n: env.data.body(n).xpos.copy() for n in dp.DOLL_PARTS}
-        action = hold_action(env)
-        for _ in range(50):  # 5 s
-            env.step(action)
-        for name, pos in start.items():
-            moved = np.linalg.norm(env.data.body(name).xpos - pos)
-            assert moved < 1e-3, f"{name} drifted {moved * 1000:.2f} mm at rest (seed {seed})"
     env.close()
 
 
