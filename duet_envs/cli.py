@@ -7,6 +7,7 @@
     duet demos info demos/board.hdf5
     duet demos replay demos/board.hdf5 --episode 0
     duet demos video demos/board.hdf5 --episode 0 --out board.mp4
+    duet demos export demos/board.hdf5 --format lerobot --out lerobot/board   (extra: lerobot)
 """
 
 from __future__ import annotations
@@ -104,6 +105,15 @@ def _cmd_demos_video(args) -> int:
     return 0
 
 
+def _cmd_demos_export(args) -> int:
+    from duet_envs.registration import load
+
+    # Through an import string: the exporter imports lerobot (and torch), duet_envs never does.
+    export = load("policies.lerobot_export:export_lerobot")
+    print(f"wrote {export(args.path, args.out, use_videos=not args.images)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="duet", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -154,6 +164,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episode", type=int, default=0)
     p.add_argument("--out", required=True)
     p.set_defaults(func=_cmd_demos_video)
+    p = dsub.add_parser("export", help="export a dataset to another format (LeRobotDataset v3.0)")
+    p.add_argument("path")
+    p.add_argument("--format", choices=("lerobot",), default="lerobot")
+    p.add_argument("--out", required=True)
+    p.add_argument("--images", action="store_true", help="store frames as images instead of videos")
+    p.set_defaults(func=_cmd_demos_export)
 
     p = sub.add_parser("action-table", help="print (or write) the action's index table")
     p.add_argument("--write", default=None, metavar="PATH")
