@@ -114,6 +114,28 @@ def _cmd_demos_export(args) -> int:
     return 0
 
 
+def _cmd_effort(args) -> int:
+    from duet_envs import effort
+
+    if args.paper:
+        at_robot, at_human = effort.PAPER_AT_ROBOT_S, effort.PAPER_AT_HUMAN_S
+    else:
+        from duet_envs.datasets import DemoDataset
+
+        if not (args.robot and args.human):
+            raise ValueError("give --paper, or --robot DATASET and --human DATASET (or --human-at SECONDS)")
+        with DemoDataset(args.robot) as ds:
+            task = ds.meta["task"]
+            at_r = ds.meta.get("recording", {}).get("amortised_time_per_success_s")
+        if at_r is None:
+            raise ValueError(f"{args.robot} stores no amortised time (no successful recording)")
+        at_robot = {task: float(at_r)}
+        at_human = {task: float(args.human)}
+    print(effort.markdown(effort.effort_table(at_robot, at_human)))
+    print(f"average speedup (mean robot AT / mean human AT): {effort.average_speedup(at_robot, at_human):.1f}x")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="duet", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -170,6 +192,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("--images", action="store_true", help="store frames as images instead of videos")
     p.set_defaults(func=_cmd_demos_export)
+
+    p = sub.add_parser("effort", help="collection effort E = N_H AT_H + N_R AT_R (minutes)")
+    p.add_argument("--paper", action="store_true", help="the paper's amortised times")
+    p.add_argument("--robot", help="a robot dataset whose stored AT to use")
+    p.add_argument("--human", type=float, help="the human demonstrations' AT (s)")
+    p.set_defaults(func=_cmd_effort)
 
     p = sub.add_parser("action-table", help="print (or write) the action's index table")
     p.add_argument("--write", default=None, metavar="PATH")
