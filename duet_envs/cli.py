@@ -145,8 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("eval", help="evaluate a policy with the paper's metric")
     p.add_argument("--task", nargs="+", required=True, help="task names, or 'all'")
-    p.add_argument("--policy", default="expert", help="'expert', 'zero' or 'package.module:factory'")
-    p.add_argument("--episodes", type=int, default=50)
+    p.add_argument("--policy", default="expert",
+                   help="'expert', 'zero', 'random' or 'package.module:factory' (called with task=NAME)")
+    p.add_argument("--episodes", type=int, default=10, help="per task (the paper: 10; more is better)")
     p.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i")
     p.add_argument("--out", default=None, help="directory for results.json and results.md")
     p.add_argument("--workers", type=int, default=1, help="parallel processes")

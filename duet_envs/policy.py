@@ -11,6 +11,7 @@ import string resolved at run time, so this package never imports `policies` (or
 
 - "expert": the task's scripted expert, `policies.experts:make_expert`.
 - "zero": hold the reset posture (a baseline that scores what doing nothing scores).
+- "random": uniform actions over the action space, seeded by the episode's seed.
 - "package.module:factory": any callable `factory(task=NAME) -> policy`.
 """
 
@@ -25,6 +26,7 @@ from duet_envs.registration import canonical_task_name, load
 BUILTIN_POLICIES = {
     "expert": "policies.experts:make_expert",
     "zero": "duet_envs.policy:HoldPolicy",
+    "random": "duet_envs.policy:RandomPolicy",
 }
 
 
@@ -47,6 +49,22 @@ class HoldPolicy:
 
     def __call__(self, observation):
         return self._action.copy()
+
+
+class RandomPolicy:
+    """Uniform random actions over the env's action space; the same seed, the same actions."""
+
+    def __init__(self, task: str):
+        self.task = task
+        self._space = None
+        self._rng = np.random.default_rng()
+
+    def reset(self, *, env, seed: int | None) -> None:
+        self._space = env.action_space
+        self._rng = np.random.default_rng(None if seed is None else [0x2A2D, seed])
+
+    def __call__(self, observation):
+        return self._rng.uniform(self._space.low, self._space.high)
 
 
 def resolve_policy(name: str, task: str) -> Policy:

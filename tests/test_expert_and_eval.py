@@ -3,6 +3,7 @@
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import duet_envs
@@ -76,3 +77,35 @@ def test_env_suite_does_not_import_torch_or_policies():
             "print('torch' in sys.modules, any(m.startswith('policies') for m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["False", "False"]
+
+
+def test_results_do_not_depend_on_the_number_of_workers():
+    from duet_envs.evaluation import evaluate_task
+
+    one = evaluate_task("BoardTilting", "random", 3, seed=7, workers=1, progress=False)
+    two = evaluate_task("BoardTilting", "random", 3, seed=7, workers=2, progress=False)
+    assert one["per_episode"] == two["per_episode"]
+
+
+def test_random_policy_is_seeded():
+    env = duet_envs.make("BoardTilting")
+    policy = resolve_policy("random", "BoardTilting")
+    actions = []
+    for _ in range(2):
+        obs, _ = env.reset(seed=3)
+        policy.reset(env=env, seed=3)
+        actions.append(policy(obs))
+    assert env.action_space.contains(actions[0].astype(np.float32))
+    np.testing.assert_array_equal(actions[0], actions[1])
+    env.close()
+
+
+def test_the_readmes_custom_policy_runs(tmp_path, monkeypatch, capsys):
+    readme = (ROOT / "README.md").read_text()
+    start = readme.index("```python\nimport numpy as np\n\n\nclass Clap")
+    code = readme[start + len("```python\n"):readme.index("```", start + 10)]
+    (tmp_path / "my_policy.py").write_text(code)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert main(["eval", "--task", "BoardTilting", "--policy", "my_policy:Clap", "--episodes", "1",
+                 "--quiet"]) == 0
+    assert "| BoardTilting |" in capsys.readouterr().out
