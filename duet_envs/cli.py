@@ -114,6 +114,19 @@ def _cmd_demos_export(args) -> int:
     return 0
 
 
+def _cmd_leaderboard(args) -> int:
+    from duet_envs.leaderboard import markdown, run_leaderboard
+    from duet_envs.registration import TASKS
+
+    tasks = list(TASKS) if args.task in (None, ["all"]) else args.task
+    board = run_leaderboard(args.entry, tasks, args.episodes, args.seed, args.workers, args.out,
+                            progress=not args.quiet)
+    print(markdown(board))
+    if args.out:
+        print(f"wrote {os.path.join(args.out, 'leaderboard.md')} (.json, .png)")
+    return 0
+
+
 def _cmd_effort(args) -> int:
     from duet_envs import effort
 
@@ -193,6 +206,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("--images", action="store_true", help="store frames as images instead of videos")
     p.set_defaults(func=_cmd_demos_export)
+
+    p = sub.add_parser("leaderboard", help="several policies on every task, same seeds, one table and chart")
+    p.add_argument("--entry", action="append", required=True, help="a policy (repeat): expert, random, module:attr")
+    p.add_argument("--task", nargs="+", default=None, help="default: every task")
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--out", default=None)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_leaderboard)
 
     p = sub.add_parser("effort", help="collection effort E = N_H AT_H + N_R AT_R (minutes)")
     p.add_argument("--paper", action="store_true", help="the paper's amortised times")
