@@ -20,6 +20,22 @@ from duet_envs.pose import BASE_VELOCITY_SLICE, G1_SLICE, VEGA1_SLICE
 AGENTS = ("g1", "vega1")
 
 
+def agent_observations(obs: dict) -> dict[str, dict]:
+    """Split a centralised observation into each agent's own: its `<agent>_*` entries (prefix
+    dropped), its part of the pose (G1: 27 numbers; Vega1: 27 + the base velocity, 30) and, in
+    obs_mode "state", the objects."""
+    out = {}
+    for agent in AGENTS:
+        own = {k[len(agent) + 1:]: v for k, v in obs.items() if k.startswith(f"{agent}_")}
+        pose = obs["pose"]
+        own["pose"] = (pose[G1_SLICE] if agent == "g1"
+                       else np.concatenate([pose[VEGA1_SLICE], pose[BASE_VELOCITY_SLICE]]))
+        if "objects" in obs:
+            own["objects"] = obs["objects"]
+        out[agent] = own
+    return out
+
+
 class DuetParallelEnv(ParallelEnv):
     metadata = {"render_modes": ["rgb_array"], "name": "duet_v0", "render_fps": 10}
 
@@ -51,16 +67,7 @@ class DuetParallelEnv(ParallelEnv):
         return spaces.Box(box.low[sl], box.high[sl], dtype=np.float32)
 
     def _split_obs(self, obs: dict) -> dict[str, dict]:
-        out = {}
-        for agent in self.possible_agents:
-            own = {k[len(agent) + 1:]: v for k, v in obs.items() if k.startswith(f"{agent}_")}
-            pose = obs["pose"]
-            own["pose"] = (pose[G1_SLICE] if agent == "g1"
-                           else np.concatenate([pose[VEGA1_SLICE], pose[BASE_VELOCITY_SLICE]]))
-            if "objects" in obs:
-                own["objects"] = obs["objects"]
-            out[agent] = own
-        return out
+        return agent_observations(obs)
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)

@@ -13,6 +13,11 @@ import string resolved at run time, so this package never imports `policies` (or
 - "zero": hold the reset posture (a baseline that scores what doing nothing scores).
 - "random": uniform actions over the action space, seeded by the episode's seed.
 - "package.module:factory": any callable `factory(task=NAME) -> policy`.
+- "g1=SPEC,vega1=SPEC": decentralised, one policy per robot (`DecentralisedPolicy`). Each SPEC
+  is "zero", "random", a centralised policy name whose part for that robot is used ("expert"),
+  or "package.module:factory" called as `factory(task=NAME, agent=AGENT)` returning an agent
+  policy: `reset(env=, seed=, agent=)` and `__call__(agent_observation) -> agent_action`, where
+  the agent observation is what the PettingZoo env gives that agent.
 """
 
 from __future__ import annotations
@@ -67,9 +72,70 @@ class RandomPolicy:
         return self._rng.uniform(self._space.low, self._space.high)
 
 
+class _CentralisedPart:
+    """An agent's part of a centralised policy's action (it sees the centralised observation)."""
+
+    wants_centralised = True
+
+    def __init__(self, policy: Policy, agent: str):
+        self.policy, self.agent = policy, agent
+
+    def reset(self, *, env, seed, agent) -> None:
+        self.slice = env.layout.agent_slices[agent]
+        self.policy.reset(env=env, seed=seed)
+
+    def __call__(self, observation):
+        return np.asarray(self.policy(observation))[self.slice]
+
+
+class DecentralisedPolicy:
+    """One policy per robot, each acting on its own agent observation (the PettingZoo view); the
+    centralised action is their parts side by side."""
+
+    def __init__(self, task: str, agents: dict[str, str]):
+        from duet_envs.parallel import AGENTS
+
+        if sorted(agents) != sorted(AGENTS):
+            raise ValueError(f"a decentralised policy needs one policy per agent {list(AGENTS)}, got {sorted(agents)}")
+        self.task = task
+        self.agents = {agent: _resolve_agent_policy(spec, task, agent) for agent, spec in agents.items()}
+
+    def reset(self, *, env, seed: int | None) -> None:
+        self.layout = env.layout
+        self.size = env.action_space.shape[0]
+        for agent, policy in self.agents.items():
+            policy.reset(env=env, seed=None if seed is None else seed * 2 + (agent == "vega1"), agent=agent)
+
+    def __call__(self, observation):
+        from duet_envs.parallel import agent_observations
+
+        per_agent = agent_observations(observation)
+        action = np.zeros(self.size)
+        for agent, policy in self.agents.items():
+            seen = observation if getattr(policy, "wants_centralised", False) else per_agent[agent]
+            action[self.layout.agent_slices[agent]] = policy(seen)
+        return action
+
+
+def _resolve_agent_policy(spec: str, task: str, agent: str):
+    if spec in BUILTIN_POLICIES:
+        return _CentralisedPart(resolve_policy(spec, task), agent)
+    if ":" not in spec:
+        raise ValueError(f"unknown policy {spec!r} for agent {agent!r}: use one of {sorted(BUILTIN_POLICIES)} "
+                         "or an import string 'package.module:factory'")
+    try:
+        factory = load(spec)
+    except ImportError as err:
+        raise ValueError(f"policy {spec!r} for agent {agent!r}: cannot import it ({err})") from err
+    return factory(task=task, agent=agent)
+
+
 def resolve_policy(name: str, task: str) -> Policy:
     """Build the policy that `name` stands for, for `task`."""
     task = canonical_task_name(task)
+    if "=" in name:
+        agents = dict(part.split("=", 1) for part in name.split(","))
+        return DecentralisedPolicy(task, {a.strip(): s.strip() for a, s in agents.items()})
     entry = BUILTIN_POLICIES.get(name, name)
     if ":" not in entry:
         raise ValueError(f"unknown policy {name!r}: use one of {sorted(BUILTIN_POLICIES)} "

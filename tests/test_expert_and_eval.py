@@ -109,3 +109,49 @@ def test_the_readmes_custom_policy_runs(tmp_path, monkeypatch, capsys):
     assert main(["eval", "--task", "BoardTilting", "--policy", "my_policy:Clap", "--episodes", "1",
                  "--quiet"]) == 0
     assert "| BoardTilting |" in capsys.readouterr().out
+
+
+def test_decentralised_policies_one_per_robot():
+    from duet_envs.evaluation import evaluate_task
+
+    # Each robot's part of the expert, run as two separate agents, still solves the task.
+    r = evaluate_task("BoardTilting", "g1=expert,vega1=expert", 1, seed=0, progress=False)
+    assert r["success_rate"] == 1.0
+    mixed = resolve_policy("g1=expert,vega1=zero", "BoardTilting")
+    env = duet_envs.make("BoardTilting")
+    obs, _ = env.reset(seed=0)
+    mixed.reset(env=env, seed=0)
+    start = {name: env.proprioception(name)[f"{name}_qpos"].copy() for name in env.robots}
+    base = obs["vega1_base"][:3].copy()
+    for _ in range(30):
+        obs, *_ = env.step(mixed(obs))
+    assert np.abs(env.proprioception("g1")["g1_qpos"] - start["g1"]).max() > 0.1  # G1 works
+    assert np.abs(env.proprioception("vega1")["vega1_qpos"] - start["vega1"]).max() < 0.02  # Vega1 holds
+    np.testing.assert_allclose(obs["vega1_base"][:3], base, atol=1e-3)
+    env.close()
+    with pytest.raises(ValueError, match="one policy per agent"):
+        resolve_policy("g1=expert", "BoardTilting")
+
+
+class _LeftHandWave:
+    """An agent policy seeing only G1's own observation (the PettingZoo view)."""
+
+    def __init__(self, task, agent):
+        self.agent = agent
+
+    def reset(self, *, env, seed, agent):
+        self.hold = env.hold_action()[env.layout.agent_slices[agent]]
+
+    def __call__(self, observation):
+        assert set(observation) >= {"qpos", "qvel", "grasp", "pose"} and observation["pose"].shape == (27,)
+        return self.hold
+
+
+def test_agent_policies_see_their_own_observation():
+    policy = resolve_policy("g1=tests.test_expert_and_eval:_LeftHandWave,vega1=zero", "BoardTilting")
+    env = duet_envs.make("BoardTilting")
+    obs, _ = env.reset(seed=0)
+    policy.reset(env=env, seed=0)
+    action = policy(obs)
+    np.testing.assert_allclose(action, env.hold_action())
+    env.close()
