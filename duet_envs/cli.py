@@ -33,7 +33,7 @@ def _cmd_eval(args) -> int:
 
     tasks = list(TASKS) if args.task == ["all"] else args.task
     results = evaluate(tasks, args.policy, args.episodes, args.seed, out=args.out, workers=args.workers,
-                       obs_mode=args.obs_mode, progress=not args.quiet)
+                       obs_mode=args.obs_mode, progress=not args.quiet, video=args.video)
     print(f"policy: {args.policy}")
     print(paper_table(results))
     if args.out:
@@ -165,6 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="directory for results.json and results.md")
     p.add_argument("--workers", type=int, default=1, help="parallel processes")
     p.add_argument("--obs-mode", default="state", choices=("state", "pose", "rgb"))
+    p.add_argument("--video", action="store_true", help="film each task's first episode to OUT/videos/")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_eval)
 

@@ -13,6 +13,8 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
+import numpy as np
+
 from duet_envs.io import write_json_atomic, write_text_atomic
 from duet_envs.registration import canonical_task_name, make_task
 
@@ -29,12 +31,13 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
 
 
 def run_episodes(task: str, policy: str, seeds: Sequence[int], obs_mode: str = "state",
-                 progress: bool = False) -> list[dict[str, Any]]:
-    """Run one episode per seed; returns the per-episode records."""
+                 progress: bool = False, video_dir: str | Path | None = None) -> list[dict[str, Any]]:
+    """Run one episode per seed; returns the per-episode records. With `video_dir`, the first
+    seed's episode is also rendered (third-person view) to `video_dir/<task>_seed<S>.mp4`."""
     from duet_envs.env import DuetEnv
     from duet_envs.policy import resolve_policy
 
-    env = DuetEnv(task=task, obs_mode=obs_mode)
+    env = DuetEnv(task=task, obs_mode=obs_mode, render_mode="rgb_array" if video_dir else None)
     agent = resolve_policy(policy, task)
     records = []
     iterator = seeds
@@ -45,12 +48,20 @@ def run_episodes(task: str, policy: str, seeds: Sequence[int], obs_mode: str = "
     for seed in iterator:
         obs, info = env.reset(seed=int(seed))
         agent.reset(env=env, seed=int(seed))
+        filming = video_dir is not None and seed == seeds[0]
+        frames = [env.render()] if filming else []
         steps = 0
         while True:
             obs, _, terminated, truncated, info = env.step(agent(obs))
             steps += 1
+            if filming:
+                frames.append(env.render())
             if terminated or truncated:
                 break
+        if filming:
+            from duet_envs.datasets.video import write_mp4
+
+            write_mp4(np.asarray(frames), Path(video_dir) / f"{task}_seed{seed}.mp4", fps=10)
         records.append({"seed": int(seed), "points": info["points"], "success": bool(info["is_success"]),
                         "milestones": dict(info["milestones"]), "steps": steps,
                         "physics_unstable": bool(info["physics_unstable"])})
@@ -63,7 +74,8 @@ def _worker(args):
 
 
 def evaluate_task(task: str, policy: str, episodes: int, seed: int, workers: int = 1,
-                  obs_mode: str = "state", progress: bool = True) -> dict[str, Any]:
+                  obs_mode: str = "state", progress: bool = True,
+                  video_dir: str | Path | None = None) -> dict[str, Any]:
     """Evaluate `policy` on `task`; returns the task's block of results.json."""
     task = canonical_task_name(task)
     if episodes < 1:
@@ -71,11 +83,12 @@ def evaluate_task(task: str, policy: str, episodes: int, seed: int, workers: int
     seeds = [seed + i for i in range(episodes)]
     start = time.perf_counter()
     if workers <= 1:
-        records = run_episodes(task, policy, seeds, obs_mode, progress)
+        records = run_episodes(task, policy, seeds, obs_mode, progress, video_dir)
     else:
-        chunks = [seeds[i::workers] for i in range(workers)]
+        chunks = [seeds[i::workers] for i in range(workers)]  # chunk 0 starts with the first seed
         with mp.get_context("spawn").Pool(workers) as pool:
-            parts = pool.map(_worker, [(task, policy, c, obs_mode, False) for c in chunks if c])
+            parts = pool.map(_worker, [(task, policy, c, obs_mode, False, video_dir if i == 0 else None)
+                                       for i, c in enumerate(chunks) if c])
         records = sorted((r for part in parts for r in part), key=lambda r: r["seed"])
     wall = time.perf_counter() - start
     milestones = [m.name for m in make_task(task).milestones]
@@ -110,12 +123,17 @@ def paper_table(results: dict[str, Any]) -> str:
 
 
 def evaluate(tasks: Sequence[str], policy: str, episodes: int, seed: int, out: str | Path | None = None,
-             workers: int = 1, obs_mode: str = "state", progress: bool = True) -> dict[str, Any]:
-    """Evaluate on several tasks; writes `out/results.json` and `out/results.md` when `out` is given."""
+             workers: int = 1, obs_mode: str = "state", progress: bool = True,
+             video: bool = False) -> dict[str, Any]:
+    """Evaluate on several tasks; writes `out/results.json` and `out/results.md` when `out` is
+    given, and with `video` the first episode of each task to `out/videos/`."""
+    if video and out is None:
+        raise ValueError("videos need an output directory (--out)")
+    video_dir = Path(out) / "videos" if video else None
     results = {"policy": policy, "tasks": {}}
     for task in tasks:
         name = canonical_task_name(task)
-        results["tasks"][name] = evaluate_task(name, policy, episodes, seed, workers, obs_mode, progress)
+        results["tasks"][name] = evaluate_task(name, policy, episodes, seed, workers, obs_mode, progress, video_dir)
     if out is not None:
         out = Path(out)
         write_json_atomic(out / "results.json", results)

@@ -155,3 +155,14 @@ def test_agent_policies_see_their_own_observation():
     action = policy(obs)
     np.testing.assert_allclose(action, env.hold_action())
     env.close()
+
+
+def test_eval_films_the_first_episode(tmp_path):
+    av = pytest.importorskip("av")
+    assert main(["eval", "--task", "DollPassing", "--policy", "zero", "--episodes", "2", "--seed", "3",
+                 "--out", str(tmp_path), "--video", "--workers", "2", "--quiet"]) == 0
+    videos = sorted((tmp_path / "videos").iterdir())
+    assert [v.name for v in videos] == ["DollPassing_seed3.mp4"]
+    with av.open(str(videos[0])) as container:
+        n = sum(1 for _ in container.decode(video=0))
+    assert n == 301  # the reset frame and one per step

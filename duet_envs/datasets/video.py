@@ -9,20 +9,13 @@ import numpy as np
 from duet_envs.datasets.reader import DemoDataset
 
 
-def episode_video(path: str | Path, episode: int, out: str | Path, fps: int | None = None) -> Path:
-    """Write episode `episode` of dataset `path` to `out` (H.264, G1's camera left, Vega1's right)."""
+def write_mp4(frames: np.ndarray, out: str | Path, fps: int) -> Path:
+    """Write (T, H, W, 3) uint8 frames to `out` as H.264 (atomically: a temporary file, renamed)."""
     try:
         import av
     except ImportError as err:
-        raise ImportError("duet demos video needs PyAV: pip install 'duet-envs[video]'") from err
+        raise ImportError("videos need PyAV: pip install 'duet-envs[video]'") from err
     out = Path(out)
-    with DemoDataset(path) as ds:
-        if not 0 <= episode < len(ds):
-            raise IndexError(f"episode {episode} not in {path} ({len(ds)} episodes)")
-        fps = fps or int(ds.meta.get("fps", 10))
-        left = ds.images(episode, "g1_rgb", slice(None))
-        right = ds.images(episode, "vega1_rgb", slice(None))
-    frames = np.concatenate([left, right], axis=2)  # (T, H, 2W, 3)
     height, width = frames.shape[1:3]
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp{out.suffix}")
@@ -40,3 +33,14 @@ def episode_video(path: str | Path, episode: int, out: str | Path, fps: int | No
             container.mux(packet)
     tmp.replace(out)
     return out
+
+
+def episode_video(path: str | Path, episode: int, out: str | Path, fps: int | None = None) -> Path:
+    """Write episode `episode` of dataset `path` to `out` (H.264, G1's camera left, Vega1's right)."""
+    with DemoDataset(path) as ds:
+        if not 0 <= episode < len(ds):
+            raise IndexError(f"episode {episode} not in {path} ({len(ds)} episodes)")
+        fps = fps or int(ds.meta.get("fps", 10))
+        left = ds.images(episode, "g1_rgb", slice(None))
+        right = ds.images(episode, "vega1_rgb", slice(None))
+    return write_mp4(np.concatenate([left, right], axis=2), out, fps)  # (T, H, 2W, 3)
