@@ -33,7 +33,8 @@ def _cmd_eval(args) -> int:
 
     tasks = list(TASKS) if args.task == ["all"] else args.task
     results = evaluate(tasks, args.policy, args.episodes, args.seed, out=args.out, workers=args.workers,
-                       obs_mode=args.obs_mode, progress=not args.quiet, video=args.video)
+                       obs_mode=args.obs_mode, progress=not args.quiet, video=args.video,
+                       backend=args.backend, ray_address=args.ray_address)
     print(f"policy: {args.policy}")
     print(paper_table(results))
     if args.out:
@@ -166,6 +167,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1, help="parallel processes")
     p.add_argument("--obs-mode", default="state", choices=("state", "pose", "rgb"))
     p.add_argument("--video", action="store_true", help="film each task's first episode to OUT/videos/")
+    p.add_argument("--backend", default="local", choices=("local", "ray"),
+                   help="worker processes here, or Ray tasks (--workers chunks of seeds)")
+    p.add_argument("--ray-address", default=None, help="ray.init(address=...); default: a local Ray")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_eval)
 

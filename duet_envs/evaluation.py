@@ -73,22 +73,51 @@ def _worker(args):
     return run_episodes(*args)
 
 
+def _run_on_ray(args_list: list[tuple], address: str | None) -> list[list[dict[str, Any]]]:
+    """Run `run_episodes(*args)` for each chunk as Ray tasks (ray.init(address=...); a local
+    cluster when address is None)."""
+    try:
+        import ray
+    except ImportError as err:
+        raise ImportError("--backend ray needs Ray: pip install 'duet-envs[ray]'") from err
+    started_here = not ray.is_initialized()
+    if started_here:
+        ray.init(address=address, include_dashboard=False, log_to_driver=False, ignore_reinit_error=True)
+    try:
+        remote = ray.remote(_worker)
+        return ray.get([remote.remote(args) for args in args_list])
+    finally:
+        if started_here:
+            ray.shutdown()
+
+
 def evaluate_task(task: str, policy: str, episodes: int, seed: int, workers: int = 1,
                   obs_mode: str = "state", progress: bool = True,
-                  video_dir: str | Path | None = None) -> dict[str, Any]:
-    """Evaluate `policy` on `task`; returns the task's block of results.json."""
+                  video_dir: str | Path | None = None, backend: str = "local",
+                  ray_address: str | None = None) -> dict[str, Any]:
+    """Evaluate `policy` on `task`; returns the task's block of results.json.
+
+    backend: "local" (worker processes on this machine) or "ray" (one Ray task per chunk of
+    seeds, on the cluster at `ray_address`, a local one by default). Results do not depend on
+    the backend or the number of workers: episode i always runs with seed + i."""
+    if backend not in ("local", "ray"):
+        raise ValueError(f"unknown backend {backend!r}; expected 'local' or 'ray'")
     task = canonical_task_name(task)
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     seeds = [seed + i for i in range(episodes)]
     start = time.perf_counter()
-    if workers <= 1:
+    if workers <= 1 and backend == "local":
         records = run_episodes(task, policy, seeds, obs_mode, progress, video_dir)
     else:
-        chunks = [seeds[i::workers] for i in range(workers)]  # chunk 0 starts with the first seed
-        with mp.get_context("spawn").Pool(workers) as pool:
-            parts = pool.map(_worker, [(task, policy, c, obs_mode, False, video_dir if i == 0 else None)
-                                       for i, c in enumerate(chunks) if c])
+        chunks = [seeds[i::max(workers, 1)] for i in range(max(workers, 1))]  # chunk 0 starts with the first seed
+        args_list = [(task, policy, c, obs_mode, False, video_dir if i == 0 else None)
+                     for i, c in enumerate(chunks) if c]
+        if backend == "ray":
+            parts = _run_on_ray(args_list, ray_address)
+        else:
+            with mp.get_context("spawn").Pool(workers) as pool:
+                parts = pool.map(_worker, args_list)
         records = sorted((r for part in parts for r in part), key=lambda r: r["seed"])
     wall = time.perf_counter() - start
     milestones = [m.name for m in make_task(task).milestones]
@@ -124,7 +153,7 @@ def paper_table(results: dict[str, Any]) -> str:
 
 def evaluate(tasks: Sequence[str], policy: str, episodes: int, seed: int, out: str | Path | None = None,
              workers: int = 1, obs_mode: str = "state", progress: bool = True,
-             video: bool = False) -> dict[str, Any]:
+             video: bool = False, backend: str = "local", ray_address: str | None = None) -> dict[str, Any]:
     """Evaluate on several tasks; writes `out/results.json` and `out/results.md` when `out` is
     given, and with `video` the first episode of each task to `out/videos/`."""
     if video and out is None:
@@ -133,7 +162,8 @@ def evaluate(tasks: Sequence[str], policy: str, episodes: int, seed: int, out: s
     results = {"policy": policy, "tasks": {}}
     for task in tasks:
         name = canonical_task_name(task)
-        results["tasks"][name] = evaluate_task(name, policy, episodes, seed, workers, obs_mode, progress, video_dir)
+        results["tasks"][name] = evaluate_task(name, policy, episodes, seed, workers, obs_mode, progress,
+                                               video_dir, backend, ray_address)
     if out is not None:
         out = Path(out)
         write_json_atomic(out / "results.json", results)

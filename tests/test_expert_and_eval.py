@@ -166,3 +166,14 @@ def test_eval_films_the_first_episode(tmp_path):
     with av.open(str(videos[0])) as container:
         n = sum(1 for _ in container.decode(video=0))
     assert n == 301  # the reset frame and one per step
+
+
+def test_ray_backend_gives_the_same_results_as_local():
+    pytest.importorskip("ray")
+    from duet_envs.evaluation import evaluate_task
+
+    local = evaluate_task("BoardTilting", "random", 2, seed=11, workers=1, progress=False)
+    on_ray = evaluate_task("BoardTilting", "random", 2, seed=11, workers=2, progress=False, backend="ray")
+    assert on_ray["per_episode"] == local["per_episode"]
+    with pytest.raises(ValueError, match="unknown backend"):
+        evaluate_task("BoardTilting", "random", 1, seed=0, backend="slurm")
