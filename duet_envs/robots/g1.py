@@ -65,7 +65,7 @@ GRIPPER = GripperSpec(q_open=0.04, q_close=0.0, force=20.0, kp=2000.0)
 ARM_KP = {"shoulder": 300.0, "elbow": 200.0, "wrist_roll": 100.0, "wrist_pitch": 50.0, "wrist_yaw": 50.0}
 WAIST_KP = 800.0
 
-JOINTS = tuple(l.joint for l in WAIST + LEFT_ARM + RIGHT_ARM)
+JOINTS = tuple(link.joint for link in WAIST + LEFT_ARM + RIGHT_ARM)
 KEYPOINTS = (
     "head", "left_wrist_pitch", "right_wrist_pitch", "left_elbow", "right_elbow",
     "left_shoulder_pitch", "right_shoulder_pitch", "left_hip_pitch", "right_hip_pitch",
@@ -148,7 +148,7 @@ def build(fixed_root: bool = False) -> mujoco.MjSpec:
 G1 = Robot(
     name=NAME,
     joints=JOINTS,
-    joint_limits=np.array([l.range for l in WAIST + LEFT_ARM + RIGHT_ARM], dtype=float),
+    joint_limits=np.array([link.range for link in WAIST + LEFT_ARM + RIGHT_ARM], dtype=float),
     grippers=("left", "right"),
     gripper=GRIPPER,
     finger_joints=(("left_hand_finger_a", "left_hand_finger_b"),
@@ -158,7 +158,7 @@ G1 = Robot(
     camera="head_camera",
     root_body="pelvis",
     build=build,
-    arm_joints=tuple(l.joint for l in LEFT_ARM + RIGHT_ARM),
+    arm_joints=tuple(link.joint for link in LEFT_ARM + RIGHT_ARM),
     ee_workspace=((-0.3, -0.8, -0.7), (0.8, 0.8, 0.8)),
     base_velocity_limits=None,
     home=HOME,

@@ -73,7 +73,7 @@ BASE_VELOCITY_LIMITS = (0.6, 0.6, 1.0)  # vx, vy (m/s), wz (rad/s)
 BASE_KV = (1500.0, 1500.0, 200.0)
 BASE_FORCE = (800.0, 800.0, 300.0)
 
-JOINTS = tuple(l.joint for l in TORSO + HEAD + LEFT_ARM + RIGHT_ARM)
+JOINTS = tuple(link.joint for link in TORSO + HEAD + LEFT_ARM + RIGHT_ARM)
 KEYPOINTS = ("head_j3", "L_arm_j7", "R_arm_j7", "L_arm_j4", "R_arm_j4", "L_arm_j1", "R_arm_j1",
              "torso_j3", "torso_j3")
 BASE_JOINTS = ("base_x", "base_y", "base_yaw")
@@ -194,7 +194,7 @@ def build(fixed_root: bool = False) -> mujoco.MjSpec:
 VEGA1 = Robot(
     name=NAME,
     joints=JOINTS,
-    joint_limits=np.array([l.range for l in TORSO + HEAD + LEFT_ARM + RIGHT_ARM], dtype=float),
+    joint_limits=np.array([link.range for link in TORSO + HEAD + LEFT_ARM + RIGHT_ARM], dtype=float),
     grippers=("left", "right"),
     gripper=GRIPPER,
     finger_joints=(("L_hand_finger_a", "L_hand_finger_b"), ("R_hand_finger_a", "R_hand_finger_b")),
@@ -203,7 +203,7 @@ VEGA1 = Robot(
     camera="zed_left",
     root_body="base",
     build=build,
-    arm_joints=tuple(l.joint for l in LEFT_ARM + RIGHT_ARM),
+    arm_joints=tuple(link.joint for link in LEFT_ARM + RIGHT_ARM),
     ee_workspace=((-0.6, -1.1, 0.0), (1.4, 1.1, 2.0)),
     base_velocity_limits=BASE_VELOCITY_LIMITS,
     home=HOME,
