@@ -1,0 +1,125 @@
+"""The human pipeline's geometry on constructed data with known answers."""
+
+import numpy as np
+import pytest
+
+from duet_envs.human import calibration as cal
+from duet_envs.human import pose as hp
+
+W, H = 640, 480
+
+
+def _body(n=4000, seed=0):
+    """A body-sized ellipsoid surface (m), body-centred, and 70 keypoints inside it."""
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    verts = d * [0.25, 0.8, 0.15]
+    kps = rng.uniform(-1, 1, size=(70, 3)) * [0.2, 0.7, 0.1]
+    return verts, kps
+
+
+def _project(points, f, cx, cy):
+    return np.stack([f * points[:, 0] / points[:, 2] + cx, f * points[:, 1] / points[:, 2] + cy], axis=1)
+
+
+def test_zbuffer_keeps_the_nearest_in_bounds_vertex():
+    verts = np.array([[0.0, 0.0, 2.0], [0.0, 0.0, 1.0], [10.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+    zb = cal.zbuffer(verts, 500.0, W, H)
+    assert zb[H // 2, W // 2] == 1.0
+    assert np.isinf(zb).sum() == W * H - 1  # out of bounds and behind the camera are dropped
+
+
+def test_erosion_shrinks_a_box_by_two_pixels_but_not_at_the_image_border():
+    mask = np.zeros((20, 30), bool)
+    mask[5:15, 0:10] = True
+    eroded = cal.erode(mask)
+    assert eroded[7:13, 0:8].all() and not eroded[6].any() and not eroded[:, 8:].any()
+
+
+def test_scale_recovered_from_depth_with_occluders_and_fallback():
+    verts, _ = _body()
+    cam_t = np.array([0.1, 0.0, 2.0])
+    f = 600.0
+    z_sam = cal.zbuffer(verts + cam_t, f, W, H)
+    true_scale = 1.37
+    rng = np.random.default_rng(1)
+    depth = np.where(np.isfinite(z_sam), true_scale * z_sam + rng.normal(0, 0.005, z_sam.shape), 0.0)
+    occluded = rng.random(z_sam.shape) < 0.1
+    depth[occluded & (depth > 0)] -= 0.5  # an arm in front: outside tau_abs, rejected
+    ys, xs = np.nonzero(np.isfinite(z_sam))
+    bbox = np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], float)
+    fit = cal.depth_scale(z_sam, depth, bbox)
+    assert fit.eroded and fit.inliers >= 20 and abs(fit.scale - true_scale) < 0.005
+    tiny = np.array([xs.min(), ys.min(), xs.min() + 8, ys.min() + 8], float)
+    assert cal.depth_scale(z_sam, depth, tiny) is None  # too few pixels even un-eroded
+
+
+def test_calibrated_keypoints_are_metric_in_world_axes():
+    verts, kps = _body()
+    cam_t = np.array([0.0, 0.1, 1.8])
+    f_sam = 700.0
+    master = cal.Intrinsics(fx=610.0, fy=610.0, cx=322.0, cy=238.0, width=W, height=H)
+    true_scale = 1.2
+    # The real body is the SAM body scaled about the camera centre: same projection, depth x s.
+    z_sam = cal.zbuffer(verts + cam_t, f_sam, W, H)
+    depth = np.where(np.isfinite(z_sam), true_scale * z_sam, 0.0)
+    ys, xs = np.nonzero(np.isfinite(z_sam))
+    bbox = np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], float)
+    lifted = kps + cam_t
+    kp2d = _project(lifted, f_sam, W / 2, H / 2)
+    points, fit = cal.calibrate_person(kps, verts, cam_t, f_sam, kp2d, bbox, depth, master)
+    assert fit.scale == pytest.approx(true_scale, rel=1e-3)
+    # World x (forward) is the optical depth, metric: s * z~.
+    np.testing.assert_allclose(points[:, 0], true_scale * lifted[:, 2], rtol=1e-3)
+    # Back-projection through the master intrinsics of the SAM 2-D keypoints.
+    u_back = master.fx * (-points[:, 1]) / points[:, 0] + master.cx
+    np.testing.assert_allclose(u_back, kp2d[:, 0], atol=1e-6)
+
+
+def test_optical_to_world_is_a_proper_rotation():
+    r = cal.OPTICAL_TO_WORLD
+    np.testing.assert_allclose(r @ r.T, np.eye(3))
+    assert np.linalg.det(r) == pytest.approx(1.0)
+    np.testing.assert_allclose(cal.optical_to_world(np.array([[1.0, 2.0, 3.0]])), [[3.0, -1.0, -2.0]])
+
+
+def test_smoothing_ignores_invalid_samples():
+    t = np.arange(10, dtype=float)
+    traj = np.repeat(t[:, None, None], 3, axis=2).repeat(2, axis=1)  # (10, 2, 3)
+    valid = np.ones((10, 2), bool)
+    traj[4, 0] = 1000.0
+    valid[4, 0] = False
+    out = cal.smooth_valid(traj, valid, 3)
+    assert out[4, 0, 0] == pytest.approx(4.0)  # mean of 3 and 5, the outlier ignored
+    assert out[5, 1, 2] == pytest.approx(5.0)
+    with pytest.raises(ValueError, match="odd"):
+        cal.smooth_valid(traj, valid, 4)
+
+
+def test_intrinsic_xyz_and_the_pose_layout():
+    r = hp.rotation_intrinsic_xyz((0, 0, 90))
+    np.testing.assert_allclose(r @ [1, 0, 0], [0, 1, 0], atol=1e-12)
+    r2 = hp.rotation_intrinsic_xyz((90, 0, 90))  # intrinsic: x first, then the new z
+    np.testing.assert_allclose(r2, hp.rotation_intrinsic_xyz((90, 0, 0)) @ hp.rotation_intrinsic_xyz((0, 0, 90)))
+    rng = np.random.default_rng(0)
+    people = rng.normal(size=(2, 5, 70, 3))
+    pose = hp.human_pose(people[0], people[1], "BoardTilting", dt=0.1)
+    assert pose.shape == (5, 57)
+    np.testing.assert_allclose(pose[:, 0:3], 0.0, atol=1e-12)  # neck-recentred
+    np.testing.assert_allclose(pose[:, 27:30], 0.0, atol=1e-12)
+
+
+def test_base_velocity_of_a_walking_turning_person():
+    t = np.arange(20) * 0.1
+    keypoints = np.zeros((20, 70, 3))
+    yaw = 0.3 * t  # turning at 0.3 rad/s while walking 0.5 m/s along x, past +-pi once unwrapped
+    yaw = yaw + np.pi - 0.2
+    for k, (x, a) in enumerate(zip(0.5 * t, yaw)):
+        across = np.array([np.cos(a), np.sin(a), 0.0]) * 0.15
+        keypoints[k, hp.LEFT_HIP] = [x, 0, 0.9] + across
+        keypoints[k, hp.RIGHT_HIP] = [x, 0, 0.9] - across
+    v = hp.base_velocity(keypoints, np.eye(3), dt=0.1)
+    np.testing.assert_allclose(v[:, 0], 0.667 * 0.5, atol=1e-9)
+    np.testing.assert_allclose(v[:, 1], 0.0, atol=1e-9)
+    np.testing.assert_allclose(v[:, 2], 0.667 * 0.3, atol=1e-9)
