@@ -123,3 +123,55 @@ def test_base_velocity_of_a_walking_turning_person():
     np.testing.assert_allclose(v[:, 0], 0.667 * 0.5, atol=1e-9)
     np.testing.assert_allclose(v[:, 1], 0.0, atol=1e-9)
     np.testing.assert_allclose(v[:, 2], 0.667 * 0.3, atol=1e-9)
+
+
+def test_roles_frozen_by_box_centre_and_missing_boxes_reused():
+    from duet_envs.human.tracking import assign_roles
+
+    left, right = np.array([10, 0, 50, 100.0]), np.array([300, 0, 340, 100.0])
+    frames = [
+        [(7, left)],                          # one person only: no binding yet
+        [(9, right), (7, left)],              # detections in any order: bound by centre x
+        [(7, right + 5), (9, left - 5)],      # they cross: roles follow the track ids
+        [(9, left)],                          # 7 missed: its last box is reused
+    ]
+    boxes, detected = assign_roles(frames)
+    assert np.isnan(boxes["g1"][0]).all() and not detected["g1"][0]
+    np.testing.assert_array_equal(boxes["g1"][1], left)      # track 7, the leftmost at binding
+    np.testing.assert_array_equal(boxes["vega1"][1], right)  # track 9
+    np.testing.assert_array_equal(boxes["g1"][2], right + 5)
+    np.testing.assert_array_equal(boxes["g1"][3], right + 5)
+    assert not detected["g1"][3]
+    assert detected["vega1"].tolist() == [False, True, True, True]
+
+
+def test_nearest_frame_alignment_and_10hz_resampling():
+    from duet_envs.human.tracking import nearest_frames, resample
+
+    master = np.arange(0, 1, 1 / 15)
+    head = master + 0.02
+    np.testing.assert_array_equal(nearest_frames(master, head), np.arange(len(master)))
+    t = np.arange(0, 2.0 + 1e-9, 1 / 15)
+    values = np.stack([t, 2 * t], axis=1)
+    values[5, 0] = np.nan  # a gap is bridged
+    grid, out = resample(t, values, 10.0)
+    np.testing.assert_allclose(grid, np.arange(21) / 10)
+    np.testing.assert_allclose(out, np.stack([grid, 2 * grid], axis=1), atol=1e-9)
+
+
+def test_human_dataset_has_no_joint_block(tmp_path):
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.human.dataset import write_human_dataset
+
+    t = 30
+    episode = {"pose": np.random.default_rng(0).normal(size=(t, 57)), "g1_rgb": np.zeros((t, 8, 8, 3), np.uint8),
+               "vega1_rgb": np.zeros((t, 8, 8, 3), np.uint8)}
+    path = tmp_path / "human.hdf5"
+    assert write_human_dataset(path, "BoardTilting", [episode, episode]) == 2
+    with DemoDataset(path, task="BoardTilting") as ds:
+        assert ds.modality == "human" and len(ds) == 2 and ds.lengths.tolist() == [30, 30]
+        window = ds.window(1, 3, history=3, horizon=40)
+        assert "action_joints" not in window and window["action_pose"].shape == (40, 57)
+        assert set(ds.stats) == {"obs_pose"}
+    with pytest.raises(ValueError, match=r"pose has shape \(30, 50\)"):
+        write_human_dataset(tmp_path / "bad.hdf5", "BoardTilting", [dict(episode, pose=np.zeros((30, 50)))])

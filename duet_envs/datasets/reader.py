@@ -14,7 +14,8 @@ import numpy as np
 
 from duet_envs.datasets.writer import FORMAT, FORMAT_VERSION, IMAGE_KEYS, _complete_episodes
 
-REQUIRED = ("obs/pose", "action/joints", "action/base_velocity", "milestones")
+REQUIRED = {"robot": ("obs/pose", "action/joints", "action/base_velocity", "milestones"),
+            "human": ("obs/pose",)}
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
@@ -52,15 +53,17 @@ class DemoDataset:
                 raise DatasetError(f"{self.path}: holds task {self.meta.get('task')!r}, not {task!r}")
         self.episode_names = _complete_episodes(f)
         self.modality = self.meta.get("modality", "robot")
+        if self.modality not in REQUIRED:
+            raise DatasetError(f"{self.path}: unknown modality {self.modality!r}; expected one of {sorted(REQUIRED)}")
+        required = REQUIRED[self.modality]
         self._arrays: list[dict[str, np.ndarray]] = []
         self._images: list[tuple[h5py.Dataset, ...]] = []
         for name in self.episode_names:
             group = f["data"][name]
-            missing = [k for k in REQUIRED if k not in group and not (k.startswith("action/joints")
-                                                                       and self.modality == "human")]
+            missing = [k for k in required if k not in group]
             if missing:
                 raise DatasetError(f"{self.path}: episode {name} lacks {missing}")
-            arrays = {k: group[k][()] for k in REQUIRED if k in group}
+            arrays = {k: group[k][()] for k in REQUIRED["robot"] if k in group}
             lengths = {k: len(v) for k, v in arrays.items()}
             lengths.update({k: group[f"obs/{k}"].shape[0] for k in IMAGE_KEYS if f"obs/{k}" in group})
             if len(set(lengths.values())) != 1:
