@@ -175,3 +175,63 @@ def test_human_dataset_has_no_joint_block(tmp_path):
         assert set(ds.stats) == {"obs_pose"}
     with pytest.raises(ValueError, match=r"pose has shape \(30, 50\)"):
         write_human_dataset(tmp_path / "bad.hdf5", "BoardTilting", [dict(episode, pose=np.zeros((30, 50)))])
+
+
+def _sam_like(true_points, true_vertices, scale, f_sam, master, cam_t):
+    """A SAM-style estimate of a body whose true camera-frame points are given: the pseudo-camera
+    frame is the truth shrunk by `scale` along each pixel ray, so that SAM's own projection (f_sam,
+    image centre) lands on the true pixels of the master image."""
+    from duet_envs.human.estimate import BodyEstimate
+
+    def pseudo(points):
+        u = master.fx * points[:, 0] / points[:, 2] + master.cx
+        v = master.fy * points[:, 1] / points[:, 2] + master.cy
+        z = points[:, 2] / scale
+        return np.stack([(u - W / 2) / f_sam * z, (v - H / 2) / f_sam * z, z], axis=1)
+
+    kp_cam, v_cam = pseudo(true_points), pseudo(true_vertices)
+    kp2d = np.stack([master.fx * true_points[:, 0] / true_points[:, 2] + master.cx,
+                     master.fy * true_points[:, 1] / true_points[:, 2] + master.cy], axis=1)
+    u = master.fx * true_vertices[:, 0] / true_vertices[:, 2] + master.cx
+    v = master.fy * true_vertices[:, 1] / true_vertices[:, 2] + master.cy
+    bbox = np.array([u.min(), v.min(), u.max(), v.max()])
+    return BodyEstimate(bbox=bbox, focal=f_sam, keypoints_3d=kp_cam - cam_t, keypoints_2d=kp2d,
+                        vertices=v_cam - cam_t, cam_t=cam_t)
+
+
+def test_end_to_end_two_people_recover_their_metric_joints():
+    """Two people, one partly in front of the other, a master camera with other intrinsics than
+    SAM's: the calibrated nine joints equal the truth (the method is exact without noise)."""
+    from duet_envs.human.estimate import calibrate_frame, from_sam3d_output
+
+    master = cal.Intrinsics(fx=605.0, fy=603.0, cx=318.0, cy=243.0, width=W, height=H)
+    people = {}
+    depth_points = []
+    for role, (offset, scale, seed) in {"g1": ((-0.35, 0.0, 2.2), 1.3, 1), "vega1": ((0.3, 0.05, 3.0), 0.8, 2)}.items():
+        verts, kps = _body(6000, seed)
+        true_v, true_k = verts + offset, kps * 0.9 + offset
+        people[role] = (true_k, _sam_like(true_k, true_v, scale, 800.0, master, np.array([0.0, 0.0, 1.5])))
+        depth_points.append(true_v)
+    # The master depth image: the true bodies' nearest surface through the master intrinsics.
+    everyone = np.concatenate(depth_points)
+    u = np.round(master.fx * everyone[:, 0] / everyone[:, 2] + master.cx).astype(int)
+    v = np.round(master.fy * everyone[:, 1] / everyone[:, 2] + master.cy).astype(int)
+    depth = np.full(H * W, np.inf)
+    np.minimum.at(depth, v * W + u, everyone[:, 2])
+    depth = np.where(np.isfinite(depth), depth, 0.0).reshape(H, W)
+
+    estimate = people["g1"][1]
+    as_dict = {"bbox": estimate.bbox, "focal_length": estimate.focal, "pred_keypoints_3d": estimate.keypoints_3d,
+               "pred_keypoints_2d": estimate.keypoints_2d, "pred_vertices": estimate.vertices, "pred_cam_t": estimate.cam_t}
+    converted = from_sam3d_output(as_dict)
+    for field in ("bbox", "keypoints_3d", "keypoints_2d", "vertices", "cam_t"):
+        np.testing.assert_array_equal(getattr(converted, field), getattr(estimate, field))
+    assert converted.focal == estimate.focal
+    results = calibrate_frame({r: est for r, (_, est) in people.items()}, depth, master)
+    for role, (truth, _) in people.items():
+        points, fit = results[role]
+        expected = cal.optical_to_world(truth)
+        error = np.linalg.norm(points[list(hp.NINE_JOINTS)] - expected[list(hp.NINE_JOINTS)], axis=1)
+        assert error.max() < 0.005, (role, error.max(), fit)
+    with pytest.raises(ValueError, match="lacks"):
+        from_sam3d_output({"bbox": [0, 0, 1, 1]})
