@@ -117,17 +117,21 @@ class DecentralisedPolicy:
         return action
 
 
+def _load_factory(entry: str, label: str):
+    """The factory an import string names; `label` says which policy in the errors."""
+    if ":" not in entry:
+        raise ValueError(f"unknown policy {label}: use one of {sorted(BUILTIN_POLICIES)} "
+                         "or an import string 'package.module:factory'")
+    try:
+        return load(entry)
+    except ImportError as err:
+        raise ValueError(f"policy {label}: cannot import {entry!r} ({err})") from err
+
+
 def _resolve_agent_policy(spec: str, task: str, agent: str):
     if spec in BUILTIN_POLICIES:
         return _CentralisedPart(resolve_policy(spec, task), agent)
-    if ":" not in spec:
-        raise ValueError(f"unknown policy {spec!r} for agent {agent!r}: use one of {sorted(BUILTIN_POLICIES)} "
-                         "or an import string 'package.module:factory'")
-    try:
-        factory = load(spec)
-    except ImportError as err:
-        raise ValueError(f"policy {spec!r} for agent {agent!r}: cannot import it ({err})") from err
-    return factory(task=task, agent=agent)
+    return _load_factory(spec, f"{spec!r} for agent {agent!r}")(task=task, agent=agent)
 
 
 def resolve_policy(name: str, task: str) -> Policy:
@@ -137,14 +141,7 @@ def resolve_policy(name: str, task: str) -> Policy:
         agents = dict(part.split("=", 1) for part in name.split(","))
         return DecentralisedPolicy(task, {a.strip(): s.strip() for a, s in agents.items()})
     entry = BUILTIN_POLICIES.get(name, name)
-    if ":" not in entry:
-        raise ValueError(f"unknown policy {name!r}: use one of {sorted(BUILTIN_POLICIES)} "
-                         "or an import string 'package.module:factory'")
-    try:
-        factory = load(entry)
-    except ImportError as err:
-        raise ValueError(f"policy {name!r}: cannot import {entry!r} ({err})") from err
-    policy = factory(task=task)
+    policy = _load_factory(entry, repr(name))(task=task)
     if not isinstance(policy, Policy):
         raise TypeError(f"policy {name!r} ({entry}) has no reset(env=, seed=) and __call__(obs)")
     return policy
