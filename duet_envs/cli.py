@@ -150,6 +150,21 @@ def _cmd_effort(args) -> int:
     return 0
 
 
+# Commands whose parser lives with their code: `duet NAME ARGS...` calls `main(ARGS)` of the module
+# named here, imported only when the command runs (`train` imports torch; duet_envs never does).
+DELEGATED_COMMANDS = {
+    "train": ("policies.act.train:main", "train the dual-head ACT (pretrain / finetune / robot-only)"),
+    "teleop": ("duet_envs.teleop.cli:main", "two operators drive the two robots; records robot demos"),
+    "human": ("duet_envs.human.cli:main", "human-human demonstrations: run the pose pipeline on recordings"),
+}
+
+
+def _cmd_delegated(args) -> int:
+    from duet_envs.registration import load
+
+    return int(load(DELEGATED_COMMANDS[args.command][0])(args.rest) or 0)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="duet", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -231,11 +246,22 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("action-table", help="print (or write) the action's index table")
     p.add_argument("--write", default=None, metavar="PATH")
     p.set_defaults(func=_cmd_action_table)
+
+    for name, (_, help_text) in DELEGATED_COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, add_help=False)
+        p.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+        p.set_defaults(func=_cmd_delegated)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in DELEGATED_COMMANDS:
+        # Their own parsers see everything after the command, `--help` included (argparse's
+        # REMAINDER drops a leading option).
+        args = argparse.Namespace(command=argv[0], rest=argv[1:], func=_cmd_delegated)
+    else:
+        args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except (ValueError, FileNotFoundError, FileExistsError, IndexError, TypeError, ImportError) as err:

@@ -37,8 +37,11 @@ def run_episodes(task: str, policy: str, seeds: Sequence[int], obs_mode: str = "
     from duet_envs.env import DuetEnv
     from duet_envs.policy import resolve_policy
 
-    env = DuetEnv(task=task, obs_mode=obs_mode, render_mode="rgb_array" if video_dir else None)
     agent = resolve_policy(policy, task)
+    # A learned policy says what it was trained on (e.g. obs_mode="rgb", image_size=96); that
+    # overrides the command line's observation mode, since it cannot act on anything else.
+    env_kwargs = {"obs_mode": obs_mode, **dict(getattr(agent, "env_kwargs", {}) or {})}
+    env = DuetEnv(task=task, render_mode="rgb_array" if video_dir else None, **env_kwargs)
     records = []
     iterator = seeds
     if progress:

@@ -13,6 +13,13 @@ import string resolved at run time, so this package never imports `policies` (or
 - "zero": hold the reset posture (a baseline that scores what doing nothing scores).
 - "random": uniform actions over the action space, seeded by the episode's seed.
 - "package.module:factory": any callable `factory(task=NAME) -> policy`.
+- a directory: a trained dual-head ACT run (`duet train --out RUN`), loaded by
+  `policies.act.policy:make_policy(task=NAME, path=RUN)`.
+- "lerobot:PATH": a checkpoint trained with lerobot's own trainer on an exported dataset, loaded
+  by `policies.lerobot_policy:make_policy(task=NAME, path=PATH)` (in the lerobot environment).
+
+A policy may carry `env_kwargs` (a dict, e.g. `{"obs_mode": "rgb", "image_size": 96}`): the
+evaluator builds the env with them, since a learned policy can act only on what it was trained on.
 - "g1=SPEC,vega1=SPEC": decentralised, one policy per robot (`DecentralisedPolicy`). Each SPEC
   is "zero", "random", a centralised policy name whose part for that robot is used ("expert"),
   or "package.module:factory" called as `factory(task=NAME, agent=AGENT)` returning an agent
@@ -22,6 +29,7 @@ import string resolved at run time, so this package never imports `policies` (or
 
 from __future__ import annotations
 
+import os
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -33,6 +41,8 @@ BUILTIN_POLICIES = {
     "zero": "duet_envs.policy:HoldPolicy",
     "random": "duet_envs.policy:RandomPolicy",
 }
+ACT_RUN_LOADER = "policies.act.policy:make_policy"
+LEROBOT_LOADER = "policies.lerobot_policy:make_policy"
 
 
 @runtime_checkable
@@ -140,8 +150,13 @@ def resolve_policy(name: str, task: str) -> Policy:
     if "=" in name:
         agents = dict(part.split("=", 1) for part in name.split(","))
         return DecentralisedPolicy(task, {a.strip(): s.strip() for a, s in agents.items()})
-    entry = BUILTIN_POLICIES.get(name, name)
-    policy = _load_factory(entry, repr(name))(task=task)
+    if name.startswith("lerobot:"):
+        entry, kwargs = LEROBOT_LOADER, {"path": name[len("lerobot:"):]}
+    elif os.path.isdir(name):
+        entry, kwargs = ACT_RUN_LOADER, {"path": name}
+    else:
+        entry, kwargs = BUILTIN_POLICIES.get(name, name), {}
+    policy = _load_factory(entry, repr(name))(task=task, **kwargs)
     if not isinstance(policy, Policy):
         raise TypeError(f"policy {name!r} ({entry}) has no reset(env=, seed=) and __call__(obs)")
     return policy
