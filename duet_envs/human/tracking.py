@@ -15,6 +15,18 @@ import numpy as np
 Detection = tuple[int, np.ndarray]  # (track id, box x0 y0 x1 y1 in pixels)
 
 
+def bind_roles(frames: Sequence[Sequence[Detection]], roles: Sequence[str] = ("g1", "vega1")) -> dict[str, int] | None:
+    """The frozen role -> track id binding: at the first frame with at least len(roles) tracks,
+    tracks sorted by box centre x (ascending) are bound to the roles in order; None if no frame
+    has that many."""
+    for detections in frames:
+        by_id = {int(tid): np.asarray(box, float) for tid, box in detections}
+        if len(by_id) >= len(roles):
+            centre_x = sorted(by_id, key=lambda tid: (by_id[tid][0] + by_id[tid][2]) / 2)
+            return dict(zip(roles, centre_x[:len(roles)]))
+    return None
+
+
 def assign_roles(frames: Sequence[Sequence[Detection]], roles: Sequence[str] = ("g1", "vega1"),
                  reuse_missing: bool = True) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Per role, a (T, 4) box per frame (NaN where unknown) and a (T,) bool "box is this frame's
