@@ -21,9 +21,9 @@ posture regulariser toward the home posture).
   | left_hand / right_hand | centroid of wrist, index and pinky knuckles | x from the wrist to the knuckles, z from the pinky knuckle to the index knuckle |
   | left/right shoulder, elbow, wrist; neck | the keypoint | none |
 
-- the nine joints of `duet_envs.human.pose` (9, 3): neck-relative, already rotated into the
-  robot's frame (the pose space, as in a human dataset's obs/pose). They carry no orientation;
-  their ground is taken NECK_HEIGHT_RATIO x the human's height below the neck.
+- the nine joints of `duet_envs.human.pose` (9, 3): neck-relative (the pose space, as in a human
+  dataset's obs/pose). They carry no orientation but the heading of the hips; their ground is
+  taken NECK_HEIGHT_RATIO x the human's height below the neck.
 
 ## Targets
 
@@ -66,13 +66,18 @@ RIGHT_WRIST, LEFT_WRIST, NECK = 41, 62, 69
 # Knuckles (each finger's third joint): right hand 21-40, left 42-61, four points per finger.
 RIGHT_INDEX_MCP, RIGHT_PINKY_MCP = 28, 40
 LEFT_INDEX_MCP, LEFT_PINKY_MCP = 49, 61
+ORIENTED = ("root", "torso", "head", "left_hand", "right_hand", "left_forearm", "right_forearm")
 NECK_HEIGHT_RATIO = 0.84  # neck height / body height, standing (anthropometric tables: 0.82-0.85)
 REFERENCE_HEIGHT = 1.75   # m: the human the default tables are tuned for (GMR's height assumption)
 
 
-def _rx(degrees: float) -> tuple[float, float, float, float]:
-    h = np.radians(degrees) / 2
-    return (float(np.cos(h)), float(np.sin(h)), 0.0, 0.0)
+# The human hand frame (module docstring) to a grasp site (x approach, z closing), and the grasp
+# site's position in that frame: calibrated on the simulated demonstrators' hands
+# (duet_envs.human.body._hand_points, whose grasp sites follow the robots' convention), as GMR
+# sets its offsets from a reference pose: about x by +-90 degrees, then 8 degrees about the
+# approach-closing plane's normal (the knuckles sit 12 mm toward the closing side).
+HAND_ROTATION = {"left": (0.70537, 0.70537, 0.04955, 0.04955), "right": (0.70537, -0.70537, 0.04955, -0.04955)}
+HAND_OFFSET = (0.0383, 0.0, -0.008)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,8 +133,10 @@ G1_CONFIG = RetargetConfig(
         Match("right_shoulder_pitch", "right_shoulder", 0.1, scale=(G1_SIZE,) * 3),
         Match("left_elbow", "left_elbow", 0.2, scale=(G1_SIZE,) * 3),
         Match("right_elbow", "right_elbow", 0.2, scale=(G1_SIZE,) * 3),
-        Match("left_hand_grasp", "left_hand", 5.0, 0.5, scale=(G1_SIZE, G1_SIZE, 1.0), rotation_offset=_rx(-90)),
-        Match("right_hand_grasp", "right_hand", 5.0, 0.5, scale=(G1_SIZE, G1_SIZE, 1.0), rotation_offset=_rx(90)),
+        Match("left_hand_grasp", "left_hand", 5.0, 0.5, scale=(G1_SIZE, G1_SIZE, 1.0),
+              position_offset=HAND_OFFSET, rotation_offset=HAND_ROTATION["left"]),
+        Match("right_hand_grasp", "right_hand", 5.0, 0.5, scale=(G1_SIZE, G1_SIZE, 1.0),
+              position_offset=HAND_OFFSET, rotation_offset=HAND_ROTATION["right"]),
     ),
     nine_joint=(
         Match("left_shoulder_pitch", "left_shoulder", 0.1, scale=(G1_SIZE,) * 3),
@@ -151,8 +158,8 @@ VEGA1_CONFIG = RetargetConfig(
         Match("head_l3", "head", 0.0, 0.2, frame_type="body"),
         Match("L_arm_j4", "left_elbow", 0.1, scale=(VEGA1_SIZE,) * 3),
         Match("R_arm_j4", "right_elbow", 0.1, scale=(VEGA1_SIZE,) * 3),
-        Match("L_hand_grasp", "left_hand", 5.0, 0.5, rotation_offset=_rx(90)),
-        Match("R_hand_grasp", "right_hand", 5.0, 0.5, rotation_offset=_rx(-90)),
+        Match("L_hand_grasp", "left_hand", 5.0, 0.5, position_offset=HAND_OFFSET, rotation_offset=HAND_ROTATION["left"]),
+        Match("R_hand_grasp", "right_hand", 5.0, 0.5, position_offset=HAND_OFFSET, rotation_offset=HAND_ROTATION["right"]),
     ),
     nine_joint=(
         Match("L_arm_j4", "left_elbow", 0.3, scale=(VEGA1_SIZE,) * 3),
@@ -232,11 +239,16 @@ def nine_joint_frames(joints: np.ndarray, human_height: float) -> dict[str, tupl
     +x, and per arm a "forearm" frame at the wrist with x from the elbow to the wrist (the nine
     joints say nothing of the hand, so the tables continue the forearm by a position offset)."""
     mid_hip = (joints[7] + joints[8]) / 2
+    across = joints[7] - joints[8]
+    across[2] = 0.0
+    # Heading from the hips, as for mhr70 (the pose space's R_role need not face the person along
+    # +x); a robot's own pose with both hips on one point (Vega1) is taken as aligned already.
+    heading = _frame_yz(across, np.array([0.0, 0.0, 1.0]), "the hips") if np.linalg.norm(across) > 0.01 else np.eye(3)
     frames = {name: (joints[i], None) for i, name in enumerate(NINE_NAMES)}
     for side in ("left", "right"):
         wrist, elbow = joints[NINE_NAMES.index(f"{side}_wrist")], joints[NINE_NAMES.index(f"{side}_elbow")]
         frames[f"{side}_forearm"] = (wrist, _frame_x(wrist - elbow, f"the {side} forearm"))
-    frames["root"] = (np.array([mid_hip[0], mid_hip[1], -NECK_HEIGHT_RATIO * human_height]), np.eye(3))
+    frames["root"] = (np.array([mid_hip[0], mid_hip[1], -NECK_HEIGHT_RATIO * human_height]), heading)
     return frames
 
 
@@ -333,7 +345,9 @@ class Retargeter:
             p, r = frames[m.human]
             rot = np.zeros(9)
             mujoco.mju_quat2Mat(rot, np.asarray(m.rotation_offset, float))
-            r_target = r_h.T @ (np.eye(3) if r is None else r) @ rot.reshape(3, 3)
+            # A frame without orientation (a joint's position) takes the root's: its offsets are
+            # then in the human root frame's axes.
+            r_target = r_h.T @ (r_h if r is None else r) @ rot.reshape(3, 3)
             p_target = (np.asarray(self.config.root_offset) + self.scale_factor * np.asarray(m.scale) * (r_h.T @ (p - o_h))
                         + r_target @ np.asarray(m.position_offset))
             out[m.robot] = (p_target, r_target)
@@ -408,7 +422,10 @@ def robot_as_human(robot: str, joint_qpos: np.ndarray, *, form: str = "mhr70", c
         rot = np.zeros(9)
         mujoco.mju_quat2Mat(rot, np.asarray(m.rotation_offset, float))
         r_frame = r_r @ rot.reshape(3, 3).T
-        p_frame = (p_r - r_r @ np.asarray(m.position_offset) - offset) / (k_scale * np.asarray(m.scale))
+        # The target rotation the forward map gives: the frame's own, or the offset alone for a
+        # frame without orientation (the root here is the identity).
+        r_target = r_r if m.human in ORIENTED else rot.reshape(3, 3)
+        p_frame = (p_r - r_target @ np.asarray(m.position_offset) - offset) / (k_scale * np.asarray(m.scale))
         frames[m.human] = (p_frame, r_frame)
     height = r.human_height
     hip_z = 0.53 * height
