@@ -93,7 +93,7 @@ def _without_offset(targets, name, p, offset):
 def test_human_frames_and_height():
     keypoints = robot_as_human("vega1", ROBOTS["vega1"].home_qpos())
     frames = human_frames(keypoints)
-    for name, (p, r) in frames.items():
+    for p, r in frames.values():
         assert p.shape == (3,)
         if r is not None:
             np.testing.assert_allclose(r.T @ r, np.eye(3), atol=1e-9)
