@@ -57,6 +57,19 @@ def _cmd_action_table(args) -> int:
 
 
 def _cmd_demos_record(args) -> int:
+    if args.source == "human":
+        # Simulated human demonstrators through the human pipeline (duet_envs.human.record).
+        from duet_envs.human.record import record_human
+
+        summary = record_human(args.task, args.episodes, args.seed, args.out, image_size=args.image_size,
+                               noise=args.human_noise, keep_failures=args.keep_failures,
+                               max_attempts=args.max_attempts, overwrite=args.overwrite, progress=not args.quiet,
+                               recording_dir=args.recording_dir)
+        at = summary["amortised_time_per_success_s"]
+        print(f"attempts {summary['attempts']}, successes {summary['successes']}, kept {summary['episodes_kept']}, "
+              f"wall {summary['wall_time_s']:.1f} s, AT {'n/a' if at is None else f'{at:.2f} s'} per success")
+        print(f"wrote {args.out}")
+        return 0 if summary["episodes_kept"] == args.episodes else 1
     from duet_envs.datasets.record import record
 
     summary = record(args.task, args.episodes, args.seed, args.out, policy=args.policy,
@@ -206,6 +219,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="per-episode variation of the expert's waypoint parameters (fraction)")
     p.add_argument("--perturb", type=float, default=0.0,
                    help="DART noise (std, rad) added to the executed joint block; the expert's action is recorded")
+    p.add_argument("--source", choices=("robot", "human"), default="robot",
+                   help="robot: the policy drives the robots; human: two simulated people, through the human pipeline")
+    p.add_argument("--human-noise", default="default", choices=("default", "none"),
+                   help="--source human: the simulated body estimator's noise")
+    p.add_argument("--recording-dir", default=None,
+                   help="--source human: also write each episode's raw recording here (for `duet human process`)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_demos_record)
     p = dsub.add_parser("info", help="summarise a dataset")
