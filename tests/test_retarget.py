@@ -134,3 +134,58 @@ def test_a_sequence_is_warm_started_and_deterministic():
     a = Retargeter("g1").retarget_sequence(frames)
     b = Retargeter("g1").retarget_sequence(frames)
     assert a.shape == (5, 17) and np.array_equal(a, b)
+
+
+def _human_dataset(path, frames=10):
+    from duet_envs.human.dataset import write_human_dataset
+    from duet_envs.retarget import nine_joints_of
+
+    people = {}
+    for name in ROBOTS:
+        q0 = ROBOTS[name].home_qpos()
+        people[name] = np.stack([robot_as_human(name, q0 + 0.03 * t * ROBOTS[name].arm_mask()) for t in range(frames)])
+    pose = np.concatenate([nine_joints_of(people["g1"]).reshape(frames, 27),
+                           nine_joints_of(people["vega1"]).reshape(frames, 27),
+                           np.tile([0.15, 0.0, 0.3], (frames, 1))], axis=1)
+    images = np.arange(frames, dtype=np.uint8)[:, None, None, None] * np.ones((1, 8, 8, 3), np.uint8)
+    write_human_dataset(path, "BoardTilting", [{"pose": pose, "g1_rgb": images, "vega1_rgb": images, "seed": 0}])
+    return pose
+
+
+@pytest.mark.parametrize("source", ["pose", "simulation"])
+def test_a_human_dataset_becomes_a_joint_space_robot_dataset(tmp_path, source):
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.retarget import retarget_human_dataset
+
+    pose = _human_dataset(tmp_path / "human.hdf5")
+    summary = retarget_human_dataset(tmp_path / "human.hdf5", tmp_path / "robot.hdf5", source=source)
+    assert summary["episodes"] == 1 and summary["vega1_hand_error_mm"]["mean"] >= 0.0
+    with DemoDataset(tmp_path / "robot.hdf5", task="BoardTilting") as ds:
+        assert ds.modality == "robot" and ds.meta["source"] == f"retargeted-human:{source}"
+        assert not ds.meta["retarget"]["replayable"] and ds.lengths.tolist() == [15]  # 9 intervals x 1.5 + 1
+        ep = ds.episode(0)
+        assert ep["action/joints"].shape == (15, 41) and ep["milestones"].shape == (15, 2)
+        # Human speed -> robot speed: the base velocity divided by 1.5.
+        np.testing.assert_allclose(ep["action/base_velocity"], np.tile([0.1, 0.0, 0.2], (15, 1)), atol=1e-6)
+        # Images are the human's, nearest in time.
+        assert ds.images(0, "g1_rgb", slice(None))[:, 0, 0, 0].tolist() == [0, 1, 1, 2, 3, 3, 4, 5, 5, 6, 7, 7, 8, 9, 9]
+        # The pose is the robots' own (forward kinematics), head-relative: the head entries are 0.
+        assert np.allclose(ep["obs/pose"][:, 0:3], 0.0) and np.allclose(ep["obs/pose"][:, 27:30], 0.0)
+        window = ds.window(0, 3, history=2, horizon=4)
+        assert window["action_joints"].shape == (4, 41)
+    if source == "pose":
+        assert summary["g1_hand_error_mm"]["frames"] == "wrists"
+        assert np.array_equal(pose.shape, (10, 57))
+
+
+def test_converting_a_robot_dataset_is_refused(tmp_path):
+    from duet_envs.retarget import retarget_human_dataset
+
+    _human_dataset(tmp_path / "human.hdf5", frames=3)
+    retarget_human_dataset(tmp_path / "human.hdf5", tmp_path / "robot.hdf5", time_scale=1.0)
+    with pytest.raises(ValueError, match="modality 'robot', expected a human dataset"):
+        retarget_human_dataset(tmp_path / "robot.hdf5", tmp_path / "again.hdf5")
+    with pytest.raises(ValueError, match="unknown source"):
+        retarget_human_dataset(tmp_path / "human.hdf5", tmp_path / "x.hdf5", source="video")
+    with pytest.raises(FileExistsError):
+        retarget_human_dataset(tmp_path / "human.hdf5", tmp_path / "robot.hdf5")

@@ -1,0 +1,116 @@
+"""Retargeting error on the simulated human demonstrations (issue 9).
+
+    python benchmarks/retarget.py [--task BoardTilting] [--episodes 4] [--seed 0]
+                                  [--human-dataset PATH | --record N] [--json PATH]
+
+What is measured, per robot, over every 10 Hz frame of `episodes` simulated demonstrations
+(duet_envs.human.sim, seeds seed .. seed + episodes - 1):
+
+1. mhr70 ground truth: the demonstrators' own 70 keypoints (`ground_truth_keypoints`) retargeted
+   with the mhr70 tables; error = |robot grasp site - its target| (mm), the target being the
+   person's hand (grasp site) mapped by the table (root frame, scales, offsets).
+2. nine joints, ground truth: the same people reduced to the pose space's nine joints
+   (neck-relative, heading from the hips); error at the wrist keypoints (the hands' own position
+   is not in the nine joints).
+3. nine joints through the paper's pipeline: a human dataset recorded by `record_human` (the
+   simulated detector and body estimator with its default noise, depth calibration, 10 Hz
+   resampling) converted by `retarget_human_dataset(source="pose")`: the wrist error; and
+   `source="simulation"` (ground truth hands and grip) on the same episodes, time-stretched by 1.5.
+
+Also: milliseconds per frame of one Retargeter call (warm-started, one core).
+The robots' root follows their own controllers, so errors are in each robot's root frame.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from duet_envs.retarget import (
+    REPORTED_FRAMES,
+    Retargeter,
+    nine_joints_of,
+    retarget_human_dataset,
+)
+from duet_envs.robots import ROBOTS
+
+
+def stats(values_mm) -> dict[str, float]:
+    v = np.asarray(values_mm, float)
+    return {"mean": float(v.mean()), "median": float(np.median(v)), "p95": float(np.percentile(v, 95)),
+            "max": float(v.max()), "n": int(v.size)}
+
+
+def ground_truth(task: str, seeds: list[int]) -> dict:
+    from duet_envs.human.sim import HumanScene, ground_truth_keypoints
+
+    scene = HumanScene(task, master_size=(48, 64), head_size=8)
+    out = {"mhr70": {n: [] for n in ROBOTS}, "nine": {n: [] for n in ROBOTS}, "ms_per_frame": {n: [] for n in ROBOTS}}
+    for seed in seeds:
+        people = ground_truth_keypoints(task, seed, scene=scene)
+        for name in ROBOTS:
+            for kind, frames in (("mhr70", people[name]), ("nine", nine_joints_of(people[name]))):
+                retarget = Retargeter(name)
+                reported = REPORTED_FRAMES["mhr70" if kind == "mhr70" else "nine_joint"][name]
+                start = time.perf_counter()
+                for frame in frames:
+                    retarget(frame)
+                    errors = retarget.position_errors()
+                    out[kind][name] += [1000 * errors[f] for f in reported]
+                if kind == "mhr70":
+                    out["ms_per_frame"][name].append(1000 * (time.perf_counter() - start) / len(frames))
+    scene.close()
+    return {"mhr70_hands_mm": {n: stats(v) for n, v in out["mhr70"].items()},
+            "nine_joint_wrists_mm": {n: stats(v) for n, v in out["nine"].items()},
+            "ms_per_frame": {n: float(np.median(v)) for n, v in out["ms_per_frame"].items()},
+            "frames_per_person": len(people["g1"]), "episodes": len(seeds)}
+
+
+def pipeline(human_dataset: str) -> dict:
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for source in ("pose", "simulation"):
+            summary = retarget_human_dataset(human_dataset, os.path.join(tmp, f"{source}.hdf5"), source=source)
+            out[source] = {n: summary[f"{n}_hand_error_mm"] for n in ROBOTS}
+            out["episodes"] = summary["episodes"]
+    return out
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--task", default="BoardTilting")
+    p.add_argument("--episodes", type=int, default=4)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--human-dataset", default=None, help="a recorded human dataset for part 3")
+    p.add_argument("--record", type=int, default=0,
+                   help="record this many human episodes for part 3 (master camera 320 x 240; about 80 s each)")
+    p.add_argument("--json", default=None)
+    args = p.parse_args()
+    seeds = list(range(args.seed, args.seed + args.episodes))
+    result = {"task": args.task, "ground_truth": ground_truth(args.task, seeds)}
+    human = args.human_dataset
+    if human is None and args.record:
+        from duet_envs.human.record import record_human
+
+        human = os.path.join(tempfile.mkdtemp(), "human.hdf5")
+        record_human(args.task, args.record, args.seed, human, image_size=32, master_size=(240, 320), progress=False)
+    if human is not None:
+        result["pipeline"] = pipeline(human)
+    print(json.dumps(result, indent=2))
+    if args.json:
+        from duet_envs.io import write_json_atomic
+
+        write_json_atomic(args.json, result)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
