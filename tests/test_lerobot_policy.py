@@ -165,7 +165,7 @@ def _edited_checkpoint(run, tmp_path, edit):
 
 @needs_lerobot
 def test_bad_checkpoints_are_named(act_run, tmp_path):
-    _, run = act_run
+    dataset, run = act_run
     with pytest.raises(FileNotFoundError, match="does not exist"):
         resolve_policy(f"lerobot:{tmp_path / 'nowhere'}", TASK)
     (tmp_path / "empty").mkdir()
@@ -190,7 +190,23 @@ def test_bad_checkpoints_are_named(act_run, tmp_path):
     with pytest.raises(ValueError, match="observation.images.depth: not a feature of the exported datasets"):
         resolve_policy(f"lerobot:{_edited_checkpoint(run, tmp_path / 'd', depth_camera)}", TASK)
 
+    # Trained on a dataset whose actions are laid out otherwise (two joints swapped).
+    other = tmp_path / "other_dataset"
+    shutil.copytree(dataset / "meta", other / "meta")
+    info = json.loads((other / "meta" / "info.json").read_text())
+    names = info["features"]["action"]["names"]
+    names[3], names[4] = names[4], names[3]
+    (other / "meta" / "info.json").write_text(json.dumps(info))
+    swapped = _edited_checkpoint(run, tmp_path / "n", lambda config: None)
+    train = json.loads((swapped / "train_config.json").read_text())
+    train["dataset"]["root"] = str(other)
+    (swapped / "train_config.json").write_text(json.dumps(train))
+    with pytest.raises(ValueError, match="action names differ from the env's action layout from index 3 on"):
+        resolve_policy(f"lerobot:{swapped}", TASK)
+
     policy = resolve_policy(f"lerobot:{run}", TASK)
+    step = run / "checkpoints" / "000004"  # one checkpoint of the run names the same model
+    assert resolve_policy(f"lerobot:{step}", TASK).path == policy.path.resolve() == (step / "pretrained_model").resolve()
     with pytest.raises(ValueError, match="g1_rgb"):  # an env built without the policy's env_kwargs
         policy({"pose": np.zeros(57)})
 
