@@ -192,7 +192,7 @@ class GamepadDevice:
         pygame.joystick.init()
         count = pygame.joystick.get_count()
         if index >= count:
-            raise RuntimeError(f"gamepad {index} not found: {count} connected (two are needed, one per "
+            raise ValueError(f"gamepad {index} not found: {count} connected (two are needed, one per "
                                f"operator; or use --device keyboard)")
         joystick = pygame.joystick.Joystick(index)
         joystick.init()
