@@ -434,3 +434,24 @@ def test_pose_stream_drives_the_robots_by_retargeting(tmp_path):
         assert ds.meta["teleop"]["control"] == "pose-stream"
     # Vega1 starts teleoperating on the second tick; the take's last tick is the keep.
     np.testing.assert_allclose(joints[1:, 19:39], expected, atol=1e-4)  # IK tolerance
+
+
+def test_dpad_left_right_turns_both_hands_about_the_robots_y_axis(session):
+    import mujoco
+
+    def rot(quat):
+        out = np.zeros(9)
+        mujoco.mju_quat2Mat(out, quat)
+        return out.reshape(3, 3)
+
+    drive = Driver(session)
+    drive(g1=press("g1", "toggle_teleop"))
+    before = session.operators["g1"].targets[:, 3:].copy()
+    drive(g1=C(dpad=(-1.0, 0.0)), n=5)  # 5 ticks x 0.1 s x 1 rad/s
+    c, s = np.cos(-0.5), np.sin(-0.5)
+    for hand in range(2):
+        turn = rot(session.operators["g1"].targets[hand, 3:]) @ rot(before[hand]).T
+        np.testing.assert_allclose(turn, [[c, 0, s], [0, 1, 0], [-s, 0, c]], atol=1e-9)
+    # The hand follows: its approach axis (x) tips forward from hanging down.
+    drive(g1=N, n=10)
+    assert rot(session.env.hand_poses("g1")[0, 3:])[0, 0] > rot(before[0])[0, 0] + 0.3

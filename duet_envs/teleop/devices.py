@@ -98,13 +98,13 @@ def require_pygame():
 # Vega1's. Sticks: up, down, left, right.
 KEYBOARD_HALVES = {
     "left": {
-        "left_axis": ("w", "s", "a", "d"), "right_axis": ("t", "g", "f", "h"), "dpad": ("r", "v", None, None),
+        "left_axis": ("w", "s", "a", "d"), "right_axis": ("t", "g", "f", "h"), "dpad": ("r", "v", "x", "b"),
         "left_trigger": "q", "right_trigger": "e", "left_grip": "z", "right_grip": "c",
         "menu": "1", "a": "2", "b": "3", "x": "4", "y": "5",
         "left_axis_click": "left shift", "right_axis_click": "left ctrl", "view": "tab",
     },
     "right": {
-        "left_axis": ("i", "k", "j", "l"), "right_axis": ("up", "down", "left", "right"), "dpad": ("p", ";", None, None),
+        "left_axis": ("i", "k", "j", "l"), "right_axis": ("up", "down", "left", "right"), "dpad": ("p", ";", "[", "]"),
         "left_trigger": "u", "right_trigger": "o", "left_grip": "m", "right_grip": ".",
         "menu": "-", "a": "7", "b": "8", "x": "9", "y": "0",
         "left_axis_click": "n", "right_axis_click": "/", "view": "right shift",

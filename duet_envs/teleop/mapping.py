@@ -37,10 +37,12 @@ Simulation additions (the paper's operators move their hands in VR; a gamepad or
 hand tracking, so the hands are jogged, in the robot's root frame):
 - Arms: G1's sticks (N/A in the table) jog its hands: left axis the left hand, right axis the right
   hand (stick up = forward, +x; stick left = left, +y), d-pad up / down lifts and lowers both hands
-  (z). Vega1's sticks drive the base as the table says; its View button (not a PICO button)
-  switches its sticks to jogging its hands the same way and back ("arms" and "drive" layers).
-- Speeds at full deflection: JOG_SPEED (m/s) horizontally, LIFT_SPEED (m/s) vertically. Hand
-  orientations hold the reset orientation.
+  (z), d-pad left / right turns both hands about the robot's y axis (-, +: a hand hanging down
+  tips forward with left, one pointing up with right). Vega1's sticks drive the base as the
+  table says; its View button (not a PICO button) switches its sticks to jogging its hands the
+  same way and back ("arms" and "drive" layers).
+- Speeds at full deflection: JOG_SPEED (m/s) horizontally, LIFT_SPEED (m/s) vertically,
+  WRIST_SPEED (rad/s) turning. Otherwise the hands hold their orientation.
 - With a pose stream (the paper's VR path, `--device pose-stream`) the hands follow the retargeted
   human instead and the sticks keep their table meaning.
 """
@@ -60,6 +62,7 @@ GRIP_HELD = 0.5          # grip value above which it counts as a held button (an
 STICK_DEADZONE = 0.15    # radial dead zone of the sticks (fraction of full deflection)
 JOG_SPEED = 0.25         # m/s of a hand at full stick deflection (simulation addition)
 LIFT_SPEED = 0.20        # m/s of the hands with the d-pad held (simulation addition)
+WRIST_SPEED = 1.0        # rad/s of the hands' turn with the d-pad held left or right (simulation addition)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -40,6 +40,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from duet_envs.teleop import mapping
@@ -267,6 +268,14 @@ class TeleopSession:
         if op.layer == "arms":
             lo, hi = (np.asarray(v) for v in robot.ee_workspace)
             lift = state.axes[2][1] * mapping.LIFT_SPEED * dt
+            pitch = state.axes[2][0] * mapping.WRIST_SPEED * dt
+            if pitch:
+                c, s = np.cos(pitch), np.sin(pitch)
+                turn = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # about the root's y axis
+                rot = np.zeros(9)
+                for hand in range(2):
+                    mujoco.mju_quat2Mat(rot, op.targets[hand, 3:])
+                    mujoco.mju_mat2Quat(op.targets[hand, 3:], (turn @ rot.reshape(3, 3)).ravel())
             for hand in range(2):
                 sx, sy = mapping.deadzone(*state.axes[hand])
                 delta = np.array([sy * mapping.JOG_SPEED * dt, -sx * mapping.JOG_SPEED * dt, lift])
