@@ -10,11 +10,11 @@ for both robots. `duet_envs.parallel_env(...)` wraps it as a PettingZoo Parallel
 | quantity | value |
 |---|---|
 | env step (policy, recording) | 0.1 s (10 Hz, the paper's rate) |
-| physics time step | 5 ms (200 Hz), `implicitfast` integrator, elliptic friction cones |
-| substeps per env step | 20 |
+| physics time step | 10 ms (100 Hz), `implicitfast` integrator, elliptic friction cones (impratio 3) |
+| substeps per env step | 10 |
 | Vega1 command smoothing | MuJoCo `filterexact` actuator dynamics, tau = 0.199 s: exactly the paper's EMA, a = 0.01 per 2 ms tick |
 
-The paper's low-level loops run at 500 Hz; the physics here runs at 200 Hz, and the EMA is
+The paper's low-level loops run at 500 Hz; the physics here runs at 100 Hz, and the EMA is
 converted by its time constant (`duet_envs.robots.base.ema_time_constant`), so the smoothing a
 command sees is the same. Objects at rest stay at rest at this step (tests check it).
 

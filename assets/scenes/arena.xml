@@ -3,12 +3,14 @@
      reflections; they cost 5-20x there. -->
 <mujoco model="duet_arena">
   <compiler angle="radian" autolimits="true"/>
-  <!-- 200 Hz physics (5 ms), 20 substeps per 10 Hz env step (4 ms cost 25 % more and changed no
-       expert's success). implicitfast integrates the
-       actuators' damping implicitly; elliptic cones with impratio keep finger grasps from
-       slipping. The solver keeps MuJoCo's default iteration limits: capped at 30/10, resting
-       boxes on the board jumped with elliptic cones. See duet_envs/env.py for the timing table. -->
-  <option timestep="0.005" integrator="implicitfast" cone="elliptic" impratio="10">
+  <!-- 100 Hz physics (10 ms), 10 substeps per 10 Hz env step. 5 ms cost 1.6-2x the physics time
+       and changed no expert's success (50/50 on every task and variant at both); at 10 ms the
+       impratio must come down from 10 to 3, or TrashCollection's bin slips out of Vega1's fingers
+       (0/4 at 10 ms with impratio 10). implicitfast integrates the actuators' damping implicitly;
+       elliptic cones with impratio keep finger grasps from slipping. The solver keeps MuJoCo's
+       default iteration limits: capped at 30/10, resting boxes on the board jumped with elliptic
+       cones. See duet_envs/env.py for the timing table. -->
+  <option timestep="0.01" integrator="implicitfast" cone="elliptic" impratio="3">
     <flag warmstart="enable"/>
   </option>
   <visual>

@@ -9,9 +9,12 @@
       <geom condim="3" friction="0.8 0.005 0.0001"/>
     </default>
     <!-- Plush: cloth on cloth and cloth on wood grip about as well as 0.8. The limbs' hinges are
-         damped at least critically (light limbs flop and settle, never ring). -->
+         damped at least critically (light limbs flop and settle, never ring). Plush is soft: its
+         contacts have twice MuJoCo's default time constant (solref 0.04), which also keeps the
+         light doll finite when a fast arm strikes it (random actions: 2/30 episodes unstable at
+         the default, 0/30 and 1/30 over two seed sets with 0.04). -->
     <default class="doll">
-      <geom condim="3" friction="0.8 0.005 0.0001" material="plush"/>
+      <geom condim="3" friction="0.8 0.005 0.0001" material="plush" solref="0.04 1"/>
       <joint type="hinge" damping="0.003" armature="1e-5"/>
     </default>
   </default>
