@@ -86,6 +86,19 @@ def test_board_tilting_by_two_people_scored_by_the_task(scene):
     assert ep.info["milestones"] == {"partial_containment": True, "full_containment": True}
     assert not ep.info["physics_unstable"]
     assert ep.milestones.shape == (130, 2) and not ep.milestones[0].any() and ep.milestones[-1].all()
+    assert ep.control_keypoints["g1"].shape == (130, 70, 3)
+
+
+def test_doll_passing_by_two_people_hands_over_by_friction():
+    from duet_envs.human.sim import HUMAN_CLIP_SECONDS, HumanScene
+
+    s = HumanScene("DollPassing", **SMALL)
+    ep = s.run(seed=1, render=False, keep_vertices=False)
+    assert ep.info["milestones"] == {"initial_grasp": True, "successful_handover": True}
+    # The doll was first held by Vega1's person alone, later by G1's alone (the handover).
+    first = np.argmax(ep.milestones[:, 0])
+    assert 0 < first < np.argmax(ep.milestones[:, 1]) and len(ep.milestones) == 10 * HUMAN_CLIP_SECONDS["DollPassing"]
+    assert ep.info["g1_holds_doll"] and not ep.info["vega1_holds_doll"]
 
 
 def test_same_seed_same_objects_as_the_robot_env_and_reproducible(scene):
@@ -100,6 +113,8 @@ def test_same_seed_same_objects_as_the_robot_env_and_reproducible(scene):
     from duet_envs.human.sim import ground_truth_keypoints
 
     a = ground_truth_keypoints("BoardTilting", 5, scene=scene)
+    ep = scene.run(5, max_seconds=0.2)
+    np.testing.assert_array_equal(ep.keypoints["g1"][0], a["g1"][0])
     b = ground_truth_keypoints("BoardTilting", 5, scene=scene)
     assert a["g1"].shape == (130, 70, 3)
     np.testing.assert_array_equal(a["vega1"], b["vega1"])

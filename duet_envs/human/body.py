@@ -20,9 +20,9 @@ the paper's z-buffer keeps the nearest *vertex* per pixel, and where the mesh is
 pixels a back-face vertex can be the only one landing on a pixel; this bias of the method is
 measured in benchmarks/human_accuracy.py rather than hidden.
 
-Hands. Each hand is a mocap body with a two-finger parallel grip (the robots' gripper,
-duet_envs.robots.base.add_parallel_gripper) whose palm and pads collide: a grasp holds by
-friction, through real contacts, as a robot's does. The grip's geoms are in geom group
+Hands. Each hand is a mocap body (its skin) with a two-finger parallel grip (the robots' gripper,
+duet_envs.robots.base.add_parallel_gripper) on a free body welded to it, whose palm and pads
+collide: a grasp holds by friction, through real contacts, as a robot's does. The grip's geoms are in geom group
 `GRIP_GROUP`, which the cameras do not draw (they see the hand's skin mesh instead). Every other
 segment is visual only, like the robots' non-hand links.
 """
@@ -376,15 +376,25 @@ def build_person(role: str, mesh: BodyMesh, finger_names: tuple[tuple[str, str],
     bodies["head"].add_camera(name="head_camera", pos=[0.095, 0.0, 0.03], fovy=58.0,
                               xyaxes=list(right) + list(up))
     for hand, side in enumerate(SIDES):
-        body = bodies[f"{side}_hand"]
+        # The grip is a free body welded to the hand's mocap target: mocap bodies move without a
+        # velocity, so contacts with them carry no friction; a welded dynamic body does (the
+        # pads then lift what they pinch). The skin mesh stays on the target (what is rendered
+        # and estimated is the planned hand); the grip follows it within a millimetre or so.
+        grip = spec.worldbody.add_body(name=f"{side}_grip")
+        grip.gravcomp = 1.0
+        grip.add_freejoint(name=f"{side}_grip")
         prefix = finger_names[hand][0].rsplit("finger_", 1)[0]
-        joints, _ = add_parallel_gripper(body, prefix, GRIP, origin=(0.0, 0.0, 0.0), approach=(1.0, 0.0, 0.0),
+        joints, _ = add_parallel_gripper(grip, prefix, GRIP, origin=(0.0, 0.0, 0.0), approach=(1.0, 0.0, 0.0),
                                          closing=(0.0, 0.0, 1.0), rgba=SKIN)
-        for g in _geoms_under(body):
+        for g in _geoms_under(grip):
             g.group = GRIP_GROUP
             g.contype, g.conaffinity = CONTACT_BIT, CONTACT_BIT
         for jn in joints:
             add_position_actuator(spec, jn, kp=GRIP.kp, force=GRIP.force, ctrlrange=(min(GRIP.q_close, 0.0), GRIP.q_open))
+        weld = spec.add_equality(name=f"{side}_grip_weld", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
+                                 name1=f"{side}_hand", name2=f"{side}_grip")
+        weld.data = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+        weld.solref = [0.005, 1.0]
     return spec
 
 

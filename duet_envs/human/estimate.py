@@ -11,7 +11,7 @@ and vertices body-centred. `from_sam3d_output` converts that dict; any estimator
 from __future__ import annotations
 
 import dataclasses
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 

@@ -46,9 +46,9 @@ def slerp_rot(r0: np.ndarray, r1: np.ndarray, u: float) -> np.ndarray:
     """Rotation on the geodesic from r0 (u = 0) to r1 (u = 1)."""
     rel = r0.T @ r1
     angle = float(np.arccos(np.clip((np.trace(rel) - 1) / 2, -1.0, 1.0)))
-    if angle < 1e-9:
+    if angle < 1e-6:
         return r1.copy()
-    if np.pi - angle < 1e-6:
+    if np.pi - angle < 1e-3:
         # Half turn: the axis is the eigenvector of rel with eigenvalue 1.
         w, v = np.linalg.eigh((rel + rel.T) / 2)
         axis = v[:, np.argmax(w)]
@@ -61,7 +61,17 @@ def blend_pose(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray
     return (1 - u) * a[0] + u * b[0], slerp_rot(a[1], b[1], u)
 
 
-class BoardTiltingHumans:
+class HumanPlan:
+    """What every plan provides: `reset(scene, rng)`, `posture(role, t)`, and `observe(scene, t)`
+    called after every 0.1 s step (a plan may read where an object really is)."""
+
+    clip_seconds: float
+
+    def observe(self, scene, t: float) -> None:
+        pass
+
+
+class BoardTiltingHumans(HumanPlan):
     """T3 Board Tilting by two people (13 s): both walk to the board's ends, lean in, pinch the
     board's far corners (G1's person with the left hand, Vega1's with the right, as the robots),
     lift the far edge together along the expert's arc about the table's -y edge to TILT_DEG,
@@ -154,3 +164,152 @@ class BoardTiltingHumans:
 
 
 PLANS = {"BoardTilting": BoardTiltingHumans, "BoardTilting-OOD": BoardTiltingHumans}
+
+
+def to_frame(root: np.ndarray, pose: tuple[np.ndarray, np.ndarray]):
+    """A world pose in the frame of a person's root (x, y, yaw; the floor under the mid-hip)."""
+    r = rot_z(root[2])
+    return r.T @ (pose[0] - np.array([root[0], root[1], 0.0])), r.T @ pose[1]
+
+
+def from_frame(root: np.ndarray, pose: tuple[np.ndarray, np.ndarray]):
+    r = rot_z(root[2])
+    return r @ pose[0] + np.array([root[0], root[1], 0.0]), r @ pose[1]
+
+
+def lerp_root(a: np.ndarray, b: np.ndarray, u: float) -> np.ndarray:
+    """Root poses (x, y, yaw) blended along the shorter turn."""
+    dyaw = (b[2] - a[2] + np.pi) % (2 * np.pi) - np.pi
+    return np.array([a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]), a[2] + u * dyaw])
+
+
+class DollPassingHumans(HumanPlan):
+    """T4 Doll Passing by two people (20 s): Vega1's person walks up to the stool, pinches the
+    sitting doll by its hips with the left hand from the doll's left (the expert's grasp), lifts
+    it, carries it over and holds it out in front of G1's person, who pinches its chest with the
+    left hand from the doll's right (read where the doll really is, as the expert does); Vega1's
+    person lets go and draws the hand back, G1's person draws the doll in.
+
+    Phases (s): Vega1 walk in 0 - 2.2, reach the pre-grasp (12 cm out, 10 cm up) 1.2 - 2.6, lower
+    2.6 - 3.2, slide in 3.2 - 4.0, close 4.0 - 4.5, lift 17.5 cm 4.5 - 5.4, carry 5.4 - 7.6; G1 reach
+    (13 cm short) 6.4 - 8.4, slide in 8.4 - 9.6, close 9.6 - 10.2; Vega1 opens 10.2 - 10.7,
+    withdraws 14 cm 10.7 - 11.8, back to rest 11.8 - 13.2 while G1 draws the doll 10 cm in.
+    """
+
+    clip_seconds = 20.0
+    times = dict(walk=2.2, reach=2.6, lower=3.2, approach=4.0, close=4.5, lift=5.4, carry=7.6, g_reach0=6.4,
+                 g_reach=8.4, g_approach=9.6, g_close=10.2, release=10.7, withdraw=11.8, retreat=13.2)
+    vega1_grasp_point = (0.0, 0.01, -0.03)
+    g1_grasp_point = (0.0, -0.01, 0.035)
+    pregrasp_back, pregrasp_up, lift, withdraw = 0.12, 0.10, 0.175, 0.14
+    g1_pregrasp_back, g1_draw_in, handover_ahead = 0.13, 0.10, 0.45
+    squeeze = 0.004
+    stand_back, stand_aside, lean, drop = 0.40, 0.17, 0.45, 0.10
+
+    def reset(self, scene, rng: np.random.Generator) -> None:
+        from duet_envs.human.body import GRIP
+        from duet_envs.tasks import doll_passing as T
+
+        d = scene.data
+        doll_pos, doll_rot = d.body("doll").xpos.copy(), d.body("doll").xmat.reshape(3, 3).copy()
+        self.tempo = float(rng.uniform(0.95, 1.03))
+        q_squeezed = T.TORSO_HALF[0] - self.squeeze
+        self.closed = (GRIP.q_open - q_squeezed) / (GRIP.q_open - GRIP.q_close)
+        g1 = scene.placed["g1"]
+        self.g1_root = np.array([g1.x, g1.y, g1.yaw])
+        v = scene.placed["vega1"]
+        self.v_start = np.array([v.x, v.y, v.yaw])
+        grasp = (doll_pos + doll_rot @ np.array(self.vega1_grasp_point), self._vega1_rot(doll_rot))
+        self.v_pick = self._stand_for(grasp)
+        fwd_g1 = rot_z(g1.yaw)[:, 0]
+        present_pos = np.array([g1.x, g1.y, 0.0]) + self.handover_ahead * fwd_g1
+        present_pos[2] = T.DOLL_REST_Z + self.lift
+        self.present = (present_pos, rot_z(g1.yaw + T.DOLL_NOMINAL_YAW))
+        self.v_hand = opposed = to_frame(self.v_pick, grasp)
+        self.v_hand_lifted = (opposed[0] + np.array([0.0, 0.0, self.lift]), opposed[1])
+        present_grasp = (self.present[0] + self.present[1] @ np.array(self.vega1_grasp_point),
+                         self._vega1_rot(self.present[1]))
+        self.v_hand_over = self._stand_for(present_grasp)
+        self.doll_seen = None
+        self.jitter = rng.uniform(-0.005, 0.005, size=3)
+
+    def _vega1_rot(self, doll_rot):
+        x, y, z = doll_rot.T
+        return np.stack([-y, -z, x], axis=1)
+
+    def _g1_rot(self, doll_rot):
+        x, y, z = doll_rot.T
+        return np.stack([y, -z, -x], axis=1)
+
+    def _stand_for(self, grasp) -> np.ndarray:
+        """The root pose from which the left hand reaches `grasp` in the working posture: facing
+        the grasp's approach, the hand ahead and to the left."""
+        a = grasp[1][:, 0]
+        yaw = float(np.arctan2(a[1], a[0]))
+        r = rot_z(yaw)
+        xy = grasp[0][:2] - self.stand_back * r[:2, 0] - self.stand_aside * r[:2, 1]
+        return np.array([xy[0], xy[1], yaw])
+
+    @property
+    def _t(self) -> dict[str, float]:
+        return {k: v * self.tempo for k, v in self.times.items()}
+
+    def observe(self, scene, t: float) -> None:
+        if self.doll_seen is None and t >= self._t["g_reach"] - 1e-9:
+            body = scene.data.body("doll")
+            self.doll_seen = (body.xpos.copy(), body.xmat.reshape(3, 3).copy())
+
+    def _g1_site(self, doll, back: float):
+        pos, rot = doll
+        return pos + rot @ np.array(self.g1_grasp_point) - rot[:, 1] * back, self._g1_rot(rot)
+
+    def posture(self, role: str, t: float) -> Posture:
+        p = self._t
+        if role == "vega1":
+            walk_in = phase(t, 0.0, p["walk"])
+            carry = phase(t, p["lift"], p["carry"])
+            root = lerp_root(lerp_root(self.v_start, self.v_pick, walk_in), self.v_hand_over, carry)
+            bend = phase(t, p["walk"] * 0.55, p["reach"]) * (1 - phase(t, p["withdraw"], p["retreat"]))
+            x, y, yaw = root
+            rest = rest_hands(x, y, yaw, self.drop * bend, self.lean * bend)
+            grasp_rel = self.v_hand
+            a_rel = grasp_rel[1][:, 0]
+            pre = (grasp_rel[0] - a_rel * self.pregrasp_back + np.array([0, 0, self.pregrasp_up]), grasp_rel[1])
+            low = (grasp_rel[0] - a_rel * self.pregrasp_back, grasp_rel[1])
+            withdrawn = (self.v_hand_lifted[0] - a_rel * self.withdraw, grasp_rel[1])
+            # The hand's path in the person's frame, keyframe to keyframe.
+            if t < p["reach"]:
+                hand = blend_pose(to_frame(root, rest["left"]), pre, phase(t, p["walk"] * 0.55, p["reach"]))
+            elif t < p["lower"]:
+                hand = blend_pose(pre, low, phase(t, p["reach"], p["lower"]))
+            elif t < p["close"]:
+                hand = blend_pose(low, grasp_rel, phase(t, p["lower"], p["approach"]))
+            elif t < p["release"]:
+                hand = blend_pose(grasp_rel, self.v_hand_lifted, phase(t, p["close"], p["lift"]))
+            elif t < p["withdraw"]:
+                hand = blend_pose(self.v_hand_lifted, withdrawn, phase(t, p["release"], p["withdraw"]))
+            else:
+                hand = blend_pose(withdrawn, to_frame(root, rest["left"]), phase(t, p["withdraw"], p["retreat"]))
+            rest["left"] = from_frame(root, hand)
+            grip = self.closed * phase(t, p["approach"], p["close"]) * (1 - phase(t, p["g_close"], p["release"]))
+            return Posture(x, y, yaw, hands=rest, drop=self.drop * bend, lean=self.lean * bend,
+                           head_pitch=0.35 + 0.2 * bend, grip={"left": grip, "right": 0.0})
+        x, y, yaw = self.g1_root
+        bend = 0.2 * phase(t, p["g_reach0"], p["g_reach"])
+        rest = rest_hands(x, y, yaw, 0.0, bend)
+        pre = self._g1_site(self.present, self.g1_pregrasp_back)
+        pre = (pre[0] + self.jitter, pre[1])
+        at = self._g1_site(self.doll_seen or self.present, 0.0)
+        drawn = (at[0] - at[1][:, 0] * self.g1_draw_in, at[1])
+        if t < p["g_reach"]:
+            hand = blend_pose(rest["left"], pre, phase(t, p["g_reach0"], p["g_reach"]))
+        elif t < p["withdraw"]:
+            hand = blend_pose(pre, at, phase(t, p["g_reach"], p["g_approach"]))
+        else:
+            hand = blend_pose(at, drawn, phase(t, p["withdraw"], p["retreat"]))
+        rest["left"] = hand
+        grip = self.closed * phase(t, p["g_approach"], p["g_close"])
+        return Posture(x, y, yaw, hands=rest, lean=bend, head_pitch=0.4, grip={"left": grip, "right": 0.0})
+
+
+PLANS["DollPassing"] = DollPassingHumans

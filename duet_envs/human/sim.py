@@ -25,10 +25,10 @@ linear depth (m, along the optical axis), 0 where nothing is within MAX_DEPTH. A
 each person (58 degrees, forward and 20 degrees down from the head). Shadows, MSAA and reflections stay off
 (software rendering).
 
-Ground truth for other consumers (retargeting): `ground_truth_keypoints(task, seed, rate_hz=10)`
-returns per person the 70 mhr70 keypoints per frame, world frame (x, y, z in metres, z up), at
-times k / rate_hz, k = 0 .. clip * rate_hz - 1; the plan is open-loop, so no physics is needed.
-`Episode.keypoints` holds the same at the camera frames.
+Ground truth for other consumers (retargeting): `ground_truth_keypoints(task, seed)` returns per
+person the 70 mhr70 keypoints per 10 Hz step, world frame (x, y, z in metres, z up), at
+t = k / 10, k = 0 .. clip * 10 - 1 (the human dataset's frames); `Episode.control_keypoints`
+holds the same, `Episode.keypoints` the same at the camera frames.
 """
 
 from __future__ import annotations
@@ -65,6 +65,8 @@ HUMAN_CLIP_SECONDS = {"TrashCollection": 20.0, "BoxOrganization": 40.0, "BoardTi
 # person left of the Vega1 person in the image.
 MASTER_CAMERA = {"BoardTilting": ((0.0, -3.5, 1.4), (0.0, 0.0, 0.95))}
 MASTER_CAMERA["BoardTilting-OOD"] = MASTER_CAMERA["BoardTilting"]
+# T4: G1's person at x = -0.42 facing +x, the stool at (0, -0.5), Vega1's person on the +x side.
+MASTER_CAMERA["DollPassing"] = ((0.15, -3.1, 1.4), (0.15, -0.2, 0.95))
 ROLES = ("g1", "vega1")
 
 
@@ -92,6 +94,7 @@ class Episode:
     segmentation: (T, H, W) int8: 0 nobody, 1 the G1 person, 2 the Vega1 person (visible pixels)
     head_times: {role: (T,)}; head_rgb: {role: (T, h, w, 3) uint8}
     keypoints:  {role: (T, 70, 3)} mhr70, world (m) at the master frames
+    control_keypoints: {role: (steps, 70, 3)} the same at the 10 Hz steps, t = k / 10
     vertices:   {role: list of (V, 3)} world mesh vertices at the master frames (if kept)
     milestones: (steps, n) bool latched per 0.1 s step; info: the last step's milestone info
     """
@@ -106,6 +109,7 @@ class Episode:
     head_rgb: dict[str, np.ndarray]
     keypoints: dict[str, np.ndarray]
     vertices: dict[str, list]
+    control_keypoints: dict[str, np.ndarray]
     milestones: np.ndarray
     milestone_names: list[str]
     info: dict[str, Any]
@@ -189,7 +193,8 @@ class HumanScene:
 
     # -- the env interface the tasks' initialize_episode uses ---------------------------------
     def place_robot(self, name, pose) -> None:
-        """Taken and ignored: the people start where their plan puts them."""
+        """Kept in `placed`: a plan may start its person where the task placed the robot."""
+        self.placed[name] = pose
 
     def set_robot_joints(self, name, qpos, grasp=None) -> None:
         """Taken and ignored: the people have no robot joints."""
@@ -199,14 +204,21 @@ class HumanScene:
         from gymnasium.utils import seeding
 
         mujoco.mj_resetData(self.model, self.data)
+        self.placed = {}
         rng, _ = seeding.np_random(seed)  # DuetEnv.reset(seed)'s generator: the same object layout
         self.task.initialize_episode(self, rng)
         mujoco.mj_forward(self.model, self.data)
         self.plan.reset(self, np.random.default_rng([int(seed), 0x48554D]))
         self.t = 0.0
         self._apply(self.t, full_body=True)
-        # Fingers start where their command puts them.
+        # Grips start on their targets, fingers where their command puts them.
         for role in ROLES:
+            for side in SIDES:
+                jnt = self.model.body(f"{role}/{side}_grip").jntadr[0]
+                adr = self.model.jnt_qposadr[jnt]
+                m = self._mocap[role][f"{side}_hand"]
+                self.data.qpos[adr:adr + 3] = self.data.mocap_pos[m]
+                self.data.qpos[adr + 3:adr + 7] = self.data.mocap_quat[m]
             for hand, side in enumerate(SIDES):
                 q = GRIP.joint_target(np.array(self._posture(role, 0.0).grip[side]))
                 for a in self._grip_act[role][hand]:
@@ -245,6 +257,11 @@ class HumanScene:
             for hand, side in enumerate(SIDES):
                 self.data.ctrl[self._grip_act[role][hand]] = GRIP.joint_target(np.array(posture.grip[side]))
         return skeletons
+
+    def _bad_warnings(self) -> int:
+        w = self.data.warning
+        return int(w[mujoco.mjtWarning.mjWARN_BADQACC].number + w[mujoco.mjtWarning.mjWARN_BADQPOS].number
+                   + w[mujoco.mjtWarning.mjWARN_BADQVEL].number)
 
     def _latch(self) -> None:
         for name, value in self.task.predicates(self.data).items():
@@ -293,9 +310,10 @@ class HumanScene:
         return pos, rot
 
     def run(self, seed: int, *, render: bool = True, keep_vertices: bool = True,
-            max_seconds: float | None = None) -> Episode:
+            max_seconds: float | None = None, callback=None) -> Episode:
         """Play one episode: the plan, the physics, the milestones, and (with render) the frames of
-        the three cameras. max_seconds cuts the clip short (tests)."""
+        the three cameras. max_seconds cuts the clip short (tests); callback(scene) runs after every
+        0.1 s step."""
         self.reset(seed)
         dt = self.model.opt.timestep
         clip = self.clip_seconds if max_seconds is None else min(self.clip_seconds, max_seconds)
@@ -315,7 +333,12 @@ class HumanScene:
         step_count = 0
         substep = 0
         unstable = False
+        warnings_before = self._bad_warnings()
+        control_keypoints = {role: [] for role in ROLES}
         while step_count < n_steps:
+            if substep % self.n_substeps == 0:
+                for role, sk in self.skeletons(self.t).items():
+                    control_keypoints[role].append(sk.keypoints)
             while render and k_event < len(events) and events[k_event][0] <= self.t + 1e-9:
                 t_ev, kind, role = events[k_event]
                 k_event += 1
@@ -330,14 +353,16 @@ class HumanScene:
                     for r in ROLES:
                         keypoints[r].append(skel[r].keypoints)
                         if keep_vertices:
-                            vertices[r].append(self.mesh.vertices(skel[r]))
+                            vertices[r].append(self.mesh.vertices(skel[r]).astype(np.float32))
                 else:
                     heads[role].append(self.render_head(role))
             self._apply(self.t, full_body=False)
             mujoco.mj_step(self.model, self.data)
             substep += 1
             self.t = substep * dt
-            if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
+            if self._bad_warnings() > warnings_before or not (
+                    np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
+                # As DuetEnv: an instability ends the episode (MuJoCo may have reset the state).
                 unstable = True
                 break
             if substep % self.n_substeps == 0:
@@ -345,8 +370,13 @@ class HumanScene:
                 self.task.update(self.data)
                 self._latch()
                 milestones.append([self.achieved[n] for n in names])
+                self.plan.observe(self, self.t)
+                if callback is not None:
+                    callback(self)
         info = self.info()
         info["physics_unstable"] = unstable
+        if unstable:
+            info["is_success"] = False
         mujoco.mj_forward(self.model, self.data)
         n = len(rgb)
         h, w = self.master_size
@@ -358,6 +388,7 @@ class HumanScene:
             head_times={r: head_times[r][:len(heads[r])] for r in ROLES},
             head_rgb={r: np.asarray(heads[r], np.uint8).reshape(len(heads[r]), *self.head_size, 3) for r in ROLES},
             keypoints={r: np.asarray(keypoints[r]).reshape(n, 70, 3) for r in ROLES}, vertices=vertices,
+            control_keypoints={r: np.asarray(control_keypoints[r]).reshape(-1, 70, 3) for r in ROLES},
             milestones=np.asarray(milestones, bool).reshape(len(milestones), len(names)), milestone_names=names,
             info=info, master_intrinsics=self.master_intrinsics, master_pose=self.master_pose(),
             head_intrinsics=self.head_intrinsics)
@@ -380,16 +411,11 @@ def camera_intrinsics(model: mujoco.MjModel, camera: int, height: int, width: in
                       height=int(height))
 
 
-def ground_truth_keypoints(task: str, seed: int, rate_hz: float = CONTROL_HZ,
-                           scene: HumanScene | None = None) -> dict[str, np.ndarray]:
+def ground_truth_keypoints(task: str, seed: int, scene: HumanScene | None = None) -> dict[str, np.ndarray]:
     """Per person ("g1", "vega1"), the 70 mhr70 keypoints (T, 70, 3) of episode `seed` of `task`,
-    world frame (m), at times k / rate_hz for k = 0 .. clip * rate_hz - 1 (the plan is
-    open-loop: only the reset runs). Pass a `scene` to reuse its compiled model."""
+    world frame (x, y, z in metres, z up), at the 10 Hz steps t = k / 10, k = 0 .. clip * 10 - 1
+    (the same instants as the human dataset's frames). The episode is simulated without rendering
+    (a plan may look at where an object really is, e.g. the doll before the handover). Pass a
+    `scene` to reuse its compiled model."""
     scene = scene or HumanScene(task, master_size=(48, 64), head_size=8)
-    scene.reset(seed)
-    times = np.arange(int(round(scene.clip_seconds * rate_hz))) / rate_hz
-    out = {role: np.zeros((len(times), 70, 3)) for role in ROLES}
-    for i, t in enumerate(times):
-        for role, sk in scene.skeletons(float(t)).items():
-            out[role][i] = sk.keypoints
-    return out
+    return scene.run(seed, render=False, keep_vertices=False).control_keypoints

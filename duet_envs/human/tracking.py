@@ -8,7 +8,7 @@ frame, its last box is reused (optional, as in the paper) and the frame is marke
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
