@@ -1,0 +1,180 @@
+"""The dual-head ACT's configuration, and the two named configs: `paper` and `cpu`.
+
+`paper` is the paper's appendix "Architecture Detail" and its training table (B, K, H per task);
+`cpu` is a small config that learns on two CPU cores in about half an hour. Their differences,
+and why, are in policies/act/README.md and beside each field below.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+POSE_DIM = 57  # the shared pose space: G1's 9 keypoints, Vega1's 9, Vega1's base command (duet_envs.pose)
+BASE_SLICE = slice(54, 57)  # Vega1's base velocity command (vx, vy m/s, wz rad/s) inside the pose
+
+# The paper's training table: (B, K, H) per task.
+PAPER_TASK_PARAMS = {
+    "TrashCollection": (32, 5, 400),
+    "BoxOrganization": (32, 3, 40),
+    "BoardTilting": (32, 3, 40),
+    "DollPassing": (32, 5, 400),
+}
+
+
+@dataclass
+class ACTConfig:
+    """Every number that shapes the model, its inputs and its training.
+
+    Sizes: image_size is the square side (px) of the egocentric images the model takes; history
+    (K) is the number of pose steps (t-K+1 .. t), image_history the number of those latest steps
+    whose images enter (K in the paper; image_history <= history); horizon (H) the chunk length in
+    10 Hz steps.
+    """
+
+    task: str | None = None  # the task the run is trained for; None until data is chosen
+    image_size: int = 224
+    history: int = 3
+    image_history: int = 3
+    horizon: int = 40
+    pose_dim: int = POSE_DIM
+    joint_dim: int = 41  # set from the robot dataset's joint block (41 here, the paper's 23 + 18)
+    cameras: tuple[str, ...] = ("g1_rgb", "vega1_rgb")
+
+    # Backbone: torchvision's ResNet-18 per camera.
+    pretrained_backbone: bool = True  # ImageNet weights from the torch hub cache when present
+    # "frozen": FrozenBatchNorm2d as lerobot's ACT (right for ImageNet weights); "batch": trainable
+    # BatchNorm2d (needed to train a randomly initialised ResNet).
+    backbone_norm: str = "frozen"
+
+    # Transformer.
+    dim_model: int = 512
+    n_heads: int = 8
+    dim_feedforward: int = 3200
+    n_encoder_layers: int = 4
+    n_decoder_layers: int = 1
+    n_vae_encoder_layers: int = 4
+    latent_dim: int = 32
+    dropout: float = 0.1
+    head_hidden: int = 512  # the two sibling MLP heads: dim_model -> hidden -> hidden -> d
+
+    # Training.
+    batch_size: int = 32
+    lr: float = 1e-5
+    lr_backbone: float = 1e-5
+    weight_decay: float = 1e-4
+    kl_weight: float = 10.0  # ACT's
+    grad_clip: float = 10.0
+    warmup_steps: int = 0
+    steps: int = 100_000
+    checkpoint_every: int = 5000
+    log_every: int = 50
+    std_floor: float = 1e-2  # z-score std floor (a constant dimension divides by this, not by 0)
+
+    # Execution (ACT's options): a new chunk every n_action_steps steps, or temporal ensembling
+    # (a new chunk every step, the overlapping predictions averaged with weights exp(-coeff * age
+    # index), oldest first, as ACT).
+    n_action_steps: int = 1
+    temporal_ensemble_coeff: float | None = 0.01
+
+    def __post_init__(self):
+        self.cameras = tuple(self.cameras)
+        problems = []
+        if not 1 <= self.image_history <= self.history:
+            problems.append(f"image_history {self.image_history} must be in 1..history ({self.history})")
+        if self.dim_model % self.n_heads:
+            problems.append(f"dim_model {self.dim_model} is not divisible by n_heads {self.n_heads}")
+        if self.backbone_norm not in ("frozen", "batch"):
+            problems.append(f"backbone_norm {self.backbone_norm!r}: expected 'frozen' or 'batch'")
+        if self.temporal_ensemble_coeff is None and not 1 <= self.n_action_steps <= self.horizon:
+            problems.append(f"n_action_steps {self.n_action_steps} must be in 1..horizon ({self.horizon})")
+        if self.image_size < 32:
+            problems.append(f"image_size {self.image_size} is below ResNet-18's 32 px stride")
+        for name in ("history", "horizon", "batch_size", "latent_dim", "n_encoder_layers", "n_decoder_layers"):
+            if getattr(self, name) < 1:
+                problems.append(f"{name} must be at least 1, got {getattr(self, name)}")
+        if problems:
+            raise ValueError("bad ACT config: " + "; ".join(problems))
+
+    def to_dict(self) -> dict[str, Any]:
+        out = dataclasses.asdict(self)
+        out["cameras"] = list(self.cameras)
+        return out
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> ACTConfig:
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"ACT config has unknown fields {unknown} (a checkpoint of another version?)")
+        return cls(**values)
+
+    def replace(self, **changes: Any) -> ACTConfig:
+        return dataclasses.replace(self, **changes)
+
+    # Fields that fix the weights' shapes (and meaning): a stage-2 init or a resume must agree.
+    ARCHITECTURE = ("image_size", "history", "image_history", "horizon", "pose_dim", "cameras",
+                    "backbone_norm", "dim_model", "n_heads", "dim_feedforward", "n_encoder_layers",
+                    "n_decoder_layers", "n_vae_encoder_layers", "latent_dim", "head_hidden")
+
+
+def paper_config(task: str) -> ACTConfig:
+    """The paper's model: D 512, 8 heads, FFN 3200, 4 + 1 layers, 224 x 224, B/K/H per task; the
+    learning rates and weight decay are lerobot's ACT defaults (the paper trains with lerobot)."""
+    if task not in PAPER_TASK_PARAMS:
+        raise ValueError(f"no paper training parameters for task {task!r}; known: {sorted(PAPER_TASK_PARAMS)}")
+    batch, history, horizon = PAPER_TASK_PARAMS[task]
+    return ACTConfig(task=task, image_size=224, history=history, image_history=history, horizon=horizon,
+                     batch_size=batch)
+
+
+def cpu_config(task: str) -> ACTConfig:
+    """A small model that trains to usefulness on two CPU cores in about 30 minutes.
+
+    Differences from `paper`, and why (see README.md): 64 px images (a ResNet-18 at 224 px costs
+    12x more per image); only the current step's images (image_history 1; the K=3 pose history
+    stays, it is one token and carries the motion); D 256, 4 heads, FFN 1024, 2 encoder layers,
+    2 CVAE layers, heads 256 wide (the transformer is not the bottleneck, but a narrower one fits
+    in fewer steps); chunk 20 instead of 40 with temporal ensembling; trainable BatchNorm, since
+    offline the ResNet starts from random init; batch 16 and lr 2e-4 (ACT's 1e-5 is meant for 100k+
+    steps; two shared cores give a few thousand).
+    """
+    if task not in PAPER_TASK_PARAMS:
+        raise ValueError(f"unknown task {task!r}; known: {sorted(PAPER_TASK_PARAMS)}")
+    _, history, _ = PAPER_TASK_PARAMS[task]
+    return ACTConfig(task=task, image_size=64, history=history, image_history=1, horizon=20,
+                     backbone_norm="batch", dim_model=256, n_heads=4, dim_feedforward=1024,
+                     n_encoder_layers=2, n_decoder_layers=1, n_vae_encoder_layers=2, head_hidden=256,
+                     batch_size=16, lr=2e-4, lr_backbone=2e-4, warmup_steps=100, steps=3000,
+                     checkpoint_every=250, log_every=10)
+
+
+CONFIGS = {"paper": paper_config, "cpu": cpu_config}
+
+
+def named_config(name: str, task: str) -> ACTConfig:
+    """A named config ("paper", "cpu") for `task`, or a JSON file of ACTConfig fields (a
+    researcher's own; fields it leaves out take the defaults, which are the paper's sizes)."""
+    if name in CONFIGS:
+        return CONFIGS[name](task)
+    if name.endswith(".json"):
+        import json
+        from pathlib import Path
+
+        path = Path(name)
+        if not path.is_file():
+            raise ValueError(f"config file {path} does not exist")
+        try:
+            values = json.loads(path.read_text())
+        except ValueError as err:
+            raise ValueError(f"config file {path}: not valid JSON ({err})") from None
+        return ACTConfig.from_dict({**values, "task": task})
+    raise ValueError(f"unknown ACT config {name!r}; expected one of {sorted(CONFIGS)} or a .json file")
+
+
+def architecture_mismatch(a: ACTConfig, b: ACTConfig) -> list[str]:
+    """The architecture fields in which two configs differ, as 'name: a != b' lines."""
+    return [f"{k}: {getattr(a, k)!r} != {getattr(b, k)!r}" for k in ACTConfig.ARCHITECTURE
+            if getattr(a, k) != getattr(b, k)]
+

@@ -1,0 +1,272 @@
+"""The dual-head ACT (policies/act): shapes, the CVAE's inputs, the two heads' gradients, the
+two-stage warm start, checkpoints, inference, and that training learns. Tiny configs, 32 px
+images, one recorded episode; random init (no ImageNet download)."""
+
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+# Tiny tensors: one thread is as fast, and two OpenMP threads on cores shared with other
+# processes (pytest -n 2) spin against each other.
+torch.set_num_threads(1)
+
+from policies.act.configuration import ACTConfig, cpu_config, paper_config
+from policies.act.modeling import CheckpointError, DualHeadACT, load_model, save_model
+from policies.act.processing import Normalizer, collate
+from policies.act.train import Trainer, build_parser, main, run_model_path
+
+TINY = {"image_size": 32, "history": 2, "image_history": 2, "horizon": 8, "dim_model": 32, "n_heads": 2,
+        "dim_feedforward": 64, "n_encoder_layers": 1, "n_decoder_layers": 1, "n_vae_encoder_layers": 1,
+        "latent_dim": 8, "head_hidden": 32, "batch_size": 4, "lr": 1e-3, "lr_backbone": 1e-3,
+        "backbone_norm": "batch", "pretrained_backbone": False, "warmup_steps": 0, "steps": 4,
+        "checkpoint_every": 2, "log_every": 1, "dropout": 0.0}
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    """One recorded BoardTilting episode (32 px), its human-modality twin, and a tiny config file."""
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.datasets.record import record
+    from duet_envs.human.dataset import write_human_dataset
+
+    root = tmp_path_factory.mktemp("act")
+    robot = root / "robot.hdf5"
+    record("BoardTilting", 1, 0, robot, image_size=32, progress=False, max_attempts=3)
+    with DemoDataset(robot) as ds:
+        ep = ds.episode(0)
+        episode = {"pose": ep["obs/pose"][:60] * 1.1 + 0.01,  # a person's scale and offset differ
+                   "g1_rgb": ds.images(0, "g1_rgb", slice(0, 60)), "vega1_rgb": ds.images(0, "vega1_rgb", slice(0, 60))}
+    human = root / "human.hdf5"
+    write_human_dataset(human, "BoardTilting", [episode])
+    config = root / "tiny.json"
+    config.write_text(json.dumps(TINY))
+    return {"robot": str(robot), "human": str(human), "config": str(config), "root": root}
+
+
+def _trainer(data, out, stage="robot-only", source="robot", extra=()):
+    args = build_parser().parse_args(["--stage", stage, "--data", data[source], "--config", data["config"],
+                                      "--out", str(out), "--quiet", *extra])
+    trainer = Trainer(args)
+    trainer.prepare_run_dir()
+    return trainer
+
+
+def _tiny_model(**changes):
+    torch.manual_seed(0)
+    return DualHeadACT(ACTConfig(task="BoardTilting", **{**TINY, **changes}))
+
+
+def _inputs(config, b=3, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    images = torch.randn(b, config.image_history, 2, 3, config.image_size, config.image_size, generator=g)
+    pose = torch.randn(b, config.history, 57, generator=g)
+    action_pose = torch.randn(b, config.horizon, 57, generator=g)
+    mask = torch.ones(b, config.horizon, dtype=torch.bool)
+    mask[0, 5:] = False
+    return images, pose, action_pose, mask
+
+
+def test_output_shapes_and_the_named_configs():
+    model = _tiny_model().train()
+    c = model.config
+    out = model(*_inputs(c))
+    assert out["pose"].shape == (3, c.horizon, 57) and out["joints"].shape == (3, c.horizon, 41)
+    assert out["mu"].shape == out["log_var"].shape == (3, c.latent_dim)
+    assert set(model(*_inputs(c), heads=("pose",))) == {"pose", "mu", "log_var"}
+    with pytest.raises(ValueError, match="images have shape"):
+        model(torch.zeros(3, 1, 2, 3, 32, 32), torch.zeros(3, c.history, 57))
+    with pytest.raises(ValueError, match="pose has shape"):
+        model(torch.zeros(3, 2, 2, 3, 32, 32), torch.zeros(3, c.history, 50))
+    # The paper's numbers, and the CPU config's smaller ones.
+    p = paper_config("BoardTilting")
+    assert (p.image_size, p.history, p.horizon, p.batch_size, p.dim_model, p.n_heads, p.dim_feedforward,
+            p.n_encoder_layers, p.n_decoder_layers, p.n_vae_encoder_layers, p.latent_dim) == \
+        (224, 3, 40, 32, 512, 8, 3200, 4, 1, 4, 32)
+    assert (paper_config("DollPassing").history, paper_config("DollPassing").horizon) == (5, 400)
+    assert cpu_config("BoardTilting").image_size < 224
+    with pytest.raises(ValueError, match="image_history"):
+        ACTConfig(history=2, image_history=3)
+
+
+def test_cvae_sees_only_the_pose_part_of_the_chunk():
+    model = _tiny_model().train()
+    c = model.config
+    seen = []
+    model.vae_action_proj.register_forward_hook(lambda mod, inp, out: seen.append(inp[0].detach().clone()))
+    images, pose, action_pose, mask = _inputs(c)
+    model(images, pose, action_pose, mask)
+    assert model.vae_action_proj.in_features == 57
+    assert len(seen) == 1 and torch.equal(seen[0], action_pose)  # the pose chunk, nothing else
+    # H + 2 tokens, the padding masked: chunk steps past the episode's end change nothing.
+    model.eval()
+    mu, _ = model.encode_latent(pose, action_pose, mask)
+    changed = action_pose.clone()
+    changed[0, 5:] += 100.0
+    mu2, _ = model.encode_latent(pose, changed, mask)
+    assert torch.allclose(mu, mu2, atol=1e-5)
+    changed[0, 2] += 1.0
+    assert not torch.allclose(mu[0], model.encode_latent(pose, changed, mask)[0][0])
+
+
+def test_z_is_zero_at_inference():
+    model = _tiny_model().eval()
+    c = model.config
+    calls = []
+    model.vae_out.register_forward_hook(lambda *a: calls.append(1))
+    images, pose, action_pose, mask = _inputs(c)
+    with torch.no_grad():
+        out = model(images, pose, action_pose, mask)  # the chunk given: still bypassed in eval mode
+        zero = model(images, pose, z=torch.zeros(3, c.latent_dim))
+        other = model(images, pose, z=torch.ones(3, c.latent_dim))
+    assert not calls and "mu" not in out
+    assert torch.equal(out["pose"], zero["pose"]) and torch.equal(out["joints"], zero["joints"])
+    assert not torch.allclose(out["pose"], other["pose"])  # z is used: zero is a choice
+
+
+def test_no_gradient_reaches_the_joint_head_on_a_human_batch(data, tmp_path):
+    trainer = _trainer(data, tmp_path / "pre", stage="pretrain", source="human")
+    before = {k: v.clone() for k, v in trainer.model.joint_head.state_dict().items()}
+    other = trainer.model.pose_head[0].weight.clone()
+    trainer.train_step("human")
+    assert all(p.grad is None for p in trainer.model.joint_head.parameters())
+    assert all(torch.equal(v, trainer.model.joint_head.state_dict()[k]) for k, v in before.items())
+    assert trainer.model.pose_head[0].weight.grad is not None and not torch.equal(other, trainer.model.pose_head[0].weight)
+    # A robot batch trains both heads.
+    robot = _trainer(data, tmp_path / "robot")
+    robot.train_step("robot")
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in robot.model.joint_head.parameters())
+    assert set(trainer.stats) == {"human"} and set(robot.stats) == {"robot"}
+
+
+def test_stage_two_warm_starts_all_but_a_fresh_joint_head(data, tmp_path):
+    pre = _trainer(data, tmp_path / "pre", stage="pretrain", source="human")
+    pre.run(progress=False)
+    stage1 = {k: v.clone() for k, v in pre.model.state_dict().items()}
+    fine = _trainer(data, tmp_path / "fine", stage="finetune",
+                    extra=("--init", str(tmp_path / "pre"), "--seed", "3"))
+    state = fine.model.state_dict()
+    joint = [k for k in state if k.startswith("joint_head.")]
+    assert joint and all(torch.equal(state[k], stage1[k]) for k in state if k not in joint)
+    fresh = _tiny_model()
+    fresh.init_joint_head(3)
+    for k in joint:
+        assert not torch.equal(state[k], stage1[k])
+        assert torch.equal(state[k], fresh.state_dict()[k])  # a fresh init, seeded by --seed
+    # Both modalities' stats travel; the human ones from stage 1 as they were.
+    assert set(fine.stats) == {"human", "robot"}
+    np.testing.assert_array_equal(fine.stats["human"]["pose_mean"], pre.stats["human"]["pose_mean"])
+    with pytest.raises(ValueError, match="needs --init"):
+        _trainer(data, tmp_path / "x", stage="finetune")
+    with pytest.raises(ValueError, match="trains on robot data"):
+        _trainer(data, tmp_path / "y", stage="robot-only", source="human")
+
+
+def test_save_and_load_give_identical_outputs(tmp_path):
+    model = _tiny_model(joint_dim=41)
+    with torch.no_grad():  # a trained-looking BatchNorm: running stats away from their init
+        for m in model.modules():
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.running_mean.uniform_(-0.1, 0.1)
+    model.eval()
+    stats = {"robot": {"pose_mean": np.ones(57, np.float32), "pose_std": np.ones(57, np.float32)}}
+    path = save_model(tmp_path / "m.safetensors", model, stats, {"step": 7})
+    loaded, stats2, meta = load_model(path)
+    images, pose, _, _ = _inputs(model.config)
+    with torch.no_grad():
+        a, b = model(images, pose), loaded(images, pose)
+    assert torch.equal(a["pose"], b["pose"]) and torch.equal(a["joints"], b["joints"])
+    assert meta == {"step": 7} and loaded.config == model.config
+    np.testing.assert_array_equal(stats2["robot"]["pose_std"], stats["robot"]["pose_std"])
+    (tmp_path / "bad.safetensors").write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="not a readable safetensors"):
+        load_model(tmp_path / "bad.safetensors")
+
+
+def test_a_tiny_training_run_lowers_the_loss(data, tmp_path):
+    trainer = _trainer(data, tmp_path / "run", extra=("--steps", "30", "--checkpoint-every", "100", "--lr", "3e-3"))
+    from duet_envs.datasets import DemoDataset
+    from policies.act.processing import masked_l1
+
+    with DemoDataset(data["robot"]) as ds:
+        windows = [ds.window(0, t, trainer.config.history, trainer.config.horizon) for t in range(0, 200, 25)]
+    batch = collate(windows, trainer.config, Normalizer(trainer.stats, "robot"))
+
+    def loss():
+        trainer.model.eval()
+        with torch.no_grad():
+            out = trainer.model(batch["images"], batch["pose"])
+        trainer.model.train()
+        return (masked_l1(out["pose"], batch["action_pose"], batch["action_mask"])
+                + masked_l1(out["joints"], batch["action_joints"], batch["action_mask"])).item()
+
+    first = loss()
+    summary = trainer.run(progress=False)
+    assert summary["step"] == 30
+    last = loss()
+    print(f"fixed-batch L1 {first:.3f} -> {last:.3f}")
+    assert last < 0.75 * first
+    rows = (tmp_path / "run" / "log.csv").read_text().splitlines()
+    assert rows[0].startswith("step,modality,loss") and len(rows) == 31
+
+
+def test_resume_continues_bit_for_bit(data, tmp_path):
+    straight = _trainer(data, tmp_path / "a")
+    straight.run(progress=False)
+    half = _trainer(data, tmp_path / "b", extra=("--steps", "2"))
+    half.run(progress=False)
+    resumed = _trainer(data, tmp_path / "b", extra=("--steps", "4", "--resume"))
+    assert resumed.step == 2
+    resumed.run(progress=False)
+    a, b = straight.model.state_dict(), resumed.model.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert main(["--stage", "robot-only", "--data", data["robot"], "--config", data["config"],
+                 "--out", str(tmp_path / "a"), "--quiet"]) == 2  # exists: no silent overwrite
+    assert json.loads((tmp_path / "b" / "checkpoints" / "last.json").read_text())["step"] == 4
+
+
+def test_as_a_policy_it_acts_and_refuses_a_mismatch(data, tmp_path):
+    from duet_envs.env import DuetEnv
+    from policies.act.policy import make_policy
+
+    trainer = _trainer(data, tmp_path / "run", extra=("--steps", "1"))
+    trainer.run(progress=False)
+    run = str(tmp_path / "run")
+    policy = make_policy(task="BoardTilting", path=run)
+    assert policy.env_kwargs == {"obs_mode": "rgb", "image_size": 32}
+    env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
+    obs, _ = env.reset(seed=0)
+    policy.reset(env=env, seed=0)
+    actions = []
+    for _ in range(3):
+        actions.append(policy(obs))
+        obs, *_ = env.step(actions[-1])
+    assert actions[0].shape == env.action_space.shape == (44,)
+    # The base command is the pose head's base velocity, unnormalised.
+    chunk = policy.predict_chunk()
+    from policies.act.processing import images_to_tensor
+
+    norm = Normalizer(policy.stats, "robot")
+    with torch.no_grad():
+        out = policy.model(images_to_tensor(np.stack(policy.frames)[None], 32),
+                           torch.from_numpy(norm.pose(np.stack(policy.poses)))[None])
+    assert np.isfinite(chunk).all() and chunk.shape == (trainer.config.horizon, 44)
+    np.testing.assert_allclose(chunk[:, 41:44], norm.unpose(out["pose"][0].numpy())[:, 54:57], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(chunk[:, policy.joint_idx], norm.unjoints(out["joints"][0].numpy()), rtol=1e-5, atol=1e-6)
+    stepping = make_policy(task="BoardTilting", path=run, n_action_steps=4)
+    stepping.reset(env=env, seed=0)
+    obs, _ = env.reset(seed=0)
+    first = stepping(obs)
+    np.testing.assert_allclose(first, stepping.predict_chunk()[0])  # the same history, the same chunk
+    with pytest.raises(ValueError, match="trained for BoardTilting, not DollPassing"):
+        make_policy(task="DollPassing", path=run)
+    big = DuetEnv(task="BoardTilting", obs_mode="rgb", image_size=48)
+    obs, _ = big.reset(seed=0)
+    policy.reset(env=big, seed=0)
+    with pytest.raises(ValueError, match="trained on \\(32, 32, 3\\)"):
+        policy(obs)
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        run_model_path(tmp_path)
+    env.close()
+    big.close()
