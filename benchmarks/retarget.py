@@ -1,14 +1,15 @@
-"""Retargeting error on the simulated human demonstrations (issue 9).
+"""Retargeting error on the simulated human demonstrations, and the teleop loop's cost (issue 9).
 
     python benchmarks/retarget.py [--task BoardTilting] [--episodes 4] [--seed 0]
-                                  [--human-dataset PATH | --record N] [--json PATH]
+                                  [--human-dataset PATH | --record N] [--teleop-ticks N] [--json PATH]
 
 What is measured, per robot, over every 10 Hz frame of `episodes` simulated demonstrations
 (duet_envs.human.sim, seeds seed .. seed + episodes - 1):
 
 1. mhr70 ground truth: the demonstrators' own 70 keypoints (`ground_truth_keypoints`) retargeted
    with the mhr70 tables; error = |robot grasp site - its target| (mm), the target being the
-   person's hand (grasp site) mapped by the table (root frame, scales, offsets).
+   person's hand (grasp site) mapped by the table (root frame, scales, offsets); also split into
+   hands reaching (more than 0.15 m ahead of the hips) and hands at rest beside the thighs.
 2. nine joints, ground truth: the same people reduced to the pose space's nine joints
    (neck-relative, heading from the hips); error at the wrist keypoints (the hands' own position
    is not in the nine joints).
@@ -17,7 +18,11 @@ What is measured, per robot, over every 10 Hz frame of `episodes` simulated demo
    resampling) converted by `retarget_human_dataset(source="pose")`: the wrist error; and
    `source="simulation"` (ground truth hands and grip) on the same episodes, time-stretched by 1.5.
 
-Also: milliseconds per frame of one Retargeter call (warm-started, one core).
+Also: milliseconds per frame of one Retargeter call (warm-started, one core); with
+`--teleop-ticks N`, the milliseconds per tick of a live keyboard session (SDL's dummy video
+driver, not real time: env step in end-effector mode, 224 x 224 dataset images, the window's
+views rendered and drawn), with and without the third-person view: a live session keeps its
+10 Hz only below 100 ms.
 The robots' root follows their own controllers, so errors are in each robot's root frame.
 """
 
@@ -37,6 +42,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from duet_envs.retarget import (
     REPORTED_FRAMES,
     Retargeter,
+    human_frames,
     nine_joints_of,
     retarget_human_dataset,
 )
@@ -53,7 +59,8 @@ def ground_truth(task: str, seeds: list[int]) -> dict:
     from duet_envs.human.sim import HumanScene, ground_truth_keypoints
 
     scene = HumanScene(task, master_size=(48, 64), head_size=8)
-    out = {"mhr70": {n: [] for n in ROBOTS}, "nine": {n: [] for n in ROBOTS}, "ms_per_frame": {n: [] for n in ROBOTS}}
+    out = {"mhr70": {n: [] for n in ROBOTS}, "nine": {n: [] for n in ROBOTS}, "ms_per_frame": {n: [] for n in ROBOTS},
+           "reaching": {n: [] for n in ROBOTS}, "resting": {n: [] for n in ROBOTS}}
     for seed in seeds:
         people = ground_truth_keypoints(task, seed, scene=scene)
         for name in ROBOTS:
@@ -65,10 +72,20 @@ def ground_truth(task: str, seeds: list[int]) -> dict:
                     retarget(frame)
                     errors = retarget.position_errors()
                     out[kind][name] += [1000 * errors[f] for f in reported]
+                    if kind == "mhr70":
+                        # Split by what the hand does: reaching ahead of the hips (working), or
+                        # hanging beside the thigh (standing at rest).
+                        human = human_frames(frame)
+                        origin, heading = human["root"]
+                        for f, side in zip(reported, ("left", "right")):
+                            ahead = (heading.T @ (human[f"{side}_hand"][0] - origin))[0]
+                            out["reaching" if ahead > 0.15 else "resting"][name].append(1000 * errors[f])
                 if kind == "mhr70":
                     out["ms_per_frame"][name].append(1000 * (time.perf_counter() - start) / len(frames))
     scene.close()
     return {"mhr70_hands_mm": {n: stats(v) for n, v in out["mhr70"].items()},
+            "mhr70_hands_reaching_mm": {n: stats(v) for n, v in out["reaching"].items()},
+            "mhr70_hands_resting_mm": {n: stats(v) for n, v in out["resting"].items()},
             "nine_joint_wrists_mm": {n: stats(v) for n, v in out["nine"].items()},
             "ms_per_frame": {n: float(np.median(v)) for n, v in out["ms_per_frame"].items()},
             "frames_per_person": len(people["g1"]), "episodes": len(seeds)}
@@ -84,6 +101,30 @@ def pipeline(human_dataset: str) -> dict:
     return out
 
 
+def teleop_tick_ms(task: str, ticks: int) -> dict[str, float]:
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    import pygame
+
+    from duet_envs.teleop.cli import run_live
+
+    out = {}
+    for view in ("ego", "third"):
+        presses = {0: "1", 1: "9", 2: "w"}  # G1 on, Vega1 on, G1's left hand forward
+
+        def before(i, presses=presses):
+            if i in presses:
+                pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=pygame.key.key_code(presses[i]), mod=0))
+
+        with tempfile.TemporaryDirectory() as tmp:
+            run_live(task, os.path.join(tmp, "t.hdf5"), device="keyboard", view=view, max_ticks=5, realtime=False,
+                     before_tick=before, progress=False)  # warm up: compile, renderers
+            start = time.perf_counter()
+            run_live(task, os.path.join(tmp, "u.hdf5"), device="keyboard", view=view, max_ticks=ticks,
+                     realtime=False, before_tick=before, progress=False)
+            out[view] = 1000 * (time.perf_counter() - start) / ticks
+    return out
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--task", default="BoardTilting")
@@ -92,6 +133,7 @@ def main() -> int:
     p.add_argument("--human-dataset", default=None, help="a recorded human dataset for part 3")
     p.add_argument("--record", type=int, default=0,
                    help="record this many human episodes for part 3 (master camera 320 x 240; about 80 s each)")
+    p.add_argument("--teleop-ticks", type=int, default=0, help="time this many ticks of a live keyboard session")
     p.add_argument("--json", default=None)
     args = p.parse_args()
     seeds = list(range(args.seed, args.seed + args.episodes))
@@ -104,6 +146,8 @@ def main() -> int:
         record_human(args.task, args.record, args.seed, human, image_size=32, master_size=(240, 320), progress=False)
     if human is not None:
         result["pipeline"] = pipeline(human)
+    if args.teleop_ticks:
+        result["teleop_ms_per_tick"] = teleop_tick_ms(args.task, args.teleop_ticks)
     print(json.dumps(result, indent=2))
     if args.json:
         from duet_envs.io import write_json_atomic

@@ -37,10 +37,12 @@ in the robot's root frame (G1 pelvis, Vega1 base). The robot's root follows its 
 (G1 stands in place; Vega1's base is the operator's sticks or the human's base velocity), as in
 the paper.
 
-The default tables keep the hands at the human's height above the floor (vertical scale 1: the
-tables and objects do not scale with the operator) and scale horizontal reach and the shoulders
-and elbows by the robot's size; `RetargetConfig` is a frozen dataclass, `dataclasses.replace` it
-for another mapping.
+The default tables put the hands (and wrists) where the person's are, relative to the floor and
+the hips (scale 1: the tables and objects do not scale with the operator; both robots reach the
+simulated demonstrators' hands, benchmarks/RESULTS.md), and scale the shoulders and elbows by the
+robot's size, with low weights: they shape the arm, the hands lead. `RetargetConfig` is a frozen
+dataclass; `dataclasses.replace` it for another mapping (GMR's whole-body tables scale
+everything by the height ratio, which suits locomotion more than reaching a table).
 """
 
 from __future__ import annotations
@@ -133,21 +135,21 @@ G1_CONFIG = RetargetConfig(
         Match("right_shoulder_pitch", "right_shoulder", 0.1, scale=(G1_SIZE,) * 3),
         Match("left_elbow", "left_elbow", 0.2, scale=(G1_SIZE,) * 3),
         Match("right_elbow", "right_elbow", 0.2, scale=(G1_SIZE,) * 3),
-        Match("left_hand_grasp", "left_hand", 5.0, 0.5, scale=(G1_SIZE, G1_SIZE, 1.0),
-              position_offset=HAND_OFFSET, rotation_offset=HAND_ROTATION["left"]),
-        Match("right_hand_grasp", "right_hand", 5.0, 0.5, scale=(G1_SIZE, G1_SIZE, 1.0),
-              position_offset=HAND_OFFSET, rotation_offset=HAND_ROTATION["right"]),
+        Match("left_hand_grasp", "left_hand", 5.0, 0.5, position_offset=HAND_OFFSET,
+              rotation_offset=HAND_ROTATION["left"]),
+        Match("right_hand_grasp", "right_hand", 5.0, 0.5, position_offset=HAND_OFFSET,
+              rotation_offset=HAND_ROTATION["right"]),
     ),
     nine_joint=(
         Match("left_shoulder_pitch", "left_shoulder", 0.1, scale=(G1_SIZE,) * 3),
         Match("right_shoulder_pitch", "right_shoulder", 0.1, scale=(G1_SIZE,) * 3),
         Match("left_elbow", "left_elbow", 0.5, scale=(G1_SIZE,) * 3),
         Match("right_elbow", "right_elbow", 0.5, scale=(G1_SIZE,) * 3),
-        Match("left_wrist_pitch", "left_wrist", 5.0, scale=(G1_SIZE, G1_SIZE, 1.0)),
-        Match("right_wrist_pitch", "right_wrist", 5.0, scale=(G1_SIZE, G1_SIZE, 1.0)),
+        Match("left_wrist_pitch", "left_wrist", 5.0),
+        Match("right_wrist_pitch", "right_wrist", 5.0),
         # The hand continues the forearm: G1's grasp site is 0.171 m beyond its wrist pitch joint.
-        Match("left_hand_grasp", "left_forearm", 1.0, scale=(G1_SIZE, G1_SIZE, 1.0), position_offset=(0.171, 0, 0)),
-        Match("right_hand_grasp", "right_forearm", 1.0, scale=(G1_SIZE, G1_SIZE, 1.0), position_offset=(0.171, 0, 0)),
+        Match("left_hand_grasp", "left_forearm", 1.0, position_offset=(0.171, 0, 0)),
+        Match("right_hand_grasp", "right_forearm", 1.0, position_offset=(0.171, 0, 0)),
     ),
 )
 
