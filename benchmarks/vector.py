@@ -3,7 +3,8 @@
     python benchmarks/vector.py [--task BoardTilting] [--envs 2] [--steps 300] [--obs-mode state]
 
 Runs the centralised env alone (one process), then N copies in `AsyncVectorEnv` (one process
-each, shared-memory observations), and the PettingZoo env the same way through
+each, shared-memory observations) and in `duet_envs.vector.DuetVectorEnv` (the parent steps a
+share of the envs itself), and the PettingZoo env the same way through
 `duet_envs.vector.parallel_to_gym` (agents' actions and observations concatenated per agent, the
 form SuperSuit-style vector wrappers expect). Reports aggregate env steps per second and the
 scaling efficiency, rate(N) / (N x rate(1)). Actions hold the reset posture.
@@ -12,6 +13,7 @@ scaling efficiency, rate(N) / (N x rate(1)). Actions hold the reset posture.
 from __future__ import annotations
 
 import argparse
+import functools
 import statistics
 import time
 
@@ -19,7 +21,15 @@ import gymnasium as gym
 import numpy as np
 
 import duet_envs  # noqa: F401  (registers the ids)
-from duet_envs.vector import parallel_to_gym
+from duet_envs.vector import DuetVectorEnv, parallel_to_gym
+
+
+def _make_gym(env_id: str, obs_mode: str):
+    return gym.make(env_id, obs_mode=obs_mode)
+
+
+def _make_pettingzoo(task: str, obs_mode: str):
+    return parallel_to_gym(duet_envs.parallel_env(task, obs_mode=obs_mode))
 
 
 def _hold(env) -> np.ndarray:
@@ -44,9 +54,12 @@ def rate_single(make, steps: int) -> float:
     return statistics.median(rates)
 
 
-def rate_vector(make, n: int, steps: int) -> float:
+def rate_vector(make, n: int, steps: int, kind: str = "async") -> float:
     # spawn, not fork: a forked child of a process that has rendered inherits its EGL context and hangs.
-    venv = gym.vector.AsyncVectorEnv([make] * n, shared_memory=True, context="spawn")
+    if kind == "async":
+        venv = gym.vector.AsyncVectorEnv([make] * n, shared_memory=True, context="spawn")
+    else:
+        venv = DuetVectorEnv([make] * n)
     venv.reset(seed=list(range(n)))
     probe = make()
     probe.reset(seed=0)
@@ -75,15 +88,16 @@ def main() -> None:
     args = parser.parse_args()
     env_id = duet_envs.ENV_IDS[duet_envs.canonical_task_name(args.task)]
     makers = {
-        "gymnasium (centralised)": lambda: gym.make(env_id, obs_mode=args.obs_mode),
-        "pettingzoo (per agent)": lambda: parallel_to_gym(duet_envs.parallel_env(args.task, obs_mode=args.obs_mode)),
+        "gymnasium (centralised)": functools.partial(_make_gym, env_id, args.obs_mode),
+        "pettingzoo (per agent)": functools.partial(_make_pettingzoo, args.task, args.obs_mode),
     }
-    print(f"| {args.task} ({args.obs_mode}) | 1 env steps/s | {args.envs} envs steps/s | efficiency |")
-    print("|---|---|---|---|")
+    print(f"| {args.task} ({args.obs_mode}) | vector env | 1 env steps/s | {args.envs} envs steps/s | efficiency |")
+    print("|---|---|---|---|---|")
     for name, make in makers.items():
         one = rate_single(make, args.steps)
-        many = rate_vector(make, args.envs, args.steps)
-        print(f"| {name} | {one:.0f} | {many:.0f} | {many / (args.envs * one):.2f} |")
+        for kind, label in (("async", "gymnasium AsyncVectorEnv"), ("duet", "duet_envs DuetVectorEnv")):
+            many = rate_vector(make, args.envs, args.steps, kind)
+            print(f"| {name} | {label} | {one:.0f} | {many:.0f} | {many / (args.envs * one):.2f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -52,4 +52,5 @@ def register_envs() -> None:
         if env_id in gym.registry:
             continue
         gym.register(id=env_id, entry_point="duet_envs.env:DuetEnv", kwargs={"task": name},
+                     vector_entry_point="duet_envs.vector:make_vector_env",
                      max_episode_steps=int(round(CLIP_SECONDS[name] * 10)))

@@ -9,13 +9,22 @@ vectorises with `gymnasium.vector` like any env, each worker process running one
 
 With rgb observations, give `AsyncVectorEnv` `context="spawn"` (or "forkserver"): a child forked
 from a process that has already rendered inherits its EGL context and hangs.
+
+`DuetVectorEnv` is a `gymnasium.vector.VectorEnv` with `SyncVectorEnv`'s semantics whose parent
+process steps a share of the sub-envs itself while worker processes step the rest: at our ~1 ms
+state-only step it scales across cores where `AsyncVectorEnv`'s per-step round trip does not
+(benchmarks/vector.py compares them). `duet_envs.make_vec` builds either.
 """
 
 from __future__ import annotations
 
+from copy import deepcopy
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector.utils import (CloudpickleWrapper, batch_space, create_shared_memory, iterate,
+                                    read_from_shared_memory, write_to_shared_memory)
 
 
 class ParallelToGym(gym.Env):
@@ -59,3 +68,267 @@ class ParallelToGym(gym.Env):
 def parallel_to_gym(penv) -> ParallelToGym:
     return ParallelToGym(penv)
 
+
+
+# ---------------------------------------------------------------------------- DuetVectorEnv
+class _EnvGroup:
+    """Some of a vector env's sub-envs, hosted in one process (a worker, or the parent), with
+    gymnasium's next-step autoreset: the step after an episode ends resets that env instead of
+    stepping it, returning the reset observation, reward 0 and no termination."""
+
+    def __init__(self, env_fns, first_index: int, space, shm):
+        self.envs = [fn() for fn in env_fns]
+        self.first = first_index
+        self.space = space
+        self.shm = shm
+        self.autoreset = np.zeros(len(self.envs), dtype=bool)
+
+    def reset(self, seeds, options):
+        infos = []
+        for j, (env, seed) in enumerate(zip(self.envs, seeds)):
+            obs, info = env.reset(seed=seed, options=options)
+            write_to_shared_memory(self.space, self.first + j, obs, self.shm)
+            infos.append(info)
+        self.autoreset[:] = False
+        return infos
+
+    def step(self, actions):
+        n = len(self.envs)
+        rewards = np.zeros(n)
+        terminated = np.zeros(n, dtype=bool)
+        truncated = np.zeros(n, dtype=bool)
+        infos = []
+        for j, (env, action) in enumerate(zip(self.envs, actions)):
+            if self.autoreset[j]:
+                obs, info = env.reset()
+            else:
+                obs, rewards[j], terminated[j], truncated[j], info = env.step(action)
+            write_to_shared_memory(self.space, self.first + j, obs, self.shm)
+            infos.append(info)
+        self.autoreset = terminated | truncated
+        return rewards, terminated, truncated, infos
+
+    def call(self, name, args, kwargs):
+        out = []
+        for env in self.envs:
+            # Wrappers (TimeLimit) no longer forward attributes in gymnasium 1.x.
+            attr = env.get_wrapper_attr(name) if hasattr(env, "get_wrapper_attr") else getattr(env, name)
+            out.append(attr(*args, **kwargs) if callable(attr) else attr)
+        return out
+
+    def close(self):
+        for env in self.envs:
+            env.close()
+
+
+def _group_worker(conn, parent_conn, env_fns, first_index, space, shm) -> None:
+    import traceback
+
+    if parent_conn is not None:
+        parent_conn.close()
+    group = None
+    try:
+        group = _EnvGroup(env_fns.fn, first_index, space, shm)
+        conn.send(("ok", None))
+        while True:
+            command, payload = conn.recv()
+            if command == "step":
+                conn.send(("ok", group.step(payload)))
+            elif command == "reset":
+                conn.send(("ok", group.reset(*payload)))
+            elif command == "call":
+                conn.send(("ok", group.call(*payload)))
+            elif command == "close":
+                break
+    except (KeyboardInterrupt, EOFError):
+        pass
+    except Exception:  # noqa: BLE001 - sent to the parent, which raises it with the traceback
+        conn.send(("error", traceback.format_exc()))
+    finally:
+        if group is not None:
+            group.close()
+        conn.close()
+
+
+class DuetVectorEnv(gym.vector.VectorEnv):
+    """A `gymnasium.vector.VectorEnv` that keeps both cores busy at about 1 ms per env step.
+
+    `gymnasium.vector.AsyncVectorEnv` runs every sub-env in a worker process while the parent
+    waits: per step, each worker and then the parent are woken from a pipe, and the parent merges
+    the infos. At our ~1 ms state-only step that round trip costs about as much as the step on this
+    machine's two cores. Here the parent hosts the first group of sub-envs itself and steps them
+    while the workers step theirs, so a step costs one wake-up per worker; observations travel
+    through shared memory (gymnasium's own helpers), rewards and infos through the pipe. The
+    semantics are `SyncVectorEnv`'s: next-step autoreset, `reset(seed=int)` seeds env i with
+    seed + i, infos merged with the `_key` masks; the same seeds and actions give the same arrays
+    bit for bit (tests compare it with `SyncVectorEnv`).
+
+    Args:
+        env_fns: callables making each sub-env (picklable: workers are spawned).
+        num_workers: processes besides the parent (default: one per core beyond the first, at
+            most one per remaining env). Sub-envs are split into contiguous groups, the parent
+            hosting the first.
+        context: multiprocessing start method; "spawn" by default (a child forked from a process
+            that has rendered inherits its EGL context and hangs).
+        copy: return copies of the observations (else views into shared memory, overwritten by
+            the next step).
+    """
+
+    def __init__(self, env_fns, *, num_workers: int | None = None, context: str = "spawn", copy: bool = True):
+        import multiprocessing as mp
+        import os
+
+        env_fns = list(env_fns)
+        if not env_fns:
+            raise ValueError("DuetVectorEnv needs at least one env function")
+        self.num_envs = len(env_fns)
+        if num_workers is None:
+            num_workers = max(0, (os.cpu_count() or 1) - 1)
+        num_workers = max(0, min(num_workers, self.num_envs - 1))
+        bounds = np.linspace(0, self.num_envs, num_workers + 2).round().astype(int)
+        groups = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        self.copy = copy
+        self.closed = False
+
+        probe_first = env_fns[0]
+        ctx = mp.get_context(context)
+        # The parent's group is built first: its spaces define the batch.
+        self._shm = None
+        self._local = None
+        self._conns = []
+        self._processes = []
+        self._groups = groups
+        try:
+            local_env = probe_first()
+            self.single_observation_space = local_env.observation_space
+            self.single_action_space = local_env.action_space
+            self.metadata = dict(getattr(local_env, "metadata", {}))
+            self.metadata["autoreset_mode"] = gym.vector.AutoresetMode.NEXT_STEP
+            self.render_mode = None
+            self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+            self.action_space = batch_space(self.single_action_space, self.num_envs)
+            self._shm = create_shared_memory(self.single_observation_space, n=self.num_envs, ctx=ctx)
+            self._observations = read_from_shared_memory(self.single_observation_space, self._shm, n=self.num_envs)
+            for a, b in groups[1:]:
+                parent_conn, child_conn = ctx.Pipe()
+                process = ctx.Process(target=_group_worker, daemon=True,
+                                      args=(child_conn, None, CloudpickleWrapper(env_fns[a:b]), a,
+                                            self.single_observation_space, self._shm))
+                process.start()
+                child_conn.close()
+                self._conns.append(parent_conn)
+                self._processes.append(process)
+            a, b = groups[0]
+            self._local = _EnvGroup([lambda: local_env] + env_fns[a + 1:b], a, self.single_observation_space, self._shm)
+            for conn in self._conns:
+                self._receive(conn)
+        except BaseException:
+            self.close()
+            raise
+
+    # -- plumbing
+    def _receive(self, conn):
+        try:
+            status, payload = conn.recv()
+        except EOFError:
+            raise RuntimeError("a DuetVectorEnv worker died (see its stderr)") from None
+        if status == "error":
+            raise RuntimeError(f"a DuetVectorEnv worker failed:\n{payload}")
+        return payload
+
+    def _split(self, values):
+        return [values[a:b] for a, b in self._groups]
+
+    # -- the VectorEnv API
+    def reset(self, *, seed=None, options=None):
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"reset: {len(seeds)} seeds for {self.num_envs} envs")
+        if options is not None and "reset_mask" in options:
+            raise ValueError("DuetVectorEnv does not support options['reset_mask']; reset all envs")
+        parts = self._split(seeds)
+        for conn, part in zip(self._conns, parts[1:]):
+            conn.send(("reset", (part, options)))
+        per_env = self._local.reset(parts[0], options)
+        for conn in self._conns:
+            per_env += self._receive(conn)
+        infos = {}
+        for i, info in enumerate(per_env):
+            infos = self._add_info(infos, info, i)
+        obs = deepcopy(self._observations) if self.copy else self._observations
+        return obs, infos
+
+    def step(self, actions):
+        per_env_actions = list(iterate(self.action_space, actions))
+        if len(per_env_actions) != self.num_envs:
+            raise ValueError(f"step: actions for {len(per_env_actions)} envs, expected {self.num_envs}")
+        parts = self._split(per_env_actions)
+        for conn, part in zip(self._conns, parts[1:]):
+            conn.send(("step", part))
+        results = [self._local.step(parts[0])]
+        for conn in self._conns:
+            results.append(self._receive(conn))
+        rewards = np.concatenate([r[0] for r in results])
+        terminated = np.concatenate([r[1] for r in results])
+        truncated = np.concatenate([r[2] for r in results])
+        infos = {}
+        for i, info in enumerate(info for r in results for info in r[3]):
+            infos = self._add_info(infos, info, i)
+        obs = deepcopy(self._observations) if self.copy else self._observations
+        return obs, rewards, terminated, truncated, infos
+
+    def call(self, name: str, *args, **kwargs) -> tuple:
+        """Call (or read) `name` on every sub-env, in order."""
+        for conn in self._conns:
+            conn.send(("call", (name, args, kwargs)))
+        out = self._local.call(name, args, kwargs)
+        for conn in self._conns:
+            out += self._receive(conn)
+        return tuple(out)
+
+    def close_extras(self, **kwargs) -> None:
+        for conn in self._conns:
+            try:
+                conn.send(("close", None))
+            except (BrokenPipeError, OSError):
+                pass
+        for process in self._processes:
+            process.join(timeout=10)
+            if process.is_alive():
+                process.terminate()
+        for conn in self._conns:
+            conn.close()
+        if self._local is not None:
+            self._local.close()
+        self._conns, self._processes, self._local = [], [], None
+
+
+class _DuetEnvFactory:
+    """A picklable sub-env maker: DuetEnv(task, **kwargs), time-limited like `gym.make` would."""
+
+    def __init__(self, task: str, max_episode_steps: int | None, kwargs: dict):
+        self.task, self.max_episode_steps, self.kwargs = task, max_episode_steps, dict(kwargs)
+
+    def __call__(self):
+        from duet_envs.env import DuetEnv
+
+        env = DuetEnv(task=self.task, **self.kwargs)
+        if self.max_episode_steps is not None and self.max_episode_steps != env.max_episode_steps:
+            env = gym.wrappers.TimeLimit(env, self.max_episode_steps)
+        return env
+
+
+def make_vector_env(num_envs: int = 1, *, task: str, max_episode_steps: int | None = None,
+                    num_workers: int | None = None, **env_kwargs) -> DuetVectorEnv:
+    """The registered ids' vector entry point: `gym.make_vec("Duet/BoardTilting-v0", num_envs=2)`
+    builds a DuetVectorEnv of DuetEnv(task, **env_kwargs); `vectorization_mode="async"` or
+    `"sync"` gives gymnasium's own vector envs instead."""
+    from duet_envs.registration import canonical_task_name
+
+    factory = _DuetEnvFactory(canonical_task_name(task), max_episode_steps, env_kwargs)
+    return DuetVectorEnv([factory] * int(num_envs), num_workers=num_workers)

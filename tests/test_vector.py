@@ -2,10 +2,11 @@
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from gymnasium.utils.env_checker import check_env
 
 import duet_envs
-from duet_envs.vector import parallel_to_gym
+from duet_envs.vector import DuetVectorEnv, parallel_to_gym
 
 
 def test_parallel_to_gym_is_a_valid_gymnasium_env():
@@ -31,4 +32,51 @@ def test_async_vector_env_steps_both_views():
         assert rewards.shape == (2,) and not terminated.any()
         pose = obs["pose"] if "pose" in obs else obs["g1"]["pose"]
         assert pose.shape[0] == 2 and not np.array_equal(pose[0], pose[1])  # two seeds, two episodes
+        venv.close()
+
+
+def _assert_same(a, b):
+    if isinstance(a, dict):
+        assert a.keys() == b.keys()
+        for key in a:
+            _assert_same(a[key], b[key])
+    else:
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_duet_vector_env_matches_sync_vector_env_bit_for_bit_through_autoresets():
+    # gym.make_vec's default for our ids is the registered vector entry point, DuetVectorEnv.
+    venv = gym.make_vec("Duet/BoardTilting-v0", num_envs=3, max_episode_steps=3)
+    assert isinstance(venv, DuetVectorEnv) and venv.num_envs == 3
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make("Duet/BoardTilting-v0", max_episode_steps=3)] * 3)
+    try:
+        _assert_same(venv.reset(seed=5)[0], sync.reset(seed=5)[0])
+        rng = np.random.default_rng(0)
+        ended = 0
+        for _ in range(8):  # two autoresets per env
+            actions = rng.uniform(venv.action_space.low, venv.action_space.high).astype(np.float32)
+            ours, theirs = venv.step(actions), sync.step(actions)
+            for a, b in zip(ours[:4], theirs[:4]):
+                _assert_same(a, b)
+            assert ours[4].keys() == theirs[4].keys()
+            _assert_same(ours[4]["points"], theirs[4]["points"])
+            ended += int(ours[3].sum())
+        assert ended == 6
+        holds = venv.call("hold_action")
+        assert len(holds) == 3 and all(h.shape == venv.single_action_space.shape for h in holds)
+        assert venv.call("_max_episode_steps") == (3, 3, 3)  # TimeLimit's, as gym.make would set
+    finally:
+        venv.close()
+        sync.close()
+
+
+def test_duet_vector_env_reports_a_failing_worker():
+    venv = DuetVectorEnv([lambda: gym.make("Duet/BoardTilting-v0")] * 2)
+    try:
+        venv.reset(seed=0)
+        bad = np.zeros(venv.action_space.shape, dtype=np.float32)
+        bad[1, 0] = np.nan  # env 1 lives in the worker
+        with pytest.raises(RuntimeError, match="NaN"):
+            venv.step(bad)
+    finally:
         venv.close()
