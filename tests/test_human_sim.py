@@ -101,6 +101,19 @@ def test_doll_passing_by_two_people_hands_over_by_friction():
     assert ep.info["g1_holds_doll"] and not ep.info["vega1_holds_doll"]
 
 
+def test_trash_collection_bin_carried_by_two_pinches_and_swept_into():
+    from duet_envs.human.sim import HumanScene
+
+    s = HumanScene("TrashCollection", **SMALL)
+    ep = s.run(seed=2, render=False, keep_vertices=False)
+    assert ep.info["milestones"] == {"single_item": True, "both_items": True} and ep.info["bin_upright"]
+    # The bin was carried: it started far from the table and ended at the expert's goal.
+    from duet_envs.tasks import trash_collection as T
+
+    assert np.linalg.norm(s.data.body("bin").xpos[:2] - T.BIN_GOAL_XY) < 0.05
+    assert np.linalg.norm(ep.control_keypoints["vega1"][0, 9, :2] - ep.control_keypoints["vega1"][-1, 9, :2]) > 1.0
+
+
 def test_same_seed_same_objects_as_the_robot_env_and_reproducible(scene):
     from duet_envs.env import DuetEnv
 

@@ -394,7 +394,7 @@ def build_person(role: str, mesh: BodyMesh, finger_names: tuple[tuple[str, str],
         weld = spec.add_equality(name=f"{side}_grip_weld", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
                                  name1=f"{side}_hand", name2=f"{side}_grip")
         weld.data = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]
-        weld.solref = [0.005, 1.0]
+        weld.solref = [0.02, 1.0]  # as stiff as the 10 ms physics step allows (2 steps)
     return spec
 
 

@@ -313,3 +313,125 @@ class DollPassingHumans(HumanPlan):
 
 
 PLANS["DollPassing"] = DollPassingHumans
+
+
+class TrashCollectionHumans(HumanPlan):
+    """T1 Trash Collection by two people (20 s): Vega1's person carries the bin by its two tabs
+    (a pinch on each, fingers above and below, as the robot holds it), walks from afar to 30 cm
+    short of the table's -y edge, squats to bring the bin under the edge's height, steps in so that
+    the bin slides 3 cm under the table top (the expert's goal) and holds it there; G1's person
+    raises the open right hand over the table's end, hovers over the sweep line and, once the bin
+    is in place (read from the simulator, as the expert's timing coupling), sweeps the hand
+    fingers-down across the table past the edge: the pieces fall into the bin.
+
+    Phases (s): Vega1 walk 0.3 - 5.5, lower 5.5 - 7.0, step in 7.0 - 8.5; G1 raise 0 - 2.0, hover
+    2.0 - 4.0, sweep from max(8.0, bin ready): lower 0.7, sweep 2.5, lift 0.7.
+    """
+
+    clip_seconds = 20.0
+    times = dict(walk0=0.3, walk=5.5, lower=7.0, step=8.5, raise_=2.0, hover=4.0, earliest=8.0)
+    lower_time, sweep_time, lift_time = 0.7, 2.5, 0.7
+    hold_ahead = 0.42          # m: grasp sites ahead of the pelvis
+    carry_z = 0.98             # m: tab height while walking upright
+    pre_spot_back = 0.30       # m: where the person stops before stepping in
+    squat_lean, squat_drop = 0.45, 0.22
+    sweep_lean, sweep_drop, sweep_stand_back, sweep_aside = 0.5, 0.12, 0.42, 0.15
+    hover, clearance, past_edge, start_behind = 0.10, 0.006, 0.05, 0.05
+    bin_ready_tol = 0.03
+
+    def initial_finger_q(self, role: str, side: str):
+        """Vega1's person starts with both pads resting on the tabs' faces (as the task starts the
+        robot)."""
+        from duet_envs.tasks import trash_collection as T
+
+        return T.BIN_TAB_HALF_THICKNESS if role == "vega1" else None
+
+    def reset(self, scene, rng: np.random.Generator) -> None:
+        from duet_envs.human.body import GRIP
+        from duet_envs.tasks import trash_collection as T
+        from duet_envs.tasks.base import set_free_body, yaw_quat
+
+        d = scene.data
+        self.tempo = float(rng.uniform(0.95, 1.03))
+        v = scene.placed["vega1"]
+        self.v_start = np.array([v.x, v.y, v.yaw])
+        goal_yaw = np.pi / 2  # facing +y, toward the table's -y edge
+        goal_sites_y = T.BIN_GOAL_XY[1] - T.HOLD_SITE_BEHIND_TAB
+        self.v_work = np.array([T.BIN_GOAL_XY[0], goal_sites_y - self.hold_ahead, goal_yaw])
+        self.v_pre = self.v_work - np.array([0.0, self.pre_spot_back, 0.0])
+        # The robots' bin height at the edge (Vega1's base holds the tabs 0.614 m up, the rim at 0.62 m,
+        # under the table top).
+        from duet_envs.robots.vega1 import BASE_HEIGHT
+
+        tab_z = BASE_HEIGHT + T.VEGA1_HOLD_SITE[2]
+        level = np.diag([1.0, -1.0, -1.0])  # approach forward, fingers above and below the tab
+        self.v_hold = {side: (np.array([self.hold_ahead, sign * T.BIN_TAB_CENTRE[0], 0.0]), level)
+                       for side, sign in (("left", 1.0), ("right", -1.0))}
+        self.carry_rel = {s: (np.array([p[0], p[1], self.carry_z]), r) for s, (p, r) in self.v_hold.items()}
+        self.final_rel = {s: (np.array([p[0], p[1], tab_z]), r) for s, (p, r) in self.v_hold.items()}
+        # The bin starts in the hands: tabs' centres 1 cm ahead of the sites, at the sites' height.
+        r = rot_z(self.v_start[2])
+        sites = [np.array([*self.v_start[:2], 0.0]) + r @ self.carry_rel[s][0] for s in ("left", "right")]
+        centre = np.mean(sites, axis=0) + r[:, 0] * T.HOLD_SITE_BEHIND_TAB - np.array([0, 0, T.BIN_TAB_CENTRE[2]])
+        set_free_body(scene.model, d, "bin", centre, yaw_quat(self.v_start[2] - np.pi / 2))
+        self.closed = 1.0
+        # G1's person: the sweep of the expert (fingers down, open: a rake along the sweep line).
+        trash = np.array([d.body(n).xpos.copy() for n in T.TRASH])
+        self.sweep_x = float(trash[:, 0].mean())
+        self.sweep_z = T.TABLE_TOP_Z + self.clearance + GRIP.finger_length / 2
+        self.y_start = float(trash[:, 1].max()) + T.TRASH_HALF[1] + self.start_behind
+        self.y_end = -T.TABLE_HALF_XY[1] - self.past_edge
+        mid_y = 0.5 * (self.y_start + self.y_end)
+        self.g1_root = np.array([self.sweep_x - self.sweep_stand_back, mid_y + self.sweep_aside + 0.05, 0.0])
+        self.paddle = np.column_stack([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+        self.sweep_start = None
+
+    @property
+    def _t(self) -> dict[str, float]:
+        return {k: v * self.tempo for k, v in self.times.items()}
+
+    def observe(self, scene, t: float) -> None:
+        from duet_envs.tasks import trash_collection as T
+
+        if self.sweep_start is None and t >= self._t["earliest"]:
+            xy = scene.data.body("bin").xpos[:2]
+            if np.linalg.norm(xy - np.array(T.BIN_GOAL_XY)) < self.bin_ready_tol:
+                self.sweep_start = t
+
+    def posture(self, role: str, t: float) -> Posture:
+        p = self._t
+        if role == "vega1":
+            walk = phase(t, p["walk0"], p["walk"])
+            step = phase(t, p["lower"], p["step"])
+            root = lerp_root(lerp_root(self.v_start, self.v_pre, walk), self.v_work, step)
+            squat = phase(t, p["walk"], p["lower"])
+            x, y, yaw = root
+            hands = {}
+            for side in ("left", "right"):
+                rel = blend_pose(self.carry_rel[side], self.final_rel[side], squat)
+                hands[side] = from_frame(root, rel)
+            return Posture(x, y, yaw, hands=hands, drop=self.squat_drop * squat, lean=self.squat_lean * squat,
+                           head_pitch=0.4, grip={"left": self.closed, "right": self.closed})
+        x, y, yaw = self.g1_root
+        bend = phase(t, 0.0, p["hover"])
+        lean, drop = self.sweep_lean * bend, self.sweep_drop * bend
+        rest = rest_hands(x, y, yaw, drop, lean)
+        raised = np.array([x + 0.25, self.y_start, self.sweep_z + 2.5 * self.hover])
+        hover = np.array([self.sweep_x, self.y_start, self.sweep_z + self.hover])
+        if self.sweep_start is None or t < self.sweep_start:
+            if t < p["raise_"]:
+                hand = blend_pose(rest["right"], (raised, self.paddle), phase(t, 0.0, p["raise_"]))
+            else:
+                hand = blend_pose((raised, self.paddle), (hover, self.paddle), phase(t, p["raise_"], p["hover"]))
+        else:
+            t0 = self.sweep_start
+            t1, t2 = t0 + self.lower_time, t0 + self.lower_time + self.sweep_time
+            t3 = t2 + self.lift_time
+            yy = self.y_start + (self.y_end - self.y_start) * phase(t, t1, t2)
+            z = self.sweep_z + self.hover * (1.0 - phase(t, t0, t1)) + 2 * self.hover * phase(t, t2, t3)
+            hand = (np.array([self.sweep_x, yy, z]), self.paddle)
+        rest["right"] = hand
+        return Posture(x, y, yaw, hands=rest, drop=drop, lean=lean, head_pitch=0.5)
+
+
+PLANS["TrashCollection"] = TrashCollectionHumans

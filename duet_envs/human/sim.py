@@ -13,7 +13,7 @@ code as the robots'. The task's `initialize_episode` draws the objects from the 
 generator as `DuetEnv.reset(seed)` (gymnasium's seeding), so seed s lays out the same objects for
 the robots and for the people; the people's own variation comes from a second stream.
 
-Time: physics at the robots' 5 ms; the hands (mocap bodies) follow the plan at every physics step,
+Time: physics at the robots' step (the arena's); the hands (mocap bodies) follow the plan at every physics step,
 the milestones are latched every 0.1 s as `DuetEnv.step` does; the cameras run at 15 Hz
 (the paper's RealSense rate), the head cameras a few milliseconds out of phase with the master
 (the soft time alignment the pipeline undoes by nearest-frame matching).
@@ -65,6 +65,8 @@ HUMAN_CLIP_SECONDS = {"TrashCollection": 20.0, "BoxOrganization": 40.0, "BoardTi
 # person left of the Vega1 person in the image.
 MASTER_CAMERA = {"BoardTilting": ((0.0, -3.5, 1.4), (0.0, 0.0, 0.95))}
 MASTER_CAMERA["BoardTilting-OOD"] = MASTER_CAMERA["BoardTilting"]
+# T1: from behind G1's person (at the -x end), Vega1's person walking in from the -y side on the right.
+MASTER_CAMERA["TrashCollection"] = ((-4.2, -2.2, 1.7), (-0.5, -1.3, 0.8))
 # T4: G1's person at x = -0.42 facing +x, the stool at (0, -0.5), Vega1's person on the +x side.
 MASTER_CAMERA["DollPassing"] = ((0.15, -3.1, 1.4), (0.15, -0.2, 0.95))
 ROLES = ("g1", "vega1")
@@ -165,7 +167,12 @@ class HumanScene:
         self.n_substeps = int(round(1.0 / CONTROL_HZ / self.model.opt.timestep))
         # The task's initialize_episode talks to an env: these stand-ins give it the robots'
         # descriptions (so that its draws are the same as for the robots) and take its placements.
-        self.robots = {name: types.SimpleNamespace(robot=ROBOTS[name]) for name in ROLES}
+        self.robots = {name: types.SimpleNamespace(
+            robot=ROBOTS[name],
+            finger_qpos=np.array([[self.model.jnt_qposadr[self.model.joint(f"{name}/{f}").id] for f in pair]
+                                  for pair in ROBOTS[name].finger_joints]),
+            grasp_sites=np.array([self.model.site(f"{name}/{s}").id for s in ROBOTS[name].grasp_sites]))
+            for name in ROLES}
         self._mocap = {role: {seg: int(self.model.body_mocapid[self.model.body(f"{role}/{seg}").id])
                               for seg in self._segments()} for role in ROLES}
         self._grip_act = {role: [[self.model.actuator(f"{role}/{f}").id for f in pair]
@@ -221,6 +228,8 @@ class HumanScene:
                 self.data.qpos[adr + 3:adr + 7] = self.data.mocap_quat[m]
             for hand, side in enumerate(SIDES):
                 q = GRIP.joint_target(np.array(self._posture(role, 0.0).grip[side]))
+                start = getattr(self.plan, "initial_finger_q", lambda r, s: None)(role, side)
+                q = q if start is None else max(float(q), start)
                 for a in self._grip_act[role][hand]:
                     self.data.qpos[self.model.jnt_qposadr[self.model.actuator_trnid[a, 0]]] = q
         mujoco.mj_forward(self.model, self.data)
