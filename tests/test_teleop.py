@@ -255,7 +255,8 @@ def _write_log(path, ticks, seed=0):
 def test_a_kept_episode_is_a_valid_teleop_dataset_episode(tmp_path):
     log = _write_log(tmp_path / "s.teleop.jsonl", _script())
     summary = replay_log(log, tmp_path / "d.hdf5")
-    assert summary["episodes_kept"] == 1 and summary["amortised_time_per_success_s"] == pytest.approx(12.5)
+    assert summary["episodes_kept"] == 1 and summary["amortised_time_per_kept_s"] == pytest.approx(12.5)
+    assert summary["successes"] == 0 and summary["amortised_time_per_success_s"] is None  # nothing succeeded
     with DemoDataset(tmp_path / "d.hdf5", task=TASK) as ds:
         assert ds.meta["source"] == "teleop" and ds.meta["modality"] == "robot"
         assert ds.meta["recording"]["amortised_time_per_kept_s"] == pytest.approx(12.5)

@@ -170,9 +170,10 @@ def main(argv: list[str] | None = None) -> int:
                            stream=stream, gamepad_layout=args.gamepad_layout, max_seconds=args.max_seconds,
                            headless=args.headless, progress=not args.quiet)
         print(f"input log: {summary['log']}")
-    at = summary["amortised_time_per_kept_s"]
+    fmt = lambda v: "n/a" if v is None else f"{v:.1f} s"
     print(f"takes {summary['takes']}, kept {summary['episodes_kept']} ({summary['successes']} successes), "
-          f"session {summary['wall_time_s']:.1f} s, AT {'n/a' if at is None else f'{at:.1f} s'} per kept episode")
+          f"session {summary['wall_time_s']:.1f} s, {fmt(summary['amortised_time_per_kept_s'])} per kept episode, "
+          f"AT {fmt(summary['amortised_time_per_success_s'])} per success")
     print(f"wrote {args.out}")
     return 0
 

@@ -29,8 +29,8 @@ images, the pose, `action/full` in the joint control mode (44: the joint targets
 to the robots, the grasp commands, the base command; what `duet demos replay` re-simulates),
 `action/joints`, `action/base_velocity`, milestones, and with the end-effector devices
 `action/ee` (the operators' 35-number end-effector action). Metadata `recording`: takes, kept,
-successes (kept takes with every milestone), session time and the amortised collection time per
-kept episode (the paper's AT: the operators keep what they judge successful).
+successes (kept takes with every milestone), session time, the amortised collection time per
+kept episode and per success (the paper's AT: the time per successfully acquired trajectory).
 """
 
 from __future__ import annotations
@@ -350,9 +350,9 @@ class TeleopSession:
         wall = self.t
         return {"takes": self.takes, "attempts": self.takes, "episodes_kept": self.kept, "successes": self.successes,
                 "wall_time_s": wall, "amortised_time_per_kept_s": wall / self.kept if self.kept else None,
-                # The key `duet effort --robot` reads: per kept episode, as the paper counts
-                # successfully acquired trajectories.
-                "amortised_time_per_success_s": wall / self.kept if self.kept else None}
+                # The paper's AT (the key `duet effort --robot` reads, as in `duet demos record`):
+                # per successfully acquired trajectory, kept takes that reached every milestone.
+                "amortised_time_per_success_s": wall / self.successes if self.successes else None}
 
     def close(self, t_end: float | None = None) -> dict[str, Any]:
         """End the session at time `t_end` (s; default the last tick's); a running or ended take
