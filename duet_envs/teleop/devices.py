@@ -198,6 +198,16 @@ class GamepadDevice:
         joystick.init()
         device = cls(joystick.get_instance_id(), layout)
         device.joystick = joystick
+        # Start from the pad's present readings: SDL sends events only on change, and a trigger
+        # at rest reads -1 on some drivers and 0 on others until first pressed.
+        pygame.event.pump()
+        for axis in range(joystick.get_numaxes()):
+            device._axes[axis] = float(joystick.get_axis(axis))
+        for button in range(joystick.get_numbuttons()):
+            if joystick.get_button(button):
+                device._buttons.add(button)
+        if joystick.get_numhats() > device.layout["hat"]:
+            device._hat = tuple(joystick.get_hat(device.layout["hat"]))
         return device
 
     def handle(self, event) -> None:
