@@ -456,3 +456,9 @@ def test_dpad_left_right_turns_both_hands_about_the_robots_y_axis(session):
     # The hand follows: its approach axis (x) tips forward from hanging down.
     drive(g1=N, n=10)
     assert rot(session.env.hand_poses("g1")[0, 3:])[0, 0] > rot(before[0])[0, 0] + 0.3
+    # With the right axis click held, the d-pad rolls the hands about the robot's x axis.
+    before = session.operators["g1"].targets[:, 3:].copy()
+    drive(g1=C(["right_axis_click"], dpad=(1.0, 0.0)), n=3)
+    c, s = np.cos(0.3), np.sin(0.3)
+    turn = rot(session.operators["g1"].targets[1, 3:]) @ rot(before[1]).T
+    np.testing.assert_allclose(turn, [[1, 0, 0], [0, c, -s], [0, s, c]], atol=1e-9)

@@ -38,7 +38,8 @@ hand tracking, so the hands are jogged, in the robot's root frame):
 - Arms: G1's sticks (N/A in the table) jog its hands: left axis the left hand, right axis the right
   hand (stick up = forward, +x; stick left = left, +y), d-pad up / down lifts and lowers both hands
   (z), d-pad left / right turns both hands about the robot's y axis (-, +: a hand hanging down
-  tips forward with left, one pointing up with right). Vega1's sticks drive the base as the
+  tips forward with left, one pointing up with right), or about its x axis while the right axis
+  click is held (a click neither column of the table uses). Vega1's sticks drive the base as the
   table says; its View button (not a PICO button) switches its sticks to jogging its hands the
   same way and back ("arms" and "drive" layers).
 - Speeds at full deflection: JOG_SPEED (m/s) horizontally, LIFT_SPEED (m/s) vertically,

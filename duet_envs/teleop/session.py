@@ -268,10 +268,13 @@ class TeleopSession:
         if op.layer == "arms":
             lo, hi = (np.asarray(v) for v in robot.ee_workspace)
             lift = state.axes[2][1] * mapping.LIFT_SPEED * dt
-            pitch = state.axes[2][0] * mapping.WRIST_SPEED * dt
-            if pitch:
-                c, s = np.cos(pitch), np.sin(pitch)
-                turn = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # about the root's y axis
+            angle = state.axes[2][0] * mapping.WRIST_SPEED * dt
+            if angle:
+                c, s = np.cos(angle), np.sin(angle)
+                if "right_axis_click" in state.buttons:  # held: about the root's x axis (roll)
+                    turn = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+                else:                                     # about the root's y axis (pitch)
+                    turn = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
                 rot = np.zeros(9)
                 for hand in range(2):
                     mujoco.mju_quat2Mat(rot, op.targets[hand, 3:])
