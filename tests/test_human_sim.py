@@ -114,6 +114,18 @@ def test_trash_collection_bin_carried_by_two_pinches_and_swept_into():
     assert np.linalg.norm(ep.control_keypoints["vega1"][0, 9, :2] - ep.control_keypoints["vega1"][-1, 9, :2]) > 1.0
 
 
+def test_box_organization_sweep_pick_place_and_nudge():
+    from duet_envs.human.sim import HumanScene, human_tasks
+
+    assert {"TrashCollection", "BoxOrganization", "BoardTilting", "DollPassing"} <= set(human_tasks())
+    s = HumanScene("BoxOrganization", **SMALL)
+    ep = s.run(seed=1, render=False, keep_vertices=False)
+    assert ep.info["milestones"] == {"clear_and_secure": True, "in_bound_placement": True}
+    # The box was set down past the boundary line first; G1's nudge brought it inside.
+    names = ep.milestone_names
+    assert ep.milestones[:, names.index("clear_and_secure")].argmax() < ep.milestones[:, names.index("in_bound_placement")].argmax()
+
+
 def test_same_seed_same_objects_as_the_robot_env_and_reproducible(scene):
     from duet_envs.env import DuetEnv
 

@@ -435,3 +435,207 @@ class TrashCollectionHumans(HumanPlan):
 
 
 PLANS["TrashCollection"] = TrashCollectionHumans
+
+
+class Track:
+    """A hand's path through keyframes (time s, position, rotation), minimum-jerk between
+    consecutive keyframes (positions straight, rotations along the geodesic), held before the
+    first and after the last; a keyframe that leaves a part out keeps it."""
+
+    def __init__(self, t: float, pos, rot):
+        self.keys = [(float(t), np.array(pos, float), np.array(rot, float))]
+
+    def to(self, t: float, pos=None, rot=None) -> "Track":
+        _, p, r = self.keys[-1]
+        self.keys.append((float(t), p if pos is None else np.array(pos, float), r if rot is None else np.array(rot, float)))
+        return self
+
+    def truncate(self, t: float) -> "Track":
+        """Drop keyframes after time t (a replan from there on)."""
+        self.keys = [k for k in self.keys if k[0] <= t] or self.keys[:1]
+        return self
+
+    def __call__(self, t: float):
+        for (ta, pa, ra), (tb, pb, rb) in zip(self.keys, self.keys[1:]):
+            if t < tb:
+                return blend_pose((pa, ra), (pb, rb), phase(t, ta, tb))
+        return self.keys[-1][1], self.keys[-1][2]
+
+
+class BoxOrganizationHumans(HumanPlan):
+    """T2 Box Organization by two people (40 s), on the expert's geometry (policies/experts/
+    box_organization.py) at 2/3 of its times: G1's person makes fists and sweeps the object
+    sideways out of the workspace region with the side of one palm; Vega1's person walks to the
+    stand, squats, pinches the box's two tabs (fingers above and below), lifts it, walks sideways
+    to the table's +x side and sets it down past the boundary line (the "perception boundary"),
+    planned from where the box sits in the hands, opens and backs off; G1's person then nudges it
+    back inside with both fists.
+    """
+
+    clip_seconds = 40.0
+    scale = 2.0 / 3.0
+    robot_times = dict(raise_end=2.0, sweep_reach_end=4.5, sweep_lower_end=6.0, sweep_contact_end=7.0, sweep_end=11.0,
+                       sweep_release_end=11.5, sweep_withdraw_end=13.0, ready_end=14.5, drive_end=4.0,
+                       pregrasp_end=5.5, grasp_in_end=7.5, close_end=8.5, lift_end=11.0, carry_start=12.0,
+                       transfer_end=18.0, approach_end=20.5, lower_end=23.0, set_down_end=24.5, open_end=25.5,
+                       withdraw_end=27.5, tuck_end=29.5, nudge_start=29.5, nudge_reach_end=32.0,
+                       nudge_lower_end=33.5, nudge_end=37.0, nudge_back_end=38.0, nudge_ready_end=40.5)
+    push_height, hover_height = 0.82, 0.92
+    sweep_clearance, sweep_to_y, sweep_backoff = 0.02, 0.27, 0.015
+    tip_gap, pregrasp_back, carry_clearance, transfer_back = 0.005, 0.10, 0.28, 0.10
+    set_down_hover, set_down_press, hand_withdraw = 0.02, 0.004, 0.12
+    place_overshoot, place_y = (0.01, 0.04), (-0.02, 0.02)
+    nudge_spread, nudge_back, nudge_margin = 0.06, 0.06, 0.03
+    g1_stand_x = -0.44          # m: G1's person's pelvis (world x), behind the table's -x edge
+    g1_lean, g1_drop = 0.50, 0.10
+    hold_ahead = 0.42           # Vega1's person: grasp sites ahead of the pelvis
+    squat_lean, squat_drop = 0.45, 0.22
+    carry_lean, carry_drop = 0.15, 0.05
+    place_lean, place_drop = 0.35, 0.08
+
+    def reset(self, scene, rng: np.random.Generator) -> None:
+        from duet_envs.human.body import GRIP
+        from duet_envs.tasks import box_organization as T
+
+        self.tempo = float(rng.uniform(0.96, 1.03))
+        self.T = {k: v * self.scale * self.tempo for k, v in self.robot_times.items()}
+        p = self.T
+        d = scene.data
+        g1 = scene.placed["g1"]
+        self.g1_root = np.array([self.g1_stand_x, g1.y, g1.yaw])
+        fist = rot_z(g1.yaw)  # approach forward, fingers above and below
+        obj = d.body("object").xpos.copy()
+        s = 1.0 if obj[1] >= 0.0 else -1.0
+        self.sweep_side = "left" if s > 0 else "right"
+        yaw = np.arctan2(d.body("object").xmat[3], d.body("object").xmat[0])
+        palm_half_side = GRIP.palm_half[1]
+        behind = GRIP.site_ahead_of_palm
+        reach_y = T.OBJECT_HALF[0] * (abs(np.cos(yaw)) + abs(np.sin(yaw))) + palm_half_side
+        x = obj[0] + behind
+        contact = np.array([x, obj[1] - s * reach_y, self.push_height])
+        outside = contact - [0.0, s * self.sweep_clearance, 0.0]
+        swept = np.array([x, s * (self.sweep_to_y - T.OBJECT_HALF[1] - palm_half_side), self.push_height])
+        rest = rest_hands(*self.g1_root)
+        self.g1_tracks = {}
+        for side in ("left", "right"):
+            ready = self._g1_ready(side)
+            track = Track(0.0, *rest[side])
+            if side == self.sweep_side:
+                backed = swept - [0.0, s * self.sweep_backoff, 0.0]
+                withdrawn = np.array([self.g1_root[0] + 0.35, backed[1], self.push_height + 0.05])
+                (track.to(p["raise_end"], ready, fist).to(p["sweep_reach_end"], [*outside[:2], self.hover_height])
+                 .to(p["sweep_lower_end"], outside).to(p["sweep_contact_end"], contact).to(p["sweep_end"], swept)
+                 .to(p["sweep_release_end"], backed).to(p["sweep_withdraw_end"], withdrawn)
+                 .to(p["ready_end"], ready))
+            else:
+                track.to(p["raise_end"], ready, fist)
+            self.g1_tracks[side] = track
+        self.fist = fist
+        self.closed_g1 = 1.0
+        # Vega1's person: the pick, planned now; the set-down from where the box sits in the hands.
+        box_pos, box_rot = d.body("box").xpos.copy(), d.body("box").xmat.reshape(3, 3).copy()
+        box_yaw = float(np.arctan2(box_rot[1, 0], box_rot[0, 0]))
+        v = scene.placed["vega1"]
+        self.v_start = np.array([v.x, v.y, v.yaw])
+        grasp_yaw = box_yaw + np.pi
+        grip_x = T.BOX_HALF[0] + self.tip_gap + GRIP.finger_length / 2
+        grasp_xy = (box_pos + box_rot @ [grip_x + self.hold_ahead, 0.0, 0.0])[:2]
+        self.grasp_root = np.array([*grasp_xy, grasp_yaw])
+        self.overshoot, self.place_at_y = rng.uniform(*self.place_overshoot), rng.uniform(*self.place_y)
+        self.box_target = np.array([T.REGION_LOW[0] - self.overshoot + T.BOX_HALF[0], self.place_at_y,
+                                    T.TABLE_TOP_Z + T.BOX_HALF[2] - self.set_down_press])
+        self.place_root = np.array([self.box_target[0] + grip_x + self.hold_ahead, self.place_at_y, np.pi])
+        self.transfer_root = self.place_root + [self.transfer_back, 0.0, 0.0]
+        grip_rot = box_rot @ np.diag([-1.0, 1.0, -1.0])
+        self.v_tracks = {}
+        r_grasp = rot_z(grasp_yaw)
+        for side, sign in (("left", 1.0), ("right", -1.0)):
+            tab = max((np.array([grip_x, c[1], c[2]]) for c in T.TAB_CENTERS),
+                      key=lambda g: sign * (r_grasp.T @ (box_rot @ g))[1])
+            grip_pos = box_pos + box_rot @ tab
+            pre = grip_pos + box_rot @ [self.pregrasp_back, 0.0, 0.0]
+            lifted = grip_pos + [0.0, 0.0, self.carry_clearance]
+            start = to_frame(self.v_start, rest_hands(*self.v_start)[side])
+            g = lambda pos: to_frame(self.grasp_root, (pos, grip_rot))  # noqa: E731
+            track = Track(0.0, *start)
+            (track.to(p["drive_end"], *g(pre)).to(p["pregrasp_end"]).to(p["grasp_in_end"], *g(grip_pos))
+             .to(p["close_end"]).to(p["lift_end"], *g(lifted)).to(p["approach_end"]))
+            self.v_tracks[side] = track
+        self.set_down_planned = False
+        self.nudge_planned = False
+
+    def _g1_ready(self, side: str) -> np.ndarray:
+        x, y, yaw = self.g1_root
+        sign = 1.0 if side == "left" else -1.0
+        return np.array([x, y, 0.0]) + rot_z(yaw) @ np.array([0.2, sign * 0.24, 0.98])
+
+    def _v_root(self, t: float) -> np.ndarray:
+        p = self.T
+        root = lerp_root(self.v_start, self.grasp_root, phase(t, 0.0, p["drive_end"]))
+        root = lerp_root(root, self.transfer_root, phase(t, p["carry_start"], p["transfer_end"]))
+        return lerp_root(root, self.place_root, phase(t, p["transfer_end"], p["approach_end"]))
+
+    def observe(self, scene, t: float) -> None:
+        from duet_envs.tasks import box_organization as T
+
+        p, d = self.T, scene.data
+        if not self.set_down_planned and t >= p["carry_start"]:
+            self.set_down_planned = True
+            box_pos, box_rot = d.body("box").xpos.copy(), d.body("box").xmat.reshape(3, 3).copy()
+            root = self._v_root(t)
+            for side, track in self.v_tracks.items():
+                world = from_frame(root, track(t))
+                in_box = (box_rot.T @ (world[0] - box_pos), box_rot.T @ world[1])
+                down = self.box_target + in_box[0]   # the box lands square to the line
+                hover = down + [0.0, 0.0, self.set_down_hover + self.set_down_press]
+                back = down + [self.hand_withdraw, 0.0, 0.0]
+                f = lambda pos: to_frame(self.place_root, (pos, in_box[1]))  # noqa: E731
+                (track.truncate(p["approach_end"]).to(p["lower_end"], *f(hover)).to(p["set_down_end"], *f(down))
+                 .to(p["open_end"]).to(p["withdraw_end"], *f(back))
+                 .to(p["tuck_end"], *to_frame(self.place_root, rest_hands(*self.place_root)[side])))
+        if not self.nudge_planned and t >= p["nudge_start"]:
+            self.nudge_planned = True
+            task = scene.task
+            corners = np.concatenate([T.box_corners(scene.model, d, g) for g in task.box_geoms])
+            near_x = corners[:, 0].min()
+            box_y = d.body("box").xpos[1]
+            from duet_envs.human.body import GRIP
+
+            tip = GRIP.finger_length / 2
+            target_x = T.REGION_LOW[0] + self.nudge_margin - tip
+            contact_x = near_x - tip
+            for side, track in self.g1_tracks.items():
+                y = box_y + (self.nudge_spread if side == "left" else -self.nudge_spread)
+                behind = np.array([contact_x - self.nudge_back, y, self.push_height])
+                pushed = np.array([max(target_x, contact_x), y, self.push_height])
+                (track.truncate(p["nudge_start"]).to(p["nudge_start"]).to(p["nudge_reach_end"], [*behind[:2], self.hover_height], self.fist)
+                 .to(p["nudge_lower_end"], behind).to(p["nudge_end"], pushed)
+                 .to(p["nudge_back_end"], pushed - [self.nudge_back, 0.0, 0.0])
+                 .to(p["nudge_ready_end"], self._g1_ready(side)))
+
+    def posture(self, role: str, t: float) -> Posture:
+        p = self.T
+        if role == "g1":
+            x, y, yaw = self.g1_root
+            bend = phase(t, 0.0, p["raise_end"])
+            hands = {side: track(t) for side, track in self.g1_tracks.items()}
+            grip = phase(t, 0.0, p["raise_end"])
+            return Posture(x, y, yaw, hands=hands, drop=self.g1_drop * bend, lean=self.g1_lean * bend, head_pitch=0.5,
+                           grip={"left": grip, "right": grip})
+        root = self._v_root(t)
+        x, y, yaw = root
+        squat = phase(t, 0.0, p["drive_end"]) * (1 - phase(t, p["close_end"], p["lift_end"]))
+        carry = phase(t, p["close_end"], p["lift_end"])
+        place = phase(t, p["approach_end"], p["lower_end"]) * (1 - phase(t, p["withdraw_end"], p["tuck_end"]))
+        lean = self.squat_lean * squat + self.carry_lean * carry * (1 - place) + self.place_lean * place
+        drop = self.squat_drop * squat + self.carry_drop * carry * (1 - place) + self.place_drop * place
+        hands = {side: from_frame(root, track(t)) for side, track in self.v_tracks.items()}
+        closed = phase(t, p["grasp_in_end"], p["close_end"]) * (1.0 - phase(t, p["set_down_end"], p["open_end"]))
+        return Posture(x, y, yaw, hands=hands, drop=drop, lean=lean, head_pitch=0.45,
+                       grip={"left": closed, "right": closed})
+
+
+PLANS["BoxOrganization"] = BoxOrganizationHumans
+PLANS["BoxOrganization-OOD"] = BoxOrganizationHumans
+PLANS["TrashCollection"] = TrashCollectionHumans
+PLANS["DollPassing"] = DollPassingHumans

@@ -67,6 +67,9 @@ MASTER_CAMERA = {"BoardTilting": ((0.0, -3.5, 1.4), (0.0, 0.0, 0.95))}
 MASTER_CAMERA["BoardTilting-OOD"] = MASTER_CAMERA["BoardTilting"]
 # T1: from behind G1's person (at the -x end), Vega1's person walking in from the -y side on the right.
 MASTER_CAMERA["TrashCollection"] = ((-4.2, -2.2, 1.7), (-0.5, -1.3, 0.8))
+# T2: the table between the two people (G1's at -x, Vega1's at +x), the stand on the -y side.
+MASTER_CAMERA["BoxOrganization"] = ((0.05, -3.0, 1.5), (0.05, -0.4, 0.9))
+MASTER_CAMERA["BoxOrganization-OOD"] = MASTER_CAMERA["BoxOrganization"]
 # T4: G1's person at x = -0.42 facing +x, the stool at (0, -0.5), Vega1's person on the +x side.
 MASTER_CAMERA["DollPassing"] = ((0.15, -3.1, 1.4), (0.15, -0.2, 0.95))
 ROLES = ("g1", "vega1")
