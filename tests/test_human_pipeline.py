@@ -235,3 +235,105 @@ def test_end_to_end_two_people_recover_their_metric_joints():
         assert error.max() < 0.005, (role, error.max(), fit)
     with pytest.raises(ValueError, match="lacks"):
         from_sam3d_output({"bbox": [0, 0, 1, 1]})
+
+
+def test_mhr70_indices_of_the_nine_joints_and_the_pelvis():
+    # neck 69, left/right wrist 62/41, left/right elbow 7/8, left/right shoulder 5/6, hips 9/10.
+    assert hp.NINE_JOINTS == (69, 62, 41, 7, 8, 5, 6, 9, 10)
+    assert (hp.LEFT_HIP, hp.RIGHT_HIP) == (9, 10)
+    from duet_envs.human import body
+
+    assert body.WRIST == {"right": 41, "left": 62} and body.NECK == 69 and body.N_MHR70 == 70
+    assert body.HAND_FIRST["right"] + 20 == body.WRIST["right"] and body.HAND_FIRST["left"] + 20 == body.WRIST["left"]
+
+
+def test_zbuffer_of_an_analytic_plane_and_sphere():
+    f = 500.0
+    # A fronto-parallel plane at z = 2 m sampled densely: every covered pixel reads 2 m.
+    g = np.linspace(-0.5, 0.5, 801)
+    x, y = np.meshgrid(g, g)
+    plane = np.stack([x.ravel(), y.ravel(), np.full(x.size, 2.0)], axis=1)
+    zb = cal.zbuffer(plane, f, W, H)
+    covered = np.isfinite(zb)
+    assert covered[H // 2 - 100:H // 2 + 100, W // 2 - 100:W // 2 + 100].all()
+    np.testing.assert_allclose(zb[covered], 2.0)
+    # A sphere of radius 0.3 m centred 3 m ahead: the nearest vertex per pixel is on the front
+    # surface, z = c - sqrt(r^2 - rho^2) along the ray through the pixel (to the pixel's size).
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(400000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    sphere = d * 0.3 + [0.0, 0.0, 3.0]
+    zb = cal.zbuffer(sphere, f, W, H)
+    v, u = np.nonzero(np.isfinite(zb))
+    rx, ry = (u - W / 2) / f, (v - H / 2) / f
+    # Ray (rx, ry, 1) t meets the sphere |p - c| = r at the smaller root.
+    a = rx ** 2 + ry ** 2 + 1
+    b = -2 * 3.0
+    c = 9.0 - 0.09
+    disc = b * b - 4 * a * c
+    # Within 0.18 m of the axis (away from the limb, where the surface is steep): the nearest of
+    # the vertices inside a 6 mm pixel is within the pixel's depth range of the ray's point.
+    inner = rx ** 2 + ry ** 2 < 0.06 ** 2
+    t = (-b - np.sqrt(disc[inner])) / (2 * a[inner])
+    np.testing.assert_allclose(zb[v[inner], u[inner]], t, atol=5e-3)
+    assert inner.sum() > 1000
+    assert zb[H // 2, W // 2] == pytest.approx(2.7, abs=2e-3)
+
+
+def test_scale_falls_back_to_the_median_below_20_inliers():
+    verts, _ = _body()
+    z_sam = cal.zbuffer(verts + [0.0, 0.0, 2.0], 600.0, W, H)
+    ys, xs = np.nonzero(np.isfinite(z_sam))
+    bbox = np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], float)
+    # Half the pixels see the body at ratio 1, half at ratio 2: the median ratio is 1.5, and no
+    # pixel agrees with 1.5 x z_sam within tau_abs (the body is 2-3 m away): no inliers.
+    valid = cal.erode(cal.box_mask(bbox, H, W)) & np.isfinite(z_sam)
+    idx = np.flatnonzero(valid)
+    idx = idx[: len(idx) // 2 * 2]
+    depth = np.zeros(z_sam.shape)
+    flat = depth.reshape(-1)
+    flat[idx[0::2]] = z_sam.reshape(-1)[idx[0::2]]
+    flat[idx[1::2]] = 2.0 * z_sam.reshape(-1)[idx[1::2]]
+    fit = cal.depth_scale(z_sam, depth, bbox)
+    assert fit is not None and fit.inliers == 0 and fit.scale == fit.initial
+    assert fit.initial == pytest.approx(1.5, abs=0.01)
+    # A box whose eroded mask has < 500 valid pixels but the full box has more: the un-eroded box.
+    small = z_sam.copy()
+    small[:, :] = np.inf
+    small[100:112, 100:160] = 2.0  # 720 pixels; eroded by 2 on each side: 8 x 56 = 448
+    fit = cal.depth_scale(small, np.where(np.isfinite(small), 2.4, 0.0), np.array([100, 100, 160, 112.0]))
+    assert not fit.eroded and fit.pixels == 720 and fit.scale == pytest.approx(1.2)
+
+
+def test_projection_round_trip():
+    from duet_envs.human.estimator import project
+
+    master = cal.Intrinsics(fx=615.0, fy=612.0, cx=319.5, cy=241.0, width=W, height=H)
+    rng = np.random.default_rng(3)
+    points = rng.uniform([-1, -1, 1.5], [1, 1, 5], size=(100, 3))
+    back = cal.back_project(project(points, master), points[:, 2], master)
+    np.testing.assert_allclose(back, points, atol=1e-12)
+
+
+def test_base_velocity_on_a_straight_line_and_a_circle_across_pi():
+    dt = 0.1
+    n = 60
+    t = np.arange(n) * dt
+    # Straight: 0.4 m/s along world y, hips across x, no turning.
+    kp = np.zeros((n, 70, 3))
+    kp[:, hp.LEFT_HIP] = np.stack([0.15 + 0 * t, 0.4 * t, 0.9 + 0 * t], axis=1)
+    kp[:, hp.RIGHT_HIP] = np.stack([-0.15 + 0 * t, 0.4 * t, 0.9 + 0 * t], axis=1)
+    v = hp.base_velocity(kp, np.eye(3), dt)
+    np.testing.assert_allclose(v, np.tile([0.0, 0.667 * 0.4, 0.0], (n, 1)), atol=1e-9)
+    # Circle: radius 1 m at 0.8 rad/s, facing along the path (hips across the radius); the
+    # inter-hip azimuth passes +-pi twice in 6 s, the unwrapped rate stays 0.8 rad/s.
+    omega, r = 0.8, 1.0
+    a = omega * t + 2.5
+    centre = np.stack([r * np.cos(a), r * np.sin(a), 0.9 + 0 * t], axis=1)
+    radial = np.stack([np.cos(a), np.sin(a), 0 * t], axis=1) * 0.15
+    kp[:, hp.LEFT_HIP] = centre - radial
+    kp[:, hp.RIGHT_HIP] = centre + radial
+    v = hp.base_velocity(kp, np.eye(3), dt)
+    chord = 2 * r * np.sin(omega * dt / 2) / dt  # finite differences of a circle
+    np.testing.assert_allclose(np.linalg.norm(v[:, :2], axis=1), 0.667 * chord, rtol=1e-9)
+    np.testing.assert_allclose(v[:, 2], 0.667 * omega, rtol=1e-9)
