@@ -1,0 +1,230 @@
+"""The paper's central experiment, rerun in simulation: DUET against robot-only baselines.
+
+    python benchmarks/reproduce_paper.py --task BoardTilting [--task ...] --root runs/paper
+        [--config cpu] [--steps N] [--time-limit MIN] [--episodes 50] [--workers 2]
+
+Per task, the paper's three recipes ("DUET Performance", the evaluation table):
+
+| recipe | data | training |
+|---|---|---|
+| DUET | 60 human demos, 30 robot demos | stage 1 (`--stage pretrain`) on the human demos, stage 2 (`--stage finetune --init`) on the robot demos |
+| Robot-only (50) | 50 robot demos | stage 2 from scratch (`--stage robot-only`) |
+| Robot-only (30) | 30 robot demos | stage 2 from scratch |
+
+One config, one training seed and one evaluation seed set for every recipe; each model is then
+evaluated on `--episodes` seeded episodes (the paper ran 10 hardware trials; 50 here). The robot
+demos are the scripted expert's (`duet demos record`), the human demos the simulated
+demonstrators' through the paper's pose pipeline (`duet demos record --source human`); the 30-demo
+set is recorded with the same seed as the 50-demo one, so it holds exactly its first 30 episodes.
+
+Every stage is a `duet` command run in a subprocess and skipped when its output is complete, so
+an interrupted run resumes where it stopped (a model whose training was cut short continues with
+`duet train --resume`). Outputs under ROOT/TASK/: data/*.hdf5, models/<recipe>/ (run dirs),
+eval/<recipe>/results.json; ROOT/reproduce_paper.md and .json hold the table, the paper's
+real-world numbers beside ours, and the collection effort E = N_H AT_H + N_R AT_R (minutes) with
+the paper's amortised times and with the ones measured while recording here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from duet_envs import effort  # noqa: E402
+from duet_envs.io import write_json_atomic, write_text_atomic  # noqa: E402
+from duet_envs.registration import canonical_task_name  # noqa: E402
+
+# The paper's real-world results (appendix "Detail Evaluation Metrics", 10 trials each):
+# milestone counts (first, second), points, successes.
+PAPER_RESULTS = {
+    "TrashCollection": {"DUET": (9, 4, 6.5, 4), "Robot-only (50)": (9, 4, 6.5, 4), "Robot-only (30)": (10, 3, 6.5, 3)},
+    "BoxOrganization": {"DUET": (10, 6, 8.0, 6), "Robot-only (50)": (9, 5, 7.0, 5), "Robot-only (30)": (8, 3, 5.5, 3)},
+    "BoardTilting": {"DUET": (10, 7, 8.5, 7), "Robot-only (50)": (7, 6, 6.5, 6), "Robot-only (30)": (6, 3, 4.5, 3)},
+    "DollPassing": {"DUET": (8, 3, 5.5, 3), "Robot-only (50)": (9, 2, 5.5, 2), "Robot-only (30)": (7, 1, 4.0, 1)},
+}
+PAPER_TRIALS = 10
+RECIPES = ("DUET", "Robot-only (50)", "Robot-only (30)")
+RECIPE_DIRS = {"DUET": "duet", "Robot-only (50)": "robot_only_50", "Robot-only (30)": "robot_only_30"}
+
+
+def duet(*args: str) -> None:
+    """Run a `duet` command in a subprocess (its own memory; torch only where it is needed)."""
+    command = [sys.executable, "-m", "duet_envs.cli", *map(str, args)]
+    print("+ duet " + " ".join(map(str, args)), flush=True)
+    subprocess.run(command, check=True, cwd=REPO)
+
+
+def dataset_complete(path: Path, episodes: int) -> bool:
+    if not path.is_file():
+        return False
+    from duet_envs.datasets import DemoDataset
+
+    try:
+        with DemoDataset(path) as ds:
+            return len(ds) >= episodes
+    except (OSError, ValueError):
+        return False
+
+
+def stored_at(path: Path) -> float | None:
+    """The amortised collection time per kept episode (s) the recorder stored."""
+    from duet_envs.datasets import DemoDataset
+
+    with DemoDataset(path) as ds:
+        return ds.meta.get("recording", {}).get("amortised_time_per_success_s")
+
+
+def run_finished(run: Path, steps: int | None) -> bool:
+    last = run / "checkpoints" / "last.json"
+    if not last.is_file():
+        return False
+    done = json.loads(last.read_text())["step"]
+    if steps is None:
+        steps = json.loads((run / "run.json").read_text())["config"]["steps"]
+    return done >= steps
+
+
+def train(run: Path, stage: str, data: Path, args, init: Path | None = None) -> None:
+    if run_finished(run, args.steps):
+        print(f"= {run}: trained", flush=True)
+        return
+    command = ["train", "--stage", stage, "--data", data, "--config", args.config, "--out", run,
+               "--seed", str(args.train_seed), "--quiet"]
+    if init is not None:
+        command += ["--init", init]
+    if args.steps is not None:
+        command += ["--steps", str(args.steps)]
+    if args.time_limit is not None:
+        command += ["--time-limit", str(args.time_limit)]
+    if (run / "checkpoints" / "last.json").is_file():
+        command.append("--resume")
+    duet(*command)
+
+
+def run_task(task: str, root: Path, args) -> dict:
+    base = root / task
+    data, models, evals = base / "data", base / "models", base / "eval"
+    for d in (data, models, evals):
+        d.mkdir(parents=True, exist_ok=True)
+    size = str(args.image_size)
+
+    n_human, n_small, n_large = args.demos
+    robot = {n: data / f"robot_{n}.hdf5" for n in (n_small, n_large)}
+    for n, path in robot.items():
+        if not dataset_complete(path, n):
+            duet("demos", "record", "--task", task, "--episodes", n, "--seed", args.data_seed,
+                 "--image-size", size, "--out", path, "--overwrite", "--quiet")
+    human = data / f"human_{n_human}.hdf5"
+    if not dataset_complete(human, n_human):
+        duet("demos", "record", "--task", task, "--source", "human", "--episodes", n_human, "--seed", args.data_seed,
+             "--image-size", size, "--out", human, "--overwrite", "--quiet")
+
+    train(models / "duet_pretrain", "pretrain", human, args)
+    train(models / "duet", "finetune", robot[n_small], args, init=models / "duet_pretrain")
+    train(models / "robot_only_50", "robot-only", robot[n_large], args)
+    train(models / "robot_only_30", "robot-only", robot[n_small], args)
+
+    results = {}
+    for recipe in RECIPES:
+        out = evals / RECIPE_DIRS[recipe]
+        if not (out / "results.json").is_file():
+            duet("eval", "--task", task, "--policy", models / RECIPE_DIRS[recipe], "--episodes", args.episodes,
+                 "--seed", args.eval_seed, "--workers", args.workers, "--out", out, "--quiet")
+        results[recipe] = json.loads((out / "results.json").read_text())["tasks"][task]
+
+    at_robot, at_human = stored_at(robot[n_large]), stored_at(human)
+    return {"results": results, "at_robot_s": at_robot, "at_human_s": at_human,
+            "train_wall_s": {r: _train_wall(models / RECIPE_DIRS[r]) for r in RECIPES},
+            "pretrain_wall_s": _train_wall(models / "duet_pretrain")}
+
+
+def _train_wall(run: Path) -> float | None:
+    log = run / "log.csv"
+    if not log.is_file():
+        return None
+    rows = log.read_text().strip().splitlines()
+    return float(rows[-1].split(",")[-1]) if len(rows) > 1 else None
+
+
+def table(all_tasks: dict, demos: tuple[int, int, int] = (60, 30, 50)) -> str:
+    n_human, n_small, n_large = demos
+    recipe_data = {"DUET": (n_human, n_small), "Robot-only (50)": (0, n_large), "Robot-only (30)": (0, n_small)}
+    lines = ["| task | recipe | ours: milestones (count / N) | ours: points | ours: success (95 % CI) "
+             "| paper: milestones (/10) | paper: points (/10) | paper: success | effort, paper's AT (min) "
+             "| effort, AT measured here (min) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for task, entry in all_tasks.items():
+        for recipe in RECIPES:
+            r = entry["results"][recipe]
+            n = r["episodes"]
+            names = list(r["milestones"])
+            ours_ms = ", ".join(f"{m} {r['milestones'][m]}/{n}" for m in names)
+            lo, hi = r["success_rate_ci95"]
+            p1, p2, pp, ps = PAPER_RESULTS[task][recipe]
+            nh, nr = recipe_data[recipe]
+            e_paper = effort.effort_seconds(nh, effort.PAPER_AT_HUMAN_S[task], nr, effort.PAPER_AT_ROBOT_S[task]) / 60
+            if entry["at_robot_s"] is not None and entry["at_human_s"] is not None:
+                e_ours = f"{effort.effort_seconds(nh, entry['at_human_s'], nr, entry['at_robot_s']) / 60:.2f}"
+            else:
+                e_ours = "n/a"
+            lines.append(f"| {task} | {recipe} | {ours_ms} | {r['points_total']:g} / {n} | "
+                         f"{100 * r['success_rate']:.0f} % ({100 * lo:.0f}-{100 * hi:.0f} %) | "
+                         f"{p1}, {p2} | {pp:g} | {ps}/{PAPER_TRIALS} | {e_paper:.2f} | {e_ours} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--task", action="append", required=True, help="a task (repeat), or 'all'")
+    parser.add_argument("--root", type=Path, default=Path("runs/reproduce_paper"))
+    parser.add_argument("--config", default="cpu", help="ACT config for every model (cpu, paper, or a JSON file)")
+    parser.add_argument("--steps", type=int, default=None, help="training steps per model (default: the config's)")
+    parser.add_argument("--time-limit", type=float, default=None,
+                        help="minutes per training command; a model cut short resumes on the next run")
+    parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per model")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--image-size", type=int, default=64, help="recorded image size (the cpu config's 64)")
+    parser.add_argument("--demos", default="60,30,50", metavar="H,R_SMALL,R_LARGE",
+                        help="demo counts: human, robot for DUET and the small baseline, robot for the large "
+                             "baseline (the paper's 60,30,50; smaller only to smoke-test the pipeline)")
+    parser.add_argument("--data-seed", type=int, default=0)
+    parser.add_argument("--train-seed", type=int, default=0)
+    parser.add_argument("--eval-seed", type=int, default=100_000, help="evaluation seeds, disjoint from the data's")
+    args = parser.parse_args(argv)
+    try:
+        args.demos = tuple(int(x) for x in args.demos.split(","))
+        assert len(args.demos) == 3 and min(args.demos) > 0
+    except (ValueError, AssertionError):
+        parser.error(f"--demos takes three positive counts like 60,30,50, not {args.demos!r}")
+    tasks = (["TrashCollection", "BoxOrganization", "BoardTilting", "DollPassing"] if args.task == ["all"]
+             else [canonical_task_name(t) for t in args.task])
+    unknown = [t for t in tasks if t not in PAPER_RESULTS]
+    if unknown:
+        parser.error(f"the paper's experiment covers {sorted(PAPER_RESULTS)}, not {unknown}")
+    args.root.mkdir(parents=True, exist_ok=True)
+    summary_path = args.root / "reproduce_paper.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    for task in tasks:
+        start = time.perf_counter()
+        summary[task] = run_task(task, args.root, args)
+        summary[task]["wall_s"] = round(time.perf_counter() - start, 1)
+        summary[task]["config"] = args.config
+        write_json_atomic(summary_path, summary)
+    md = ("# The paper's experiment in simulation\n\n"
+          f"Config `{args.config}`, demos (human, robot small, robot large) {args.demos}, "
+          f"training seed {args.train_seed}, evaluation seeds {args.eval_seed}+i. "
+          "Paper: real-world hardware, 10 trials per model.\n\n" + table(summary, args.demos))
+    write_text_atomic(args.root / "reproduce_paper.md", md)
+    print(md)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
