@@ -37,9 +37,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from duet_envs import effort  # noqa: E402
-from duet_envs.io import write_json_atomic, write_text_atomic  # noqa: E402
-from duet_envs.registration import canonical_task_name  # noqa: E402
+from duet_envs import effort
+from duet_envs.io import write_json_atomic, write_text_atomic
+from duet_envs.registration import canonical_task_name
 
 # The paper's real-world results (appendix "Detail Evaluation Metrics", 10 trials each):
 # milestone counts (first, second), points, successes.
@@ -156,10 +156,10 @@ def _train_wall(run: Path) -> float | None:
 def table(all_tasks: dict, demos: tuple[int, int, int] = (60, 30, 50)) -> str:
     n_human, n_small, n_large = demos
     recipe_data = {"DUET": (n_human, n_small), "Robot-only (50)": (0, n_large), "Robot-only (30)": (0, n_small)}
-    lines = ["| task | recipe | ours: milestones (count / N) | ours: points | ours: success (95 % CI) "
-             "| paper: milestones (/10) | paper: points (/10) | paper: success | effort, paper's AT (min) "
-             "| effort, AT measured here (min) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    header = ("| task | recipe | ours: milestones (count / N) | ours: points | ours: success (95 % CI) "
+              "| paper: milestones (/10) | paper: points (/10) | paper: success | effort, paper's AT (min) "
+              "| effort, AT measured here (min) |")
+    lines = [header, "|---|---|---|---|---|---|---|---|---|---|"]
     for task, entry in all_tasks.items():
         for recipe in RECIPES:
             r = entry["results"][recipe]

@@ -20,7 +20,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-import duet_envs  # noqa: F401  (registers the ids)
+import duet_envs
 from duet_envs.vector import DuetVectorEnv, parallel_to_gym
 
 

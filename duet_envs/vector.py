@@ -18,13 +18,20 @@ state-only step it scales across cores where `AsyncVectorEnv`'s per-step round t
 
 from __future__ import annotations
 
+import itertools
 from copy import deepcopy
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from gymnasium.vector.utils import (CloudpickleWrapper, batch_space, create_shared_memory, iterate,
-                                    read_from_shared_memory, write_to_shared_memory)
+from gymnasium.vector.utils import (
+    CloudpickleWrapper,
+    batch_space,
+    create_shared_memory,
+    iterate,
+    read_from_shared_memory,
+    write_to_shared_memory,
+)
 
 
 class ParallelToGym(gym.Env):
@@ -186,7 +193,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             num_workers = max(0, (os.cpu_count() or 1) - 1)
         num_workers = max(0, min(num_workers, self.num_envs - 1))
         bounds = np.linspace(0, self.num_envs, num_workers + 2).round().astype(int)
-        groups = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        groups = [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
         self.copy = copy
         self.closed = False
 
