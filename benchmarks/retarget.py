@@ -1,7 +1,8 @@
 """Retargeting error on the simulated human demonstrations, and the teleop loop's cost (issue 9).
 
     python benchmarks/retarget.py [--task BoardTilting] [--episodes 4] [--seed 0]
-                                  [--human-dataset PATH | --record N] [--teleop-ticks N] [--json PATH]
+                                  [--human-dataset PATH | --record N] [--teleop-ticks N]
+                                  [--operators N] [--json PATH]
 
 What is measured, per robot, over every 10 Hz frame of `episodes` simulated demonstrations
 (duet_envs.human.sim, seeds seed .. seed + episodes - 1):
@@ -22,7 +23,9 @@ Also: milliseconds per frame of one Retargeter call (warm-started, one core); wi
 `--teleop-ticks N`, the milliseconds per tick of a live keyboard session (SDL's dummy video
 driver, not real time: env step in end-effector mode, 224 x 224 dataset images, the window's
 views rendered and drawn), with and without the third-person view: a live session keeps its
-10 Hz only below 100 ms.
+10 Hz only below 100 ms. With `--operators N`: scripted operators (duet_envs.teleop.operator)
+do Board Tilting through the teleop interface alone (controller states, the paper's mapping, the
+jog limits) on seeds seed .. seed + N - 1: success rate and points of the kept takes.
 The robots' root follows their own controllers, so errors are in each robot's root frame.
 """
 
@@ -125,6 +128,72 @@ def teleop_tick_ms(task: str, ticks: int) -> dict[str, float]:
     return out
 
 
+def board_tilting_operators(session, delay: float = 2.5):
+    """Per tick, both operators' controller states for Board Tilting (a generator).
+
+    The hands follow the scripted expert's plan (policies.experts.board_tilting, its hand-target
+    arc, with a shorter hold), `delay` seconds late: Vega1's operator first drives to the working
+    spot on the drive layer (the sticks cannot drive and jog at once), then switches to the arms
+    (View). Tick 0: G1's operator starts (Menu), Vega1's records (Y); tick 1: Vega1's starts (X).
+    The caller keeps the take (Vega1's Left Axis Click) when it wants."""
+    from duet_envs.robots.vega1 import VEGA1
+    from duet_envs.tasks import board_tilting as T
+    from duet_envs.teleop.devices import ControllerState
+    from duet_envs.teleop.operator import JogOperator
+    from policies.experts.board_tilting import BoardTiltingExpert, BoardTiltingPlan
+    from policies.experts.common import drive_base, to_root
+
+    expert = BoardTiltingExpert(plan=BoardTiltingPlan(tilt_end=11.0, hold_end=14.0, lower_end=17.0, release_end=17.5))
+    expert.reset(env=session.env)
+    plan = expert.plan
+    operators = {name: JogOperator(name, expert.hand[name], session.env.dt) for name in ("g1", "vega1")}
+    yield {"g1": ControllerState.make({"menu"}), "vega1": ControllerState.make({"y"})}
+    yield {"g1": ControllerState(), "vega1": ControllerState.make({"x"})}
+    tick = 2
+    while True:
+        t = max(0.0, tick * session.env.dt - delay)
+        closing = (t - plan.approach_end) / (plan.close_end - plan.approach_end)
+        grasp = float(np.clip(closing, 0.0, 1.0)) if t < plan.lower_end else 0.0
+        states = {}
+        for name, op in operators.items():
+            if name == "vega1" and session.operators[name].layer == "drive":
+                base = session.env.proprioception(name)["vega1_base"]
+                goal = T.VEGA1_WORK
+                off = np.hypot(base[0] - goal.x, base[1] - goal.y) + abs((base[2] - goal.yaw + np.pi) % (2 * np.pi) - np.pi)
+                if off < 0.03 and np.abs(base[3:]).max() < 0.05:
+                    states[name] = ControllerState.make({"view"})  # there: sticks to the arms
+                else:
+                    command = drive_base(base, (goal.x, goal.y), goal.yaw, VEGA1.base_velocity_limits)
+                    states[name] = op.drive(command, VEGA1.base_velocity_limits)
+                continue
+            # The expert's world target for this hand at time t (privileged, as the expert's own).
+            position, rotation = to_root(*session.env.root_pose(name), *expert._hand_target(name, t))
+            states[name] = op.arms(session.operators[name].targets[op.hand], position, rotation, grasp)
+        yield states
+        tick += 1
+
+
+def scripted_operators(task: str, seeds: list[int]) -> dict:
+    from duet_envs.teleop.devices import ControllerState
+    from duet_envs.teleop.session import TeleopSession
+
+    if task not in ("BoardTilting", "BoardTilting-OOD"):
+        raise ValueError("scripted operators exist for BoardTilting only")
+    points, successes = [], 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in seeds:
+            session = TeleopSession(task, os.path.join(tmp, f"{seed}.hdf5"), seed=seed, image_size=16)
+            script = board_tilting_operators(session)
+            for tick in range(session.env.max_episode_steps + 1):
+                session.tick(tick * session.env.dt, next(script))
+            session.tick((session.env.max_episode_steps + 1) * session.env.dt,
+                         {"vega1": ControllerState.make({"left_axis_click"})})
+            summary = session.close()
+            successes += summary["successes"]
+            points.append(float(session.info["points"]))
+    return {"seeds": seeds, "successes": successes, "points": points}
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--task", default="BoardTilting")
@@ -134,10 +203,13 @@ def main() -> int:
     p.add_argument("--record", type=int, default=0,
                    help="record this many human episodes for part 3 (master camera 320 x 240; about 80 s each)")
     p.add_argument("--teleop-ticks", type=int, default=0, help="time this many ticks of a live keyboard session")
+    p.add_argument("--operators", type=int, default=0, help="scripted operators on this many Board Tilting seeds")
     p.add_argument("--json", default=None)
     args = p.parse_args()
     seeds = list(range(args.seed, args.seed + args.episodes))
-    result = {"task": args.task, "ground_truth": ground_truth(args.task, seeds)}
+    result = {"task": args.task}
+    if seeds:
+        result["ground_truth"] = ground_truth(args.task, seeds)
     human = args.human_dataset
     if human is None and args.record:
         from duet_envs.human.record import record_human
@@ -148,6 +220,8 @@ def main() -> int:
         result["pipeline"] = pipeline(human)
     if args.teleop_ticks:
         result["teleop_ms_per_tick"] = teleop_tick_ms(args.task, args.teleop_ticks)
+    if args.operators:
+        result["scripted_operators"] = scripted_operators(args.task, list(range(args.seed, args.seed + args.operators)))
     print(json.dumps(result, indent=2))
     if args.json:
         from duet_envs.io import write_json_atomic

@@ -462,3 +462,25 @@ def test_dpad_left_right_turns_both_hands_about_the_robots_y_axis(session):
     c, s = np.cos(0.3), np.sin(0.3)
     turn = rot(session.operators["g1"].targets[1, 3:]) @ rot(before[1]).T
     np.testing.assert_allclose(turn, [[1, 0, 0], [0, c, -s], [0, s, c]], atol=1e-9)
+
+
+def test_scripted_operators_do_board_tilting_through_the_interface(tmp_path):
+    """Two scripted operators (controller states only: the paper's mapping, the jog limits, a
+    digital d-pad) tilt the board; the kept take is a success, and its log and its dataset both
+    replay it."""
+    from benchmarks.retarget import board_tilting_operators
+
+    s = TeleopSession(TASK, tmp_path / "ops.hdf5", seed=0, image_size=16)
+    log = LogWriter(tmp_path / "ops.teleop.jsonl", {"task": TASK, "seed": 0, "image_size": 16, "device": "script",
+                                                    "control": "ee"})
+    script = board_tilting_operators(s)
+    for tick in range(s.env.max_episode_steps + 2):
+        states = next(script) if tick <= s.env.max_episode_steps else {"g1": N, "vega1": C({"left_axis_click"})}
+        log.add(tick / 10, states)
+        s.tick(tick / 10, states)
+    summary = s.close()
+    assert summary["successes"] == 1 and summary["amortised_time_per_success_s"] == pytest.approx(20.1)
+    assert any("vega1: sticks arms" in e for e in s.events)  # drove first, then the arms
+    replayed = replay_log(log.save(), tmp_path / "again.hdf5")
+    assert replayed["successes"] == 1
+    assert replay(tmp_path / "ops.hdf5", 0)["match"]
