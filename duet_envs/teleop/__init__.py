@@ -5,7 +5,8 @@
 
 `mapping` holds the paper's controller mapping, `devices` the inputs (gamepads, keyboard halves,
 input logs, pose streams), `session` the operator workflow and the dataset, `viewer` the window,
-`cli` the command. docs/teleop.md is the user's page.
+`operator` scripted operators (controller inputs toward wanted hand poses), `cli` the command.
+docs/teleop.md is the user's page.
 """
 
 from duet_envs.teleop.devices import ControllerState, InputLog, PoseStream
