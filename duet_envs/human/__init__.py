@@ -1,6 +1,17 @@
-"""The paper's human-demonstration pipeline (numpy): depth calibration of SAM 3D Body estimates
-against a RealSense depth image, and the mapping of two humans into the shared pose space.
+"""The paper's human-demonstration pipeline (numpy), and simulated human demonstrators feeding it.
 
-This package holds the pipeline's geometry, which the same code applies to real RealSense
-recordings and to simulated humans; see duet_envs.human.calibration and duet_envs.human.pose.
+The pipeline's geometry, the same code for real RealSense recordings and for the simulated people:
+- calibration: the depth calibration of SAM 3D Body estimates against the master depth;
+- estimate: BodyEstimate (SAM 3D Body's fields), its output-dict converter, per-frame calibration;
+- tracking: frozen role binding by box centre, nearest-frame alignment, 10 Hz resampling;
+- pose: the nine joints, R_role and the base velocity: the robots' 57-number pose;
+- process: the whole pipeline on one Recording; dataset: human datasets (modality "human");
+- recording: the recording directory `duet human process` reads, RealSense and YOLO adapters;
+- cli: `duet human process | simulate | import-realsense`.
+
+Simulated demonstrators:
+- body: the kinematic person (mhr70 keypoints, closed mesh, friction grips);
+- plans: the four tasks' plans with human timing; sim: HumanScene (task scene, cameras) and
+  `ground_truth_keypoints(task, seed)` (70 world keypoints per person at the 10 Hz steps);
+- estimator: the simulated detector and SAM 3D Body; record: `duet demos record --source human`.
 """

@@ -43,7 +43,7 @@ def _cmd_process(args) -> int:
         if args.detector == "yolo":
             with np.load(d / "master.npz") as m:
                 detections = track_people_yolo(m["color"], args.weights)
-        rec, meta = read_recording(d, task=args.task, detections=detections)
+        rec, _ = read_recording(d, task=args.task, detections=detections)
         result = run_pipeline(rec, smooth_window=args.smooth)
         valid = {r: float(v.mean()) for r, v in result.valid.items()}
         print(f"{d}: {len(rec.times)} master frames -> {len(result.pose)} poses at 10 Hz; "

@@ -14,6 +14,8 @@ where the robots work and use the hands the robots use.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from duet_envs.human.body import Posture, rest_hands
@@ -83,7 +85,7 @@ class BoardTiltingHumans(HumanPlan):
     """
 
     clip_seconds = 13.0
-    times = dict(walk=2.0, reach=3.4, approach=4.2, close=4.7, tilt=7.6, hold=9.4, lower=11.2, release=11.6,
+    times: ClassVar[dict[str, float]] = dict(walk=2.0, reach=3.4, approach=4.2, close=4.7, tilt=7.6, hold=9.4, lower=11.2, release=11.6,
                  recover=12.8)
     tilt_deg = 32.0
     pregrasp_back = 0.10
@@ -197,7 +199,7 @@ class DollPassingHumans(HumanPlan):
     """
 
     clip_seconds = 20.0
-    times = dict(walk=2.2, reach=2.6, lower=3.2, approach=4.0, close=4.5, lift=5.4, carry=7.6, g_reach0=6.4,
+    times: ClassVar[dict[str, float]] = dict(walk=2.2, reach=2.6, lower=3.2, approach=4.0, close=4.5, lift=5.4, carry=7.6, g_reach0=6.4,
                  g_reach=8.4, g_approach=9.6, g_close=10.2, release=10.7, withdraw=11.8, retreat=13.2)
     vega1_grasp_point = (0.0, 0.01, -0.03)
     g1_grasp_point = (0.0, -0.01, 0.035)
@@ -329,7 +331,7 @@ class TrashCollectionHumans(HumanPlan):
     """
 
     clip_seconds = 20.0
-    times = dict(walk0=0.3, walk=5.5, lower=7.0, step=8.5, raise_=2.0, hover=4.0, earliest=8.0)
+    times: ClassVar[dict[str, float]] = dict(walk0=0.3, walk=5.5, lower=7.0, step=8.5, raise_=2.0, hover=4.0, earliest=8.0)
     lower_time, sweep_time, lift_time = 0.7, 2.5, 0.7
     hold_ahead = 0.42          # m: grasp sites ahead of the pelvis
     carry_z = 0.98             # m: tab height while walking upright
@@ -445,12 +447,12 @@ class Track:
     def __init__(self, t: float, pos, rot):
         self.keys = [(float(t), np.array(pos, float), np.array(rot, float))]
 
-    def to(self, t: float, pos=None, rot=None) -> "Track":
+    def to(self, t: float, pos=None, rot=None) -> Track:
         _, p, r = self.keys[-1]
         self.keys.append((float(t), p if pos is None else np.array(pos, float), r if rot is None else np.array(rot, float)))
         return self
 
-    def truncate(self, t: float) -> "Track":
+    def truncate(self, t: float) -> Track:
         """Drop keyframes after time t (a replan from there on)."""
         self.keys = [k for k in self.keys if k[0] <= t] or self.keys[:1]
         return self
@@ -474,7 +476,7 @@ class BoxOrganizationHumans(HumanPlan):
 
     clip_seconds = 40.0
     scale = 2.0 / 3.0
-    robot_times = dict(raise_end=2.0, sweep_reach_end=4.5, sweep_lower_end=6.0, sweep_contact_end=7.0, sweep_end=11.0,
+    robot_times: ClassVar[dict[str, float]] = dict(raise_end=2.0, sweep_reach_end=4.5, sweep_lower_end=6.0, sweep_contact_end=7.0, sweep_end=11.0,
                        sweep_release_end=11.5, sweep_withdraw_end=13.0, ready_end=14.5, drive_end=4.0,
                        pregrasp_end=5.5, grasp_in_end=7.5, close_end=8.5, lift_end=11.0, carry_start=12.0,
                        transfer_end=18.0, approach_end=20.5, lower_end=23.0, set_down_end=24.5, open_end=25.5,
@@ -556,7 +558,7 @@ class BoxOrganizationHumans(HumanPlan):
             pre = grip_pos + box_rot @ [self.pregrasp_back, 0.0, 0.0]
             lifted = grip_pos + [0.0, 0.0, self.carry_clearance]
             start = to_frame(self.v_start, rest_hands(*self.v_start)[side])
-            g = lambda pos: to_frame(self.grasp_root, (pos, grip_rot))  # noqa: E731
+            g = lambda pos: to_frame(self.grasp_root, (pos, grip_rot))
             track = Track(0.0, *start)
             (track.to(p["drive_end"], *g(pre)).to(p["pregrasp_end"]).to(p["grasp_in_end"], *g(grip_pos))
              .to(p["close_end"]).to(p["lift_end"], *g(lifted)).to(p["approach_end"]))
@@ -589,7 +591,7 @@ class BoxOrganizationHumans(HumanPlan):
                 down = self.box_target + in_box[0]   # the box lands square to the line
                 hover = down + [0.0, 0.0, self.set_down_hover + self.set_down_press]
                 back = down + [self.hand_withdraw, 0.0, 0.0]
-                f = lambda pos: to_frame(self.place_root, (pos, in_box[1]))  # noqa: E731
+                f = lambda pos, rot=in_box[1]: to_frame(self.place_root, (pos, rot))
                 (track.truncate(p["approach_end"]).to(p["lower_end"], *f(hover)).to(p["set_down_end"], *f(down))
                  .to(p["open_end"]).to(p["withdraw_end"], *f(back))
                  .to(p["tuck_end"], *to_frame(self.place_root, rest_hands(*self.place_root)[side])))

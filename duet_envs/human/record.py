@@ -99,7 +99,7 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
         while kept < episodes and attempts < max_attempts:
             episode_seed = seed + attempts
             attempts += 1
-            ep = scene.run(episode_seed, max_seconds=max_seconds)
+            ep = scene.run(episode_seed, max_seconds=max_seconds, master_rgb=recording_dir is not None)
             success = ep.success and not ep.info["physics_unstable"]
             successes += success
             if success or keep_failures:

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -116,7 +117,7 @@ def _load_npz(path: Path, keys: tuple[str, ...]) -> dict[str, np.ndarray]:
             return {k: f[k] for k in keys}
     except RecordingError:
         raise
-    except Exception as err:  # zipfile / pickle errors of a corrupt file
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:  # a corrupt file
         raise RecordingError(f"{path}: unreadable ({err})") from None
 
 
@@ -170,7 +171,7 @@ def read_recording(path: str | Path, task: str | None = None,
         try:
             with np.load(f) as z:
                 arrays = {k: z[k] for k in z.files}
-        except Exception as err:
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
             raise RecordingError(f"{f}: unreadable ({err})") from None
         frame = {}
         for tid in sorted({int(k.split("_", 1)[0][1:]) for k in arrays}):

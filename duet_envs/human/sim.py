@@ -95,7 +95,7 @@ class Episode:
     """One simulated human episode.
 
     times:      (T,) master camera timestamps (s from the episode's start)
-    master_rgb: (T, H, W, 3) uint8; master_depth: (T, H, W) float32 m (0 invalid)
+    master_rgb: (T, H, W, 3) uint8 (None if not rendered); master_depth: (T, H, W) float32 m (0 invalid)
     segmentation: (T, H, W) int8: 0 nobody, 1 the G1 person, 2 the Vega1 person (visible pixels)
     head_times: {role: (T,)}; head_rgb: {role: (T, h, w, 3) uint8}
     keypoints:  {role: (T, 70, 3)} mhr70, world (m) at the master frames
@@ -107,7 +107,7 @@ class Episode:
     task: str
     seed: int
     times: np.ndarray
-    master_rgb: np.ndarray
+    master_rgb: np.ndarray | None
     master_depth: np.ndarray
     segmentation: np.ndarray
     head_times: dict[str, np.ndarray]
@@ -286,13 +286,16 @@ class HumanScene:
         return out
 
     # -- cameras ------------------------------------------------------------------------------
-    def render_master(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(rgb (H, W, 3) uint8, depth (H, W) float32 m with 0 = invalid, person ids (H, W) int8)."""
+    def render_master(self, color: bool = True) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+        """(rgb (H, W, 3) uint8 or None without `color`, depth (H, W) float32 m with 0 = invalid,
+        person ids (H, W) int8)."""
         if self._master_renderer is None:
             self._master_renderer = mujoco.Renderer(self.model, *self.master_size)
         r = self._master_renderer
-        r.update_scene(self.data, camera=self.master_camera, scene_option=self._option)
-        rgb = r.render()
+        rgb = None
+        if color:
+            r.update_scene(self.data, camera=self.master_camera, scene_option=self._option)
+            rgb = r.render()
         r.enable_depth_rendering()
         r.update_scene(self.data, camera=self.master_camera, scene_option=self._option)
         depth = r.render().astype(np.float32)
@@ -322,10 +325,11 @@ class HumanScene:
         return pos, rot
 
     def run(self, seed: int, *, render: bool = True, keep_vertices: bool = True,
-            max_seconds: float | None = None, callback=None) -> Episode:
+            max_seconds: float | None = None, callback=None, master_rgb: bool = True) -> Episode:
         """Play one episode: the plan, the physics, the milestones, and (with render) the frames of
         the three cameras. max_seconds cuts the clip short (tests); callback(scene) runs after every
-        0.1 s step."""
+        0.1 s step; master_rgb=False skips the master's colour image (the pipeline reads its depth
+        only; the colour is for a real detector)."""
         self.reset(seed)
         dt = self.model.opt.timestep
         clip = self.clip_seconds if max_seconds is None else min(self.clip_seconds, max_seconds)
@@ -358,7 +362,7 @@ class HumanScene:
                 mujoco.mj_kinematics(self.model, self.data)
                 mujoco.mj_camlight(self.model, self.data)
                 if kind == 0:
-                    a, b, c = self.render_master()
+                    a, b, c = self.render_master(color=master_rgb)
                     rgb.append(a)
                     depth.append(b)
                     seg.append(c)
@@ -394,7 +398,7 @@ class HumanScene:
         h, w = self.master_size
         return Episode(
             task=self.task_name, seed=int(seed), times=frame_times[:n],
-            master_rgb=np.asarray(rgb, np.uint8).reshape(n, h, w, 3),
+            master_rgb=np.asarray(rgb, np.uint8).reshape(n, h, w, 3) if master_rgb else None,
             master_depth=np.asarray(depth, np.float32).reshape(n, h, w),
             segmentation=np.asarray(seg, np.int8).reshape(n, h, w),
             head_times={r: head_times[r][:len(heads[r])] for r in ROLES},
