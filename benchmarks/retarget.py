@@ -12,8 +12,10 @@ What is measured, per robot, over every 10 Hz frame of `episodes` simulated demo
    person's hand (grasp site) mapped by the table (root frame, scales, offsets); also split into
    hands reaching (more than 0.15 m ahead of the hips) and hands at rest beside the thighs.
 2. nine joints, ground truth: the same people reduced to the pose space's nine joints
-   (neck-relative, heading from the hips); error at the wrist keypoints (the hands' own position
-   is not in the nine joints).
+   (neck-relative, heading from the hips); error at the frames the nine-joint tables lead with
+   (Vega1's wrists, G1's hands placed along the forearm: the hands' own pose is not in the nine
+   joints), and the robot hands' distance from the hand targets the mhr70 table gives for the
+   same frame (how well the pose space alone places the hands).
 3. nine joints through the paper's pipeline: a human dataset recorded by `record_human` (the
    simulated detector and body estimator with its default noise, depth calibration, 10 Hz
    resampling) converted by `retarget_human_dataset(source="pose")`: the wrist error; and
@@ -52,8 +54,10 @@ from duet_envs.retarget import (
 from duet_envs.robots import ROBOTS
 
 
-def stats(values_mm) -> dict[str, float]:
+def stats(values_mm) -> dict[str, float] | None:
     v = np.asarray(values_mm, float)
+    if v.size == 0:
+        return None
     return {"mean": float(v.mean()), "median": float(np.median(v)), "p95": float(np.percentile(v, 95)),
             "max": float(v.max()), "n": int(v.size)}
 
@@ -63,7 +67,8 @@ def ground_truth(task: str, seeds: list[int]) -> dict:
 
     scene = HumanScene(task, master_size=(48, 64), head_size=8)
     out = {"mhr70": {n: [] for n in ROBOTS}, "nine": {n: [] for n in ROBOTS}, "ms_per_frame": {n: [] for n in ROBOTS},
-           "reaching": {n: [] for n in ROBOTS}, "resting": {n: [] for n in ROBOTS}}
+           "reaching": {n: [] for n in ROBOTS}, "resting": {n: [] for n in ROBOTS},
+           "nine_vs_true": {n: [] for n in ROBOTS}}
     for seed in seeds:
         people = ground_truth_keypoints(task, seed, scene=scene)
         for name in ROBOTS:
@@ -71,10 +76,16 @@ def ground_truth(task: str, seeds: list[int]) -> dict:
                 retarget = Retargeter(name)
                 reported = REPORTED_FRAMES["mhr70" if kind == "mhr70" else "nine_joint"][name]
                 start = time.perf_counter()
-                for frame in frames:
-                    retarget(frame)
+                truth = Retargeter(name)  # the mhr70 table's hand targets, for the nine-joint path
+                for k, frame in enumerate(frames):
+                    solved = retarget(frame)
                     errors = retarget.position_errors()
                     out[kind][name] += [1000 * errors[f] for f in reported]
+                    if kind == "nine":
+                        hands = truth.targets(people[name][k])
+                        reached = retarget.hand_positions(solved)
+                        for site, p in zip(ROBOTS[name].grasp_sites, reached):
+                            out["nine_vs_true"][name].append(1000 * float(np.linalg.norm(p - hands[site][0])))
                     if kind == "mhr70":
                         # Split by what the hand does: reaching ahead of the hips (working), or
                         # hanging beside the thigh (standing at rest).
@@ -89,7 +100,8 @@ def ground_truth(task: str, seeds: list[int]) -> dict:
     return {"mhr70_hands_mm": {n: stats(v) for n, v in out["mhr70"].items()},
             "mhr70_hands_reaching_mm": {n: stats(v) for n, v in out["reaching"].items()},
             "mhr70_hands_resting_mm": {n: stats(v) for n, v in out["resting"].items()},
-            "nine_joint_wrists_mm": {n: stats(v) for n, v in out["nine"].items()},
+            "nine_joint_reported_mm": {n: stats(v) for n, v in out["nine"].items()},
+            "nine_joint_hands_vs_mhr70_targets_mm": {n: stats(v) for n, v in out["nine_vs_true"].items()},
             "ms_per_frame": {n: float(np.median(v)) for n, v in out["ms_per_frame"].items()},
             "frames_per_person": len(people["g1"]), "episodes": len(seeds)}
 

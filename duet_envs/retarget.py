@@ -23,7 +23,8 @@ posture regulariser toward the home posture).
 
 - the nine joints of `duet_envs.human.pose` (9, 3): neck-relative (the pose space, as in a human
   dataset's obs/pose). They carry no orientation but the heading of the hips; their ground is
-  taken NECK_HEIGHT_RATIO x the human's height below the neck.
+  taken HIP_HEIGHT_RATIO x the human's height below the mid-hip, and the hands are placed
+  HUMAN_HAND beyond the wrists along the forearms.
 
 ## Targets
 
@@ -70,6 +71,7 @@ RIGHT_INDEX_MCP, RIGHT_PINKY_MCP = 28, 40
 LEFT_INDEX_MCP, LEFT_PINKY_MCP = 49, 61
 ORIENTED = ("root", "torso", "head", "left_hand", "right_hand", "left_forearm", "right_forearm")
 NECK_HEIGHT_RATIO = 0.84  # neck height / body height, standing (anthropometric tables: 0.82-0.85)
+HIP_HEIGHT_RATIO = 0.526  # hip-joint height / body height, standing (tables: 0.52-0.53; the simulated people's 0.92 / 1.75)
 REFERENCE_HEIGHT = 1.75   # m: the human the default tables are tuned for (GMR's height assumption)
 
 
@@ -80,6 +82,7 @@ REFERENCE_HEIGHT = 1.75   # m: the human the default tables are tuned for (GMR's
 # approach-closing plane's normal (the knuckles sit 12 mm toward the closing side).
 HAND_ROTATION = {"left": (0.70537, 0.70537, 0.04955, 0.04955), "right": (0.70537, -0.70537, 0.04955, -0.04955)}
 HAND_OFFSET = (0.0383, 0.0, -0.008)
+HUMAN_HAND = 0.095  # m from the wrist to the grasp site along the hand (duet_envs.human.body: 0.05 + 0.045)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,11 +148,14 @@ G1_CONFIG = RetargetConfig(
         Match("right_shoulder_pitch", "right_shoulder", 0.1, scale=(G1_SIZE,) * 3),
         Match("left_elbow", "left_elbow", 0.5, scale=(G1_SIZE,) * 3),
         Match("right_elbow", "right_elbow", 0.5, scale=(G1_SIZE,) * 3),
-        Match("left_wrist_pitch", "left_wrist", 5.0),
-        Match("right_wrist_pitch", "right_wrist", 5.0),
-        # The hand continues the forearm: G1's grasp site is 0.171 m beyond its wrist pitch joint.
-        Match("left_hand_grasp", "left_forearm", 1.0, position_offset=(0.171, 0, 0)),
-        Match("right_hand_grasp", "right_forearm", 1.0, position_offset=(0.171, 0, 0)),
+        Match("left_wrist_pitch", "left_wrist", 0.5),
+        Match("right_wrist_pitch", "right_wrist", 0.5),
+        # G1's hand leads: its grasp site goes where the person's would be, HUMAN_HAND along the
+        # forearm beyond the wrist; its own wrist sits 0.171 m behind its grasp site, so matching
+        # the person's wrist instead would leave a sweeping hand out of G1's shorter reach (tried:
+        # wrists 43 mm off on average, up to 0.37 m, on the Trash Collection demonstrators).
+        Match("left_hand_grasp", "left_forearm", 5.0, position_offset=(HUMAN_HAND, 0, 0)),
+        Match("right_hand_grasp", "right_forearm", 5.0, position_offset=(HUMAN_HAND, 0, 0)),
     ),
 )
 
@@ -166,10 +172,12 @@ VEGA1_CONFIG = RetargetConfig(
     nine_joint=(
         Match("L_arm_j4", "left_elbow", 0.3, scale=(VEGA1_SIZE,) * 3),
         Match("R_arm_j4", "right_elbow", 0.3, scale=(VEGA1_SIZE,) * 3),
-        Match("L_arm_j7", "left_wrist", 5.0),
-        Match("R_arm_j7", "right_wrist", 5.0),
-        # No forearm continuation for Vega1: its arm_j4 keypoint sits off the forearm's axis, so
-        # the elbow-to-wrist line does not point where its hand does (tried: hands 0.3-0.4 m off).
+        Match("L_arm_j7", "left_wrist", 0.5),
+        Match("R_arm_j7", "right_wrist", 0.5),
+        # The hand leads, as for G1: Vega1's grasp site is 0.246 m beyond its arm_j7 joint, so
+        # matching the person's wrist with j7 would put the hand a hand's length too far.
+        Match("L_hand_grasp", "left_forearm", 5.0, position_offset=(HUMAN_HAND, 0, 0)),
+        Match("R_hand_grasp", "right_forearm", 5.0, position_offset=(HUMAN_HAND, 0, 0)),
     ),
     # The torso is a lift with no human counterpart in this table: it holds its home posture.
     frozen=("torso_j1", "torso_j2", "torso_j3"),
@@ -250,7 +258,9 @@ def nine_joint_frames(joints: np.ndarray, human_height: float) -> dict[str, tupl
     for side in ("left", "right"):
         wrist, elbow = joints[NINE_NAMES.index(f"{side}_wrist")], joints[NINE_NAMES.index(f"{side}_elbow")]
         frames[f"{side}_forearm"] = (wrist, _frame_x(wrist - elbow, f"the {side} forearm"))
-    frames["root"] = (np.array([mid_hip[0], mid_hip[1], -NECK_HEIGHT_RATIO * human_height]), heading)
+    # The ground from the hips, not the neck: a person leaning over a table lowers the neck far
+    # more than the hips (tried: the neck put the simulated demonstrators' hands 0.1-0.2 m high).
+    frames["root"] = (np.array([mid_hip[0], mid_hip[1], mid_hip[2] - HIP_HEIGHT_RATIO * human_height]), heading)
     return frames
 
 
@@ -430,7 +440,7 @@ def robot_as_human(robot: str, joint_qpos: np.ndarray, *, form: str = "mhr70", c
         p_frame = (p_r - r_target @ np.asarray(m.position_offset) - offset) / (k_scale * np.asarray(m.scale))
         frames[m.human] = (p_frame, r_frame)
     height = r.human_height
-    hip_z = 0.53 * height
+    hip_z = HIP_HEIGHT_RATIO * height
     if form == "nine":
         neck = np.array([0.0, 0.0, NECK_HEIGHT_RATIO * height])
         nine = np.zeros((N_NINE, 3))
@@ -509,7 +519,7 @@ def retarget_human_dataset(path, out, *, source: str = "pose", time_scale: float
 
     source: "pose": the dataset's own pose (the nine joints per person, what a real human dataset
         holds); the pose space carries no hand state, so the grasp commands are 0 (open) and the
-        hands continue the forearms (G1) or follow the posture (Vega1). "simulation": the
+        hands continue the forearms by HUMAN_HAND. "simulation": the
         simulated demonstrators' ground truth for each episode's seed (duet_envs.human.sim):
         all 70 mhr70 keypoints (hand orientations) and the plan's grip as grasp commands.
     time_scale: human clips are this much faster than the robots' (the paper's 1.5): episodes are
@@ -617,18 +627,18 @@ def retarget_human_dataset(path, out, *, source: str = "pose", time_scale: float
     summary = {"episodes": len(human), "source": source, "time_scale": time_scale}
     for name, values in errors.items():
         v = np.asarray(values) * 1000
-        summary[f"{name}_hand_error_mm"] = ({"frames": "hands" if source == "simulation" else "wrists", "mean": float(v.mean()), "p95": float(np.percentile(v, 95)),
+        frames = "hands" if source == "simulation" else "hands along the forearm"
+        summary[f"{name}_hand_error_mm"] = ({"frames": frames, "mean": float(v.mean()), "p95": float(np.percentile(v, 95)),
                                              "max": float(v.max())} if len(v) else None)
     meta_retarget = dict(meta["retarget"], errors=summary)
     writer.finalize(retarget=meta_retarget)
     return summary
 
 
-# The matched frames whose error a conversion reports: the hands (mhr70) or, from the nine joints,
-# the wrists (the hands' own position is not in the pose space; G1's forearm continuation is a
-# prior, not a measurement).
+# The matched frames whose error a conversion reports: the hands (mhr70), or from the nine joints
+# the hands placed along the forearms (the nine joints hold no hand).
 REPORTED_FRAMES = {"mhr70": {"g1": ("left_hand_grasp", "right_hand_grasp"), "vega1": ("L_hand_grasp", "R_hand_grasp")},
-                   "nine_joint": {"g1": ("left_wrist_pitch", "right_wrist_pitch"), "vega1": ("L_arm_j7", "R_arm_j7")}}
+                   "nine_joint": {"g1": ("left_hand_grasp", "right_hand_grasp"), "vega1": ("L_hand_grasp", "R_hand_grasp")}}
 
 
 def main(argv: list[str] | None = None) -> int:

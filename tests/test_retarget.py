@@ -5,6 +5,7 @@ import pytest
 
 from duet_envs.retarget import (
     CONFIGS,
+    HUMAN_HAND,
     Retargeter,
     check_keypoints,
     estimate_height,
@@ -45,9 +46,10 @@ def test_the_robots_own_keypoints_retarget_back_to_its_hands(robot):
 
 
 @pytest.mark.parametrize("robot", ["g1", "vega1"])
-def test_nine_joints_recover_the_wrists(robot):
-    """The nine joints fix the wrist keypoints, not the hands (the wrist's own rotation is not in
-    them): the wrist keypoints come back, the hands within a hand's length."""
+def test_nine_joints_place_the_hands_along_the_forearms(robot):
+    """The nine joints hold no hand: the tables lead with the hand placed a human hand's length
+    along the forearm (that target is reached); the robot's hand itself lands within a hand's
+    length of where it was, its wrist pose not being in the nine joints."""
     rng = np.random.default_rng(1)
     retarget = Retargeter(robot)
     wrists = ROBOTS[robot].keypoints[1:3]
@@ -56,11 +58,18 @@ def test_nine_joints_recover_the_wrists(robot):
         assert nine.shape == (9, 3) and np.allclose(nine[0], 0.0)
         retarget.reset()
         solved = retarget(nine)
-        got = np.stack([retarget.fk(solved).site(w).xpos.copy() for w in wrists])
-        want = np.stack([retarget.fk(q).site(w).xpos.copy() for w in wrists])
-        assert np.linalg.norm(got - want, axis=1).max() < 2e-3
-        hand = np.linalg.norm(retarget.hand_positions(solved) - retarget.hand_positions(q), axis=1)
-        assert hand.max() < 0.25
+        errors = retarget.position_errors()
+        sites = ROBOTS[robot].grasp_sites
+        assert max(errors[sites[0]], errors[sites[1]]) < 5e-3
+        # The hand target: HUMAN_HAND beyond the wrist's, along the person's elbow-to-wrist line;
+        # the wrist's target is the robot's own wrist (scale 1).
+        for site, wrist, w, e in zip(sites, wrists, (1, 2), (3, 4)):
+            forearm = nine[w] - nine[e]
+            wrist_target = retarget.last_targets[wrist][0]
+            np.testing.assert_allclose(wrist_target, retarget.fk(q).site(wrist).xpos, atol=1e-9)
+            np.testing.assert_allclose(retarget.last_targets[site][0],
+                                       wrist_target + HUMAN_HAND * forearm / np.linalg.norm(forearm), atol=1e-9)
+        assert solved.shape == (ROBOTS[robot].n_joints,)
 
 
 def test_height_scale_and_offsets_follow_the_table():
@@ -174,7 +183,7 @@ def test_a_human_dataset_becomes_a_joint_space_robot_dataset(tmp_path, source):
         window = ds.window(0, 3, history=2, horizon=4)
         assert window["action_joints"].shape == (4, 41)
     if source == "pose":
-        assert summary["g1_hand_error_mm"]["frames"] == "wrists"
+        assert summary["g1_hand_error_mm"]["frames"] == "hands along the forearm"
         assert np.array_equal(pose.shape, (10, 57))
 
 
