@@ -13,13 +13,14 @@ What is measured, per robot, over every 10 Hz frame of `episodes` simulated demo
    hands reaching (more than 0.15 m ahead of the hips) and hands at rest beside the thighs.
 2. nine joints, ground truth: the same people reduced to the pose space's nine joints
    (neck-relative, heading from the hips); error at the frames the nine-joint tables lead with
-   (Vega1's wrists, G1's hands placed along the forearm: the hands' own pose is not in the nine
-   joints), and the robot hands' distance from the hand targets the mhr70 table gives for the
-   same frame (how well the pose space alone places the hands).
+   (the hands placed a human hand's length along the forearm: the hands' own pose is not in the
+   nine joints), and the robot hands' distance from the hand targets the mhr70 table gives for
+   the same frame (how well the pose space alone places the hands).
 3. nine joints through the paper's pipeline: a human dataset recorded by `record_human` (the
    simulated detector and body estimator with its default noise, depth calibration, 10 Hz
-   resampling) converted by `retarget_human_dataset(source="pose")`: the wrist error; and
-   `source="simulation"` (ground truth hands and grip) on the same episodes, time-stretched by 1.5.
+   resampling) converted by `retarget_human_dataset(source="pose")`: the error of the hands
+   placed along the forearm; and `source="simulation"` (ground truth hands and grip) on the same
+   episodes, time-stretched by 1.5.
 
 Also: milliseconds per frame of one Retargeter call (warm-started, one core); with
 `--teleop-ticks N`, the milliseconds per tick of a live keyboard session (SDL's dummy video

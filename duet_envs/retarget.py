@@ -40,8 +40,9 @@ the paper.
 
 The default tables put the hands (and wrists) where the person's are, relative to the floor and
 the hips (scale 1: the tables and objects do not scale with the operator; both robots reach the
-simulated demonstrators' hands, benchmarks/RESULTS.md), and scale the shoulders and elbows by the
-robot's size, with low weights: they shape the arm, the hands lead. `RetargetConfig` is a frozen
+simulated demonstrators' working hands within a millimetre, benchmarks/RESULTS.md), and scale
+the shoulders and elbows by the robot's size, with low weights: they shape the arm, the hands
+lead. `RetargetConfig` is a frozen
 dataclass; `dataclasses.replace` it for another mapping (GMR's whole-body tables scale
 everything by the height ratio, which suits locomotion more than reaching a table).
 """
