@@ -268,3 +268,18 @@ def test_demos_record_source_human_reports_at(tmp_path, capsys):
         assert ds.lengths.tolist() == [10]
     with pytest.raises(ValueError, match="unknown task"):
         record_human("NoSuchTask", 1, 0, tmp_path / "z.hdf5")
+
+
+def test_estimates_made_while_running_equal_those_from_stored_frames(scene):
+    from duet_envs.human.estimator import EstimatorNoise
+    from duet_envs.human.record import FrameEstimates, simulated_recording
+
+    frames = FrameEstimates(scene.master_size, EstimatorNoise(), 4)
+    ep = scene.run(seed=4, max_seconds=0.3, on_frame=frames)
+    online, _ = simulated_recording(ep, seed=4, frames=frames)
+    stored, _ = simulated_recording(ep, EstimatorNoise(), seed=4)
+    for a, b in zip(online.estimates, stored.estimates):
+        assert a.keys() == b.keys()
+        for tid in a:
+            np.testing.assert_array_equal(a[tid].vertices, b[tid].vertices)
+            np.testing.assert_array_equal(a[tid].keypoints_2d, b[tid].keypoints_2d)

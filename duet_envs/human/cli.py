@@ -57,13 +57,14 @@ def _cmd_process(args) -> int:
 
 def _cmd_simulate(args) -> int:
     from duet_envs.human.estimator import EstimatorNoise
-    from duet_envs.human.record import simulated_recording
+    from duet_envs.human.record import FrameEstimates, simulated_recording
     from duet_envs.human.recording import write_recording
     from duet_envs.human.sim import HumanScene
 
     scene = HumanScene(args.task, master_size=(args.master_height, args.master_width), head_size=args.image_size)
-    ep = scene.run(args.seed, max_seconds=args.seconds)
-    rec, _ = simulated_recording(ep, EstimatorNoise.named(args.noise), seed=args.seed)
+    frames = FrameEstimates(scene.master_size, EstimatorNoise.named(args.noise), args.seed)
+    ep = scene.run(args.seed, max_seconds=args.seconds, keep_vertices=False, on_frame=frames)
+    rec, _ = simulated_recording(ep, seed=args.seed, frames=frames)
     write_recording(args.out, rec, clip_seconds=scene.clip_seconds, head_intrinsics=ep.head_intrinsics,
                     ground_truth=ep.keypoints, overwrite=args.overwrite)
     print(f"{args.task} seed {args.seed}: milestones {ep.info['milestones']}; wrote {args.out}")

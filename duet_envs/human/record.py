@@ -24,39 +24,65 @@ from duet_envs.human.estimator import EstimatorNoise, SimulatedBodyEstimator, de
 from duet_envs.human.process import ROLES, Recording, run_pipeline
 
 
-def simulated_recording(episode, noise: EstimatorNoise | None = None, seed: int = 0):
-    """A Recording of a simulated Episode (detector and estimator simulated), and the truth the
-    benchmark compares against: {"scales": {role: (T,)}, "keypoints": {role: (T, 70, 3)} in the
-    master camera's world axes (x forward, y left, z up), "detected": {role: (T,) bool}}."""
-    from duet_envs.human.calibration import optical_to_world
-    from duet_envs.human.estimator import TRACK_IDS, world_to_optical
+class FrameEstimates:
+    """The simulated detector and estimator, frame by frame: call it with (scene, person ids,
+    skeletons) after each master frame (HumanScene.run's on_frame) or feed it stored frames."""
 
-    if not episode.vertices["g1"]:
-        raise ValueError("the episode was run without keep_vertices; the estimator needs the body meshes")
-    estimator = SimulatedBodyEstimator(episode.master_depth.shape[1:], noise, seed=seed)
-    cam_pos, cam_rot = episode.master_pose
-    detections, estimates = [], []
-    scales = {r: np.full(len(episode.times), np.nan) for r in ROLES}
-    truth = {r: optical_to_world(world_to_optical(episode.keypoints[r].reshape(-1, 3), cam_pos, cam_rot)).reshape(
-        -1, 70, 3) for r in ROLES}
-    role_of = {v: k for k, v in TRACK_IDS.items()}
-    for i in range(len(episode.times)):
-        dets = detect(episode.segmentation[i])
-        detections.append(dets)
-        frame = {}
+    def __init__(self, image_size: tuple[int, int], noise: EstimatorNoise | None, seed: int):
+        self.estimator = SimulatedBodyEstimator(image_size, noise, seed=seed)
+        self.detections, self.estimates = [], []
+        self.scales = {r: [] for r in ROLES}
+
+    def add(self, segmentation, keypoints: dict, vertices: dict, camera_pos, camera_rot, intrinsics) -> None:
+        from duet_envs.human.estimator import TRACK_IDS
+
+        role_of = {v: k for k, v in TRACK_IDS.items()}
+        dets = detect(segmentation)
+        self.detections.append(dets)
+        frame, scale = {}, {r: np.nan for r in ROLES}
         for tid, box in dets:
             role = role_of[tid]
-            est, s = estimator.estimate(episode.keypoints[role][i], episode.vertices[role][i], box, cam_pos, cam_rot,
-                                        episode.master_intrinsics)
-            frame[tid] = est
-            scales[role][i] = s
-        estimates.append(frame)
+            frame[tid], scale[role] = self.estimator.estimate(keypoints[role], vertices[role], box, camera_pos,
+                                                              camera_rot, intrinsics)
+        self.estimates.append(frame)
+        for r in ROLES:
+            self.scales[r].append(scale[r])
+
+    def __call__(self, scene, segmentation, skeletons) -> None:
+        pos, rot = scene.master_pose()
+        self.add(segmentation, {r: sk.keypoints for r, sk in skeletons.items()},
+                 {r: scene.mesh.vertices(sk).astype(np.float32) for r, sk in skeletons.items()}, pos, rot,
+                 scene.master_intrinsics)
+
+
+def simulated_recording(episode, noise: EstimatorNoise | None = None, seed: int = 0,
+                        frames: FrameEstimates | None = None):
+    """A Recording of a simulated Episode (detector and estimator simulated), and the truth the
+    benchmark compares against: {"scales": {role: (T,)}, "keypoints": {role: (T, 70, 3)} in the
+    master camera's world axes (x forward, y left, z up), "detected": {role: (T,) bool}}.
+    frames: estimates made while the episode ran (FrameEstimates as its on_frame); otherwise
+    they are made here from the episode's stored meshes."""
+    from duet_envs.human.calibration import optical_to_world
+    from duet_envs.human.estimator import world_to_optical
+
+    cam_pos, cam_rot = episode.master_pose
+    if frames is None:
+        if not episode.vertices["g1"]:
+            raise ValueError("the episode was run without keep_vertices; the estimator needs the body meshes")
+        frames = FrameEstimates(episode.master_depth.shape[1:], noise, seed)
+        for i in range(len(episode.times)):
+            frames.add(episode.segmentation[i], {r: episode.keypoints[r][i] for r in ROLES},
+                       {r: episode.vertices[r][i] for r in ROLES}, cam_pos, cam_rot, episode.master_intrinsics)
+    if len(frames.estimates) != len(episode.times):
+        raise ValueError(f"{len(frames.estimates)} estimated frames for {len(episode.times)} master frames")
+    truth = {r: optical_to_world(world_to_optical(episode.keypoints[r].reshape(-1, 3), cam_pos, cam_rot)).reshape(
+        -1, 70, 3) for r in ROLES}
     rec = Recording(task=episode.task, master=episode.master_intrinsics, times=episode.times,
                     depth=episode.master_depth, color=episode.master_rgb,
                     heads={r: (episode.head_times[r], episode.head_rgb[r]) for r in ROLES},
-                    detections=detections, estimates=estimates)
-    return rec, {"scales": scales, "keypoints": truth,
-                 "detected": {r: np.isfinite(scales[r]) for r in ROLES}}
+                    detections=frames.detections, estimates=frames.estimates)
+    scales = {r: np.asarray(frames.scales[r], float) for r in ROLES}
+    return rec, {"scales": scales, "keypoints": truth, "detected": {r: np.isfinite(scales[r]) for r in ROLES}}
 
 
 def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_size: int = 224,
@@ -99,11 +125,14 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
         while kept < episodes and attempts < max_attempts:
             episode_seed = seed + attempts
             attempts += 1
-            ep = scene.run(episode_seed, max_seconds=max_seconds, master_rgb=recording_dir is not None)
+            # The estimator runs as the frames come (the meshes of a whole clip are not kept).
+            frames = FrameEstimates(scene.master_size, noise, episode_seed)
+            ep = scene.run(episode_seed, max_seconds=max_seconds, master_rgb=recording_dir is not None,
+                           keep_vertices=False, on_frame=frames)
             success = ep.success and not ep.info["physics_unstable"]
             successes += success
             if success or keep_failures:
-                rec, _ = simulated_recording(ep, noise, seed=episode_seed)
+                rec, _ = simulated_recording(ep, noise, seed=episode_seed, frames=frames)
                 result = run_pipeline(rec)
                 arrays = episode_arrays(result.episode())
                 n = len(arrays["obs/pose"])

@@ -325,10 +325,12 @@ class HumanScene:
         return pos, rot
 
     def run(self, seed: int, *, render: bool = True, keep_vertices: bool = True,
-            max_seconds: float | None = None, callback=None, master_rgb: bool = True) -> Episode:
+            max_seconds: float | None = None, callback=None, master_rgb: bool = True,
+            on_frame=None) -> Episode:
         """Play one episode: the plan, the physics, the milestones, and (with render) the frames of
         the three cameras. max_seconds cuts the clip short (tests); callback(scene) runs after every
-        0.1 s step; master_rgb=False skips the master's colour image (the pipeline reads its depth
+        0.1 s step; on_frame(scene, person ids (H, W), skeletons) after every master frame (an
+        estimator can run there instead of keeping every frame's meshes); master_rgb=False skips the master's colour image (the pipeline reads its depth
         only; the colour is for a real detector)."""
         self.reset(seed)
         dt = self.model.opt.timestep
@@ -370,6 +372,8 @@ class HumanScene:
                         keypoints[r].append(skel[r].keypoints)
                         if keep_vertices:
                             vertices[r].append(self.mesh.vertices(skel[r]).astype(np.float32))
+                    if on_frame is not None:
+                        on_frame(self, c, skel)
                 else:
                     heads[role].append(self.render_head(role))
             self._apply(self.t, full_body=False)
