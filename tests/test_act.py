@@ -40,9 +40,18 @@ def data(tmp_path_factory):
                    "g1_rgb": ds.images(0, "g1_rgb", slice(0, 60)), "vega1_rgb": ds.images(0, "vega1_rgb", slice(0, 60))}
     human = root / "human.hdf5"
     write_human_dataset(human, "BoardTilting", [episode])
+    # A few frames of it (the first 2 s), for a training run that must fit them.
+    from duet_envs.datasets import DatasetWriter
+
+    with DemoDataset(robot) as ds:
+        few = {k: v[:20] for k, v in ds.episode(0).items()}
+        few.update({f"obs/{cam}": ds.images(0, cam, slice(0, 20)) for cam in ("g1_rgb", "vega1_rgb")})
+        writer = DatasetWriter(root / "few.hdf5", ds.meta)
+    writer.add_episode(few, {"task": "BoardTilting", "seed": 0, "success": True, "points": 1.0})
+    writer.finalize()
     config = root / "tiny.json"
     config.write_text(json.dumps(TINY))
-    return {"robot": str(robot), "human": str(human), "config": str(config), "root": root}
+    return {"robot": str(robot), "human": str(human), "few": str(root / "few.hdf5"), "config": str(config), "root": root}
 
 
 def _trainer(data, out, stage="robot-only", source="robot", extra=()):
@@ -185,12 +194,13 @@ def test_save_and_load_give_identical_outputs(tmp_path):
 
 
 def test_a_tiny_training_run_lowers_the_loss(data, tmp_path):
-    trainer = _trainer(data, tmp_path / "run", extra=("--steps", "30", "--checkpoint-every", "100", "--lr", "3e-3"))
+    trainer = _trainer(data, tmp_path / "run", source="few",
+                       extra=("--steps", "30", "--checkpoint-every", "100", "--lr", "3e-3"))
     from duet_envs.datasets import DemoDataset
     from policies.act.processing import masked_l1
 
-    with DemoDataset(data["robot"]) as ds:
-        windows = [ds.window(0, t, trainer.config.history, trainer.config.horizon) for t in range(0, 200, 25)]
+    with DemoDataset(data["few"]) as ds:
+        windows = [ds.window(0, t, trainer.config.history, trainer.config.horizon) for t in range(0, 20, 3)]
     batch = collate(windows, trainer.config, Normalizer(trainer.stats, "robot"))
 
     def loss():
@@ -206,7 +216,7 @@ def test_a_tiny_training_run_lowers_the_loss(data, tmp_path):
     assert summary["step"] == 30
     last = loss()
     print(f"fixed-batch L1 {first:.3f} -> {last:.3f}")
-    assert last < 0.75 * first
+    assert last < 0.6 * first
     rows = (tmp_path / "run" / "log.csv").read_text().splitlines()
     assert rows[0].startswith("step,modality,loss") and len(rows) == 31
 
