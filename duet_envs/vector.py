@@ -19,6 +19,7 @@ state-only step it scales across cores where `AsyncVectorEnv`'s per-step round t
 from __future__ import annotations
 
 import itertools
+import time
 from copy import deepcopy
 
 import gymnasium as gym
@@ -128,29 +129,48 @@ class _EnvGroup:
             env.close()
 
 
-def _group_worker(conn, parent_conn, env_fns, first_index, space, shm) -> None:
+def _spin_until_changed(counter, slot: int, last: int, spin_s: float) -> None:
+    """Busy-wait (at most `spin_s`) for `counter[slot]` to move past `last`. A process that blocks
+    in a pipe read lets its virtual CPU halt, and waking it costs about as much as our ~0.6 ms
+    env step on this kind of VM; a short spin keeps it awake between steps."""
+    if counter[slot] != last or spin_s <= 0:
+        return
+    deadline = time.perf_counter() + spin_s
+    while counter[slot] == last and time.perf_counter() < deadline:
+        pass
+
+
+def _group_worker(conn, parent_conn, env_fns, first_index, space, shm, slot, commands, replies, spin_s) -> None:
     import traceback
 
     if parent_conn is not None:
         parent_conn.close()
     group = None
+    seen = 0
+
+    def reply(message):
+        conn.send(message)
+        replies[slot] += 1  # after the send: the parent's recv then finds the message waiting
+
     try:
         group = _EnvGroup(env_fns.fn, first_index, space, shm)
-        conn.send(("ok", None))
+        reply(("ok", None))
         while True:
+            _spin_until_changed(commands, slot, seen, spin_s)
             command, payload = conn.recv()
+            seen += 1
             if command == "step":
-                conn.send(("ok", group.step(payload)))
+                reply(("ok", group.step(payload)))
             elif command == "reset":
-                conn.send(("ok", group.reset(*payload)))
+                reply(("ok", group.reset(*payload)))
             elif command == "call":
-                conn.send(("ok", group.call(*payload)))
+                reply(("ok", group.call(*payload)))
             elif command == "close":
                 break
     except (KeyboardInterrupt, EOFError):
         pass
     except Exception:  # noqa: BLE001 - sent to the parent, which raises it with the traceback
-        conn.send(("error", traceback.format_exc()))
+        reply(("error", traceback.format_exc()))
     finally:
         if group is not None:
             group.close()
@@ -179,9 +199,14 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             that has rendered inherits its EGL context and hangs).
         copy: return copies of the observations (else views into shared memory, overwritten by
             the next step).
+        spin_s: seconds a waiting process busy-waits before blocking in the pipe (workers between
+            steps, the parent for their results). A blocked process lets its virtual CPU halt, and
+            on this 2-core VM waking it costs about one env step; 0 disables spinning (use that
+            with more processes than cores).
     """
 
-    def __init__(self, env_fns, *, num_workers: int | None = None, context: str = "spawn", copy: bool = True):
+    def __init__(self, env_fns, *, num_workers: int | None = None, context: str = "spawn", copy: bool = True,
+                 spin_s: float = 0.002):
         import multiprocessing as mp
         import os
 
@@ -205,6 +230,11 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         self._conns = []
         self._processes = []
         self._groups = groups
+        self._spin_s = float(spin_s)
+        # Per worker, how many commands were sent and how many replies are waiting in its pipe.
+        self._commands = ctx.RawArray("q", max(1, len(groups) - 1))
+        self._replies = ctx.RawArray("q", max(1, len(groups) - 1))
+        self._received = [0] * (len(groups) - 1)
         try:
             local_env = probe_first()
             self.single_observation_space = local_env.observation_space
@@ -216,27 +246,35 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             self.action_space = batch_space(self.single_action_space, self.num_envs)
             self._shm = create_shared_memory(self.single_observation_space, n=self.num_envs, ctx=ctx)
             self._observations = read_from_shared_memory(self.single_observation_space, self._shm, n=self.num_envs)
-            for a, b in groups[1:]:
+            for slot, (a, b) in enumerate(groups[1:]):
                 parent_conn, child_conn = ctx.Pipe()
                 process = ctx.Process(target=_group_worker, daemon=True,
                                       args=(child_conn, None, CloudpickleWrapper(env_fns[a:b]), a,
-                                            self.single_observation_space, self._shm))
+                                            self.single_observation_space, self._shm, slot,
+                                            self._commands, self._replies, self._spin_s))
                 process.start()
                 child_conn.close()
                 self._conns.append(parent_conn)
                 self._processes.append(process)
             a, b = groups[0]
             self._local = _EnvGroup([lambda: local_env] + env_fns[a + 1:b], a, self.single_observation_space, self._shm)
-            for conn in self._conns:
-                self._receive(conn)
+            for slot in range(len(self._conns)):
+                self._receive(slot, spin=False)
         except BaseException:
             self.close()
             raise
 
     # -- plumbing
-    def _receive(self, conn):
+    def _send(self, slot: int, message) -> None:
+        self._conns[slot].send(message)
+        self._commands[slot] += 1  # after the send: the worker's recv then finds it waiting
+
+    def _receive(self, slot: int, spin: bool = True):
+        if spin:
+            _spin_until_changed(self._replies, slot, self._received[slot], self._spin_s)
         try:
-            status, payload = conn.recv()
+            status, payload = self._conns[slot].recv()
+            self._received[slot] += 1
         except EOFError:
             raise RuntimeError("a DuetVectorEnv worker died (see its stderr)") from None
         if status == "error":
@@ -259,11 +297,11 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         if options is not None and "reset_mask" in options:
             raise ValueError("DuetVectorEnv does not support options['reset_mask']; reset all envs")
         parts = self._split(seeds)
-        for conn, part in zip(self._conns, parts[1:]):
-            conn.send(("reset", (part, options)))
+        for slot, part in enumerate(parts[1:]):
+            self._send(slot, ("reset", (part, options)))
         per_env = self._local.reset(parts[0], options)
-        for conn in self._conns:
-            per_env += self._receive(conn)
+        for slot in range(len(self._conns)):
+            per_env += self._receive(slot)
         infos = {}
         for i, info in enumerate(per_env):
             infos = self._add_info(infos, info, i)
@@ -275,11 +313,11 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         if len(per_env_actions) != self.num_envs:
             raise ValueError(f"step: actions for {len(per_env_actions)} envs, expected {self.num_envs}")
         parts = self._split(per_env_actions)
-        for conn, part in zip(self._conns, parts[1:]):
-            conn.send(("step", part))
+        for slot, part in enumerate(parts[1:]):
+            self._send(slot, ("step", part))
         results = [self._local.step(parts[0])]
-        for conn in self._conns:
-            results.append(self._receive(conn))
+        for slot in range(len(self._conns)):
+            results.append(self._receive(slot))
         rewards = np.concatenate([r[0] for r in results])
         terminated = np.concatenate([r[1] for r in results])
         truncated = np.concatenate([r[2] for r in results])
@@ -291,17 +329,17 @@ class DuetVectorEnv(gym.vector.VectorEnv):
 
     def call(self, name: str, *args, **kwargs) -> tuple:
         """Call (or read) `name` on every sub-env, in order."""
-        for conn in self._conns:
-            conn.send(("call", (name, args, kwargs)))
+        for slot in range(len(self._conns)):
+            self._send(slot, ("call", (name, args, kwargs)))
         out = self._local.call(name, args, kwargs)
-        for conn in self._conns:
-            out += self._receive(conn)
+        for slot in range(len(self._conns)):
+            out += self._receive(slot)
         return tuple(out)
 
     def close_extras(self, **kwargs) -> None:
-        for conn in self._conns:
+        for slot in range(len(self._conns)):
             try:
-                conn.send(("close", None))
+                self._send(slot, ("close", None))
             except (BrokenPipeError, OSError):
                 pass
         for process in self._processes:
