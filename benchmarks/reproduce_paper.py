@@ -18,8 +18,9 @@ demonstrators' through the paper's pose pipeline (`duet demos record --source hu
 set is recorded with the same seed as the 50-demo one, so it holds exactly its first 30 episodes.
 
 Every stage is a `duet` command run in a subprocess and skipped when its output is complete, so
-an interrupted run resumes where it stopped (a model whose training was cut short continues with
-`duet train --resume`). Outputs under ROOT/TASK/: data/*.hdf5, models/<recipe>/ (run dirs),
+an interrupted run resumes where it stopped: a model whose training command was killed continues
+with `duet train --resume`; one that stopped at `--time-limit` counts as trained (its budget is
+spent). Outputs under ROOT/TASK/: data/*.hdf5, models/<recipe>/ (run dirs),
 eval/<recipe>/results.json; ROOT/reproduce_paper.md and .json hold the table, the paper's
 real-world numbers beside ours, and the collection effort E = N_H AT_H + N_R AT_R (minutes) with
 the paper's amortised times and with the ones measured while recording here.
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import subprocess
 import sys
 import time
@@ -81,7 +83,14 @@ def stored_at(path: Path) -> float | None:
         return ds.meta.get("recording", {}).get("amortised_time_per_success_s")
 
 
+DONE_MARKER = "reproduce_done.json"
+
+
 def run_finished(run: Path, steps: int | None) -> bool:
+    """Trained to its step count, or its training command ended normally at --time-limit (the
+    model's budget is spent: the cpu config's "at most 30 minutes per model")."""
+    if (run / DONE_MARKER).is_file():
+        return True
     last = run / "checkpoints" / "last.json"
     if not last.is_file():
         return False
@@ -104,8 +113,12 @@ def train(run: Path, stage: str, data: Path, args, init: Path | None = None) -> 
     if args.time_limit is not None:
         command += ["--time-limit", str(args.time_limit)]
     if (run / "checkpoints" / "last.json").is_file():
-        command.append("--resume")
+        command.append("--resume")  # a command killed mid-run: continue it (with a fresh time limit)
+    elif run.exists():
+        shutil.rmtree(run)  # killed before its first checkpoint: nothing to resume
     duet(*command)
+    last = json.loads((run / "checkpoints" / "last.json").read_text())
+    write_json_atomic(run / DONE_MARKER, {"step": last["step"], "time_limit_min": args.time_limit})
 
 
 def run_task(task: str, root: Path, args) -> dict:
