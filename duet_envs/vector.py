@@ -140,11 +140,9 @@ def _spin_until_changed(counter, slot: int, last: int, spin_s: float) -> None:
         pass
 
 
-def _group_worker(conn, parent_conn, env_fns, first_index, space, shm, slot, commands, replies, spin_s) -> None:
+def _group_worker(conn, env_fns, first_index, space, shm, slot, commands, replies, spin_s) -> None:
     import traceback
 
-    if parent_conn is not None:
-        parent_conn.close()
     group = None
     seen = 0
 
@@ -222,7 +220,6 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         self.copy = copy
         self.closed = False
 
-        probe_first = env_fns[0]
         ctx = mp.get_context(context)
         # The parent's group is built first: its spaces define the batch.
         self._shm = None
@@ -236,7 +233,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         self._replies = ctx.RawArray("q", max(1, len(groups) - 1))
         self._received = [0] * (len(groups) - 1)
         try:
-            local_env = probe_first()
+            local_env = env_fns[0]()
             self.single_observation_space = local_env.observation_space
             self.single_action_space = local_env.action_space
             self.metadata = dict(getattr(local_env, "metadata", {}))
@@ -249,7 +246,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             for slot, (a, b) in enumerate(groups[1:]):
                 parent_conn, child_conn = ctx.Pipe()
                 process = ctx.Process(target=_group_worker, daemon=True,
-                                      args=(child_conn, None, CloudpickleWrapper(env_fns[a:b]), a,
+                                      args=(child_conn, CloudpickleWrapper(env_fns[a:b]), a,
                                             self.single_observation_space, self._shm, slot,
                                             self._commands, self._replies, self._spin_s))
                 process.start()

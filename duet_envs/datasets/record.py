@@ -127,13 +127,19 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
                 bar.set_postfix(attempts=attempts, successes=successes)
     finally:
         wall = time.perf_counter() - start
-        summary = {"attempts": attempts, "successes": successes, "episodes_kept": kept, "wall_time_s": wall,
-                   "amortised_time_per_success_s": wall / successes if successes else None}
+        summary = recording_summary(attempts, successes, kept, wall)
         writer.finalize(recording=summary)
         if bar is not None:
             bar.close()
         env.close()
     return summary
+
+
+def recording_summary(attempts: int, successes: int, kept: int, wall_s: float) -> dict[str, Any]:
+    """What a recorder stores about its collection: attempts, successes, episodes kept, wall time,
+    and the paper's AT, the amortised wall time per success (`duet effort --robot` reads it)."""
+    return {"attempts": attempts, "successes": successes, "episodes_kept": kept, "wall_time_s": wall_s,
+            "amortised_time_per_success_s": wall_s / successes if successes else None}
 
 
 def replay(path: str | Path, episode: int) -> dict[str, Any]:

@@ -34,6 +34,7 @@ import dataclasses
 import mujoco
 import numpy as np
 
+from duet_envs.motion import rot_y, rot_z
 from duet_envs.robots.base import (
     CONTACT_BIT,
     GripperSpec,
@@ -81,16 +82,6 @@ NECK = 69
 N_MHR70 = 70
 
 
-def _rot_z(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _rot_y(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
 def two_link(root: np.ndarray, goal: np.ndarray, l1: float, l2: float, pole: np.ndarray):
     """Analytic two-link IK: the middle joint (elbow, knee) for a chain root -> goal of lengths
     l1, l2, bent toward `pole` (a world direction). Returns (middle joint, reached goal): the goal
@@ -127,7 +118,7 @@ def rest_hands(x: float, y: float, yaw: float, drop: float = 0.0, lean: float = 
     """Hands hanging beside the thighs: a relaxed standing posture's grasp-site targets (the
     approach points at the floor, the fingers close front to back)."""
     base = np.array([x, y, 0.0])
-    rot = _rot_z(yaw)
+    rot = rot_z(yaw)
     # Columns (approach, side, closing), right-handed: side = closing x approach.
     hand_rot = rot @ np.column_stack([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     hands = {}
@@ -150,9 +141,9 @@ class Skeleton:
 def forward(posture: Posture) -> Skeleton:
     """The skeleton, segment frames and mhr70 keypoints of a posture."""
     base = np.array([posture.x, posture.y, 0.0])
-    r_yaw = _rot_z(posture.yaw)
-    r_torso = r_yaw @ _rot_y(posture.lean)
-    r_head = r_torso @ _rot_y(posture.head_pitch)
+    r_yaw = rot_z(posture.yaw)
+    r_torso = r_yaw @ rot_y(posture.lean)
+    r_head = r_torso @ rot_y(posture.head_pitch)
     fwd, left = r_yaw[:, 0], r_yaw[:, 1]
     j: dict[str, np.ndarray] = {}
     frames: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -291,7 +282,7 @@ def _segment_shapes() -> dict[str, list[tuple[np.ndarray, np.ndarray, tuple]]]:
         x = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
         x = x - np.dot(x, z) * z
         x /= np.linalg.norm(x)
-        rot = np.column_stack([x, np.cross(z, x), z]) @ _rot_z(roll)
+        rot = np.column_stack([x, np.cross(z, x), z]) @ rot_z(roll)
         return (v @ rot.T + (start + end) / 2, f)
 
     shapes: dict[str, list] = {

@@ -19,23 +19,7 @@ from typing import ClassVar
 import numpy as np
 
 from duet_envs.human.body import Posture, rest_hands
-
-
-def smoothstep(u: float) -> float:
-    """Minimum-jerk profile on [0, 1] (zero velocity and acceleration at both ends)."""
-    u = float(np.clip(u, 0.0, 1.0))
-    return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
-
-
-def phase(t: float, start: float, end: float) -> float:
-    if end <= start:
-        return 1.0 if t >= end else 0.0
-    return smoothstep((t - start) / (end - start))
-
-
-def rot_z(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+from duet_envs.motion import phase, rot_z, smoothstep
 
 
 def axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:

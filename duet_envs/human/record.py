@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from duet_envs.datasets.record import recording_summary
 from duet_envs.human.estimator import EstimatorNoise, SimulatedBodyEstimator, detect
 from duet_envs.human.process import ROLES, Recording, run_pipeline
 
@@ -154,8 +155,7 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
                 bar.set_postfix(attempts=attempts, successes=successes)
     finally:
         wall = time.perf_counter() - start
-        summary = {"attempts": attempts, "successes": successes, "episodes_kept": kept, "wall_time_s": wall,
-                   "amortised_time_per_success_s": wall / successes if successes else None}
+        summary = recording_summary(attempts, successes, kept, wall)
         writer.finalize(recording=summary)
         if bar is not None:
             bar.close()

@@ -43,6 +43,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from duet_envs.datasets.record import recording_summary
 from duet_envs.teleop import mapping
 from duet_envs.teleop.devices import NEUTRAL, ControllerState
 
@@ -351,11 +352,10 @@ class TeleopSession:
 
     def summary(self) -> dict[str, Any]:
         wall = self.t
-        return {"takes": self.takes, "attempts": self.takes, "episodes_kept": self.kept, "successes": self.successes,
-                "wall_time_s": wall, "amortised_time_per_kept_s": wall / self.kept if self.kept else None,
-                # The paper's AT (the key `duet effort --robot` reads, as in `duet demos record`):
-                # per successfully acquired trajectory, kept takes that reached every milestone.
-                "amortised_time_per_success_s": wall / self.successes if self.successes else None}
+        # The paper's AT counts successfully acquired trajectories: kept takes that reached every
+        # milestone (as `duet demos record` does); the time per kept take is stored beside it.
+        return {"takes": self.takes, **recording_summary(self.takes, self.successes, self.kept, wall),
+                "amortised_time_per_kept_s": wall / self.kept if self.kept else None}
 
     def close(self, t_end: float | None = None) -> dict[str, Any]:
         """End the session at time `t_end` (s; default the last tick's); a running or ended take

@@ -34,7 +34,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +48,7 @@ import torchvision.models
 import torchvision.ops  # noqa: F401
 from torch import nn
 
+from duet_envs.io import atomic_path
 from policies.act.configuration import ACTConfig
 
 IMAGENET_NOTE_SHOWN = False
@@ -303,20 +303,12 @@ def save_model(path: str | Path, model: DualHeadACT, stats: dict[str, dict[str, 
     from safetensors.torch import save_file
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tensors = {f"model/{k}": v.detach().contiguous().cpu() for k, v in model.state_dict().items()}
     tensors.update(_stats_tensors(stats))
     metadata = {"format": "duet-act", "format_version": "1", "config": json.dumps(model.config.to_dict()),
                 "meta": json.dumps(meta or {})}
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        save_file(tensors, tmp, metadata=metadata)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp:
+        save_file(tensors, str(tmp), metadata=metadata)
     return path
 
 

@@ -1,34 +1,13 @@
-"""Pieces every scripted expert uses: smooth interpolation, rotations, base driving, and
+"""Pieces every scripted expert uses (smooth phases and rotations live in duet_envs.motion, shared
+with the simulated human demonstrators): axis-angle rotations, frames, base driving, and
 compensation of Vega1's command smoothing."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from duet_envs.motion import phase, rot_z  # noqa: F401  (the experts import them from here)
 from duet_envs.robots.vega1 import EMA_TIME_CONSTANT
-
-
-def smoothstep(u: float) -> float:
-    """Minimum-jerk profile on [0, 1]: 0 -> 1 with zero velocity and acceleration at both ends."""
-    u = float(np.clip(u, 0.0, 1.0))
-    return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
-
-
-def phase(t: float, start: float, end: float) -> float:
-    """Progress (0..1, smoothed) of a phase that runs from `start` to `end` seconds."""
-    if end <= start:
-        return 1.0 if t >= end else 0.0
-    return smoothstep((t - start) / (end - start))
-
-
-def rot_x(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def rot_z(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
