@@ -31,7 +31,6 @@ from gymnasium.vector.utils import (
     create_shared_memory,
     iterate,
     read_from_shared_memory,
-    write_to_shared_memory,
 )
 
 
@@ -82,23 +81,30 @@ def parallel_to_gym(penv) -> ParallelToGym:
 class _EnvGroup:
     """Some of a vector env's sub-envs, hosted in one process (a worker, or the parent), with
     gymnasium's next-step autoreset: the step after an episode ends resets that env instead of
-    stepping it, returning the reset observation, reward 0 and no termination."""
+    stepping it, returning the reset observation, reward 0 and no termination.
 
-    def __init__(self, env_fns, first_index: int, space, shm):
+    Observations go straight into numpy views of the shared memory, made once (gymnasium's
+    `write_to_shared_memory` rebuilds them on every call, ~0.1 ms per env step here), and the
+    group merges its own infos (`merge_infos`), so the parent only concatenates the groups'.
+    """
+
+    def __init__(self, env_fns, first_index: int, space, shm, num_envs: int):
         self.envs = [fn() for fn in env_fns]
         self.first = first_index
-        self.space = space
-        self.shm = shm
+        self.views = read_from_shared_memory(space, shm, n=num_envs)
         self.autoreset = np.zeros(len(self.envs), dtype=bool)
+
+    def _write(self, j: int, obs) -> None:
+        _assign(self.views, self.first + j, obs)
 
     def reset(self, seeds, options):
         infos = []
         for j, (env, seed) in enumerate(zip(self.envs, seeds)):
             obs, info = env.reset(seed=seed, options=options)
-            write_to_shared_memory(self.space, self.first + j, obs, self.shm)
+            self._write(j, obs)
             infos.append(info)
         self.autoreset[:] = False
-        return infos
+        return merge_infos(infos)
 
     def step(self, actions):
         n = len(self.envs)
@@ -111,10 +117,10 @@ class _EnvGroup:
                 obs, info = env.reset()
             else:
                 obs, rewards[j], terminated[j], truncated[j], info = env.step(action)
-            write_to_shared_memory(self.space, self.first + j, obs, self.shm)
+            self._write(j, obs)
             infos.append(info)
         self.autoreset = terminated | truncated
-        return rewards, terminated, truncated, infos
+        return rewards, terminated, truncated, merge_infos(infos)
 
     def call(self, name, args, kwargs):
         out = []
@@ -129,6 +135,61 @@ class _EnvGroup:
             env.close()
 
 
+def _assign(views, index: int, value) -> None:
+    """views[index] = value through a (nested) observation of shared-memory arrays."""
+    if isinstance(views, dict):
+        for key, sub in views.items():
+            _assign(sub, index, value[key])
+    elif isinstance(views, tuple):
+        for sub, item in zip(views, value):
+            _assign(sub, index, item)
+    else:
+        views[index] = value
+
+
+class _InfoBatcher(gym.vector.VectorEnv):
+    """Only for `VectorEnv._add_info` (gymnasium's info batching, `_key` masks included) over a
+    group of `num_envs` envs."""
+
+    def __init__(self, num_envs: int):
+        self.num_envs = num_envs
+
+
+def merge_infos(infos: list[dict]) -> dict:
+    """The envs' infos batched as a VectorEnv of len(infos) envs batches them."""
+    batcher, merged = _InfoBatcher(len(infos)), {}
+    for i, info in enumerate(infos):
+        merged = batcher._add_info(merged, info, i)
+    return merged
+
+
+def concatenate_infos(parts: list[dict], sizes: list[int]) -> dict:
+    """Batched infos of consecutive groups of envs (sizes[k] envs in parts[k]) as one batch, the
+    same arrays `VectorEnv._add_info` builds over all the envs: a key missing from a group is
+    zeros there (None for object arrays) and False in its mask; the dtype and shape are those of
+    the first group holding the key."""
+    total = sum(sizes)
+    keys = list(dict.fromkeys(key for part in parts for key in part))
+    out = {}
+    for key in keys:
+        values = [part.get(key) for part in parts]
+        first = next(v for v in values if v is not None)
+        if isinstance(first, dict):
+            out[key] = concatenate_infos([v if isinstance(v, dict) else {} for v in values], sizes)
+            continue
+        if first.dtype == object:
+            array = np.full((total, *first.shape[1:]), None, dtype=object)
+        else:
+            array = np.zeros((total, *first.shape[1:]), dtype=first.dtype)
+        start = 0
+        for value, size in zip(values, sizes):
+            if value is not None:
+                array[start:start + size] = value
+            start += size
+        out[key] = array
+    return out
+
+
 def _spin_until_changed(counter, slot: int, last: int, spin_s: float) -> None:
     """Busy-wait (at most `spin_s`) for `counter[slot]` to move past `last`. A process that blocks
     in a pipe read lets its virtual CPU halt, and waking it costs about as much as our ~0.6 ms
@@ -140,7 +201,7 @@ def _spin_until_changed(counter, slot: int, last: int, spin_s: float) -> None:
         pass
 
 
-def _group_worker(conn, env_fns, first_index, space, shm, slot, commands, replies, spin_s) -> None:
+def _group_worker(conn, env_fns, first_index, num_envs, space, shm, slot, commands, replies, spin_s) -> None:
     import traceback
 
     group = None
@@ -151,7 +212,7 @@ def _group_worker(conn, env_fns, first_index, space, shm, slot, commands, replie
         replies[slot] += 1  # after the send: the parent's recv then finds the message waiting
 
     try:
-        group = _EnvGroup(env_fns.fn, first_index, space, shm)
+        group = _EnvGroup(env_fns.fn, first_index, space, shm, num_envs)
         reply(("ok", None))
         while True:
             _spin_until_changed(commands, slot, seen, spin_s)
@@ -227,6 +288,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         self._conns = []
         self._processes = []
         self._groups = groups
+        self._sizes = [b - a for a, b in groups]
         self._spin_s = float(spin_s)
         # Per worker, how many commands were sent and how many replies are waiting in its pipe.
         self._commands = ctx.RawArray("q", max(1, len(groups) - 1))
@@ -246,7 +308,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             for slot, (a, b) in enumerate(groups[1:]):
                 parent_conn, child_conn = ctx.Pipe()
                 process = ctx.Process(target=_group_worker, daemon=True,
-                                      args=(child_conn, CloudpickleWrapper(env_fns[a:b]), a,
+                                      args=(child_conn, CloudpickleWrapper(env_fns[a:b]), a, self.num_envs,
                                             self.single_observation_space, self._shm, slot,
                                             self._commands, self._replies, self._spin_s))
                 process.start()
@@ -254,7 +316,8 @@ class DuetVectorEnv(gym.vector.VectorEnv):
                 self._conns.append(parent_conn)
                 self._processes.append(process)
             a, b = groups[0]
-            self._local = _EnvGroup([lambda: local_env] + env_fns[a + 1:b], a, self.single_observation_space, self._shm)
+            self._local = _EnvGroup([lambda: local_env] + env_fns[a + 1:b], a, self.single_observation_space,
+                                    self._shm, self.num_envs)
             for slot in range(len(self._conns)):
                 self._receive(slot, spin=False)
         except BaseException:
@@ -296,12 +359,10 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         parts = self._split(seeds)
         for slot, part in enumerate(parts[1:]):
             self._send(slot, ("reset", (part, options)))
-        per_env = self._local.reset(parts[0], options)
+        groups = [self._local.reset(parts[0], options)]
         for slot in range(len(self._conns)):
-            per_env += self._receive(slot)
-        infos = {}
-        for i, info in enumerate(per_env):
-            infos = self._add_info(infos, info, i)
+            groups.append(self._receive(slot))
+        infos = concatenate_infos(groups, self._sizes)
         obs = deepcopy(self._observations) if self.copy else self._observations
         return obs, infos
 
@@ -318,9 +379,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         rewards = np.concatenate([r[0] for r in results])
         terminated = np.concatenate([r[1] for r in results])
         truncated = np.concatenate([r[2] for r in results])
-        infos = {}
-        for i, info in enumerate(info for r in results for info in r[3]):
-            infos = self._add_info(infos, info, i)
+        infos = concatenate_infos([r[3] for r in results], self._sizes)
         obs = deepcopy(self._observations) if self.copy else self._observations
         return obs, rewards, terminated, truncated, infos
 

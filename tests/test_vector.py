@@ -6,7 +6,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import duet_envs
-from duet_envs.vector import DuetVectorEnv, parallel_to_gym
+from duet_envs.vector import DuetVectorEnv, concatenate_infos, merge_infos, parallel_to_gym
 
 
 def test_parallel_to_gym_is_a_valid_gymnasium_env():
@@ -50,16 +50,16 @@ def test_duet_vector_env_matches_sync_vector_env_bit_for_bit_through_autoresets(
     assert isinstance(venv, DuetVectorEnv) and venv.num_envs == 3
     sync = gym.vector.SyncVectorEnv([lambda: gym.make("Duet/BoardTilting-v0", max_episode_steps=3)] * 3)
     try:
-        _assert_same(venv.reset(seed=5)[0], sync.reset(seed=5)[0])
+        (obs, info), (sync_obs, sync_info) = venv.reset(seed=5), sync.reset(seed=5)
+        _assert_same(obs, sync_obs)
+        _assert_same(info, sync_info)
         rng = np.random.default_rng(0)
         ended = 0
         for _ in range(8):  # two autoresets per env
             actions = rng.uniform(venv.action_space.low, venv.action_space.high).astype(np.float32)
             ours, theirs = venv.step(actions), sync.step(actions)
-            for a, b in zip(ours[:4], theirs[:4]):
+            for a, b in zip(ours, theirs):  # infos too: every key, nested milestones, `_key` masks
                 _assert_same(a, b)
-            assert ours[4].keys() == theirs[4].keys()
-            _assert_same(ours[4]["points"], theirs[4]["points"])
             ended += int(ours[3].sum())
         assert ended == 6
         holds = venv.call("hold_action")
@@ -68,6 +68,26 @@ def test_duet_vector_env_matches_sync_vector_env_bit_for_bit_through_autoresets(
     finally:
         venv.close()
         sync.close()
+
+
+def test_group_infos_concatenate_to_what_add_info_builds_over_all_envs():
+    # Keys that only some envs (and some groups) have, nested dicts, objects, arrays, mixed types.
+    infos = [
+        {"a": 1, "nested": {"x": True}, "obj": "s0"},
+        {"a": 2, "arr": np.arange(3.0)},
+        {"late": 0.5, "nested": {"y": np.int64(7)}},
+        {"a": 4, "obj": None, "arr": np.ones(3)},
+        {},
+    ]
+    expected = merge_infos(infos)  # gymnasium's VectorEnv._add_info over the five envs
+    for sizes in ([1, 4], [2, 3], [3, 1, 1], [5]):
+        bounds = np.cumsum([0, *sizes])
+        parts = [merge_infos(infos[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
+        got = concatenate_infos(parts, sizes)
+        assert list(got) == list(expected)
+        _assert_same(got, expected)
+        for key in ("a", "obj", "late"):
+            assert got[key].dtype == expected[key].dtype
 
 
 def test_duet_vector_env_reports_a_failing_worker():
