@@ -88,10 +88,13 @@ class _EnvGroup:
     group merges its own infos (`merge_infos`), so the parent only concatenates the groups'.
     """
 
-    def __init__(self, env_fns, first_index: int, space, shm, num_envs: int):
+    def __init__(self, env_fns, first_index: int, space, shm, num_envs: int, results):
         self.envs = [fn() for fn in env_fns]
         self.first = first_index
         self.views = read_from_shared_memory(space, shm, n=num_envs)
+        self.results = _StepResults(*results, num_envs)
+        self.rows = slice(first_index, first_index + len(self.envs))
+        self.layout = None
         self.autoreset = np.zeros(len(self.envs), dtype=bool)
 
     def _write(self, j: int, obs) -> None:
@@ -106,7 +109,12 @@ class _EnvGroup:
         self.autoreset[:] = False
         return merge_infos(infos)
 
-    def step(self, actions):
+    def step(self, actions, layout=None):
+        """Step the group; rewards and terminations go to shared memory, and so do the infos
+        when every env's matches the info layout (then None is returned; else the group's
+        batched infos)."""
+        if layout is not None:
+            self.layout = layout
         n = len(self.envs)
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
@@ -120,7 +128,13 @@ class _EnvGroup:
             self._write(j, obs)
             infos.append(info)
         self.autoreset = terminated | truncated
-        return rewards, terminated, truncated, merge_infos(infos)
+        self.results.rewards[self.rows] = rewards
+        self.results.terminated[self.rows] = terminated
+        self.results.truncated[self.rows] = truncated
+        self.last_infos = infos
+        if self.layout is not None and self.layout.write(self.results.info_buffer, self.first, infos):
+            return None
+        return merge_infos(infos)
 
     def call(self, name, args, kwargs):
         out = []
@@ -190,6 +204,141 @@ def concatenate_infos(parts: list[dict], sizes: list[int]) -> dict:
     return out
 
 
+class _StepResults:
+    """Numpy views of the shared arrays a vector step's results go through: rewards,
+    terminations and truncations (one per env), and a byte buffer for the infos (`_InfoLayout`)."""
+
+    INFO_BYTES_PER_ENV = 4096
+
+    def __init__(self, rewards, terminated, truncated, info_buffer, num_envs: int):
+        self.rewards = np.frombuffer(rewards, dtype=np.float64, count=num_envs)
+        self.terminated = np.frombuffer(terminated, dtype=np.bool_, count=num_envs)
+        self.truncated = np.frombuffer(truncated, dtype=np.bool_, count=num_envs)
+        self.info_buffer = np.frombuffer(info_buffer, dtype=np.uint8).reshape(num_envs, -1)
+
+    @staticmethod
+    def allocate(ctx, num_envs: int) -> tuple:
+        return (ctx.RawArray("d", num_envs), ctx.RawArray("b", num_envs), ctx.RawArray("b", num_envs),
+                ctx.RawArray("b", num_envs * _StepResults.INFO_BYTES_PER_ENV))
+
+
+class _InfoLayout:
+    """A fixed layout for infos that keep the same keys and value types from step to step (ours
+    do: milestones, points, counters): each value is written into a per-env row of a shared byte
+    buffer, and the batch is read back as the arrays and `_key` masks `VectorEnv._add_info`
+    builds, sparing the pipe its pickled arrays. An info that does not fit the layout (a reset's,
+    or new keys) goes through the pipe instead.
+
+    `keys` is the key structure: (the dict's keys in order, {key: sub-structure for dict values});
+    `leaves` are (key path, value type, dtype, shape, byte offset) in `_add_info`'s order.
+    """
+
+    def __init__(self, keys, leaves, size: int):
+        self.keys, self.leaves, self.size = keys, leaves, size
+        self._row_views = {}
+
+    def __getstate__(self):  # the per-row views are rebuilt in each process
+        return {"keys": self.keys, "leaves": self.leaves, "size": self.size}
+
+    def __setstate__(self, state):
+        self.__init__(state["keys"], state["leaves"], state["size"])
+
+    @classmethod
+    def of(cls, info: dict, capacity: int) -> _InfoLayout | None:
+        """The layout of `info`, or None where a value has no fixed size (objects, strings)."""
+        leaves, offset = [], 0
+
+        def build(d, path):
+            nonlocal offset
+            nested = {}
+            for key, value in d.items():
+                if key == "final_obs":
+                    return None
+                if isinstance(value, dict):
+                    sub = build(value, (*path, key))
+                    if sub is None:
+                        return None
+                    nested[key] = sub
+                    continue
+                # VectorEnv._add_info's rule: Python and numpy scalars batch to their type's dtype,
+                # arrays to theirs; anything else to an object array, which has no fixed size.
+                if type(value) in (int, float, bool) or isinstance(value, np.number):
+                    dtype, shape = np.dtype(type(value)), ()
+                elif isinstance(value, np.ndarray) and value.dtype != object:
+                    dtype, shape = value.dtype, value.shape
+                else:
+                    return None
+                offset = -(-offset // dtype.alignment) * dtype.alignment
+                leaves.append(((*path, key), type(value), dtype, shape, offset))
+                offset += dtype.itemsize * int(np.prod(shape, dtype=np.int64))
+            return (tuple(d), nested)
+
+        keys = build(info, ())
+        if keys is None or offset > capacity:
+            return None
+        return cls(keys, leaves, offset)
+
+    @staticmethod
+    def _same_keys(keys, info: dict) -> bool:
+        names, nested = keys
+        if tuple(info) != names:
+            return False
+        return all(isinstance(info[k], dict) and _InfoLayout._same_keys(sub, info[k]) for k, sub in nested.items())
+
+    def fits(self, info: dict) -> bool:
+        if not self._same_keys(self.keys, info):
+            return False
+        for path, kind, dtype, shape, _ in self.leaves:
+            value = info
+            for key in path:
+                value = value[key]
+            if type(value) is not kind or (kind is np.ndarray and (value.dtype != dtype or value.shape != shape)):
+                return False
+        return True
+
+    def _views(self, buffer: np.ndarray, row: int) -> list:
+        views = self._row_views.get(row)
+        if views is None:
+            line = buffer[row]
+            views = []
+            for _, _, dtype, shape, offset in self.leaves:
+                count = int(np.prod(shape, dtype=np.int64))
+                views.append(line[offset:offset + dtype.itemsize * count].view(dtype).reshape(shape))
+            self._row_views[row] = views
+        return views
+
+    def write(self, buffer: np.ndarray, first_row: int, infos: list[dict]) -> bool:
+        """Write the infos into rows first_row, ...; False (nothing written) if one does not fit."""
+        if not all(self.fits(info) for info in infos):
+            return False
+        for j, info in enumerate(infos):
+            for view, (path, *_) in zip(self._views(buffer, first_row + j), self.leaves):
+                value = info
+                for key in path:
+                    value = value[key]
+                view[...] = value
+        return True
+
+    def read(self, buffer: np.ndarray, rows: slice) -> dict:
+        """The batched infos of `rows`, with all-True masks (every env had every key)."""
+        block = buffer[rows]
+        count = block.shape[0]
+        values = {}
+        for path, _, dtype, shape, offset in self.leaves:
+            nbytes = dtype.itemsize * int(np.prod(shape, dtype=np.int64))
+            values[path] = block[:, offset:offset + nbytes].copy().view(dtype).reshape(count, *shape)
+
+        def assemble(keys, path):
+            names, nested = keys
+            out = {}
+            for key in names:
+                out[key] = assemble(nested[key], (*path, key)) if key in nested else values[(*path, key)]
+                out[f"_{key}"] = np.ones(count, dtype=np.bool_)
+            return out
+
+        return assemble(self.keys, ())
+
+
 def _spin_until_changed(counter, slot: int, last: int, spin_s: float) -> None:
     """Busy-wait (at most `spin_s`) for `counter[slot]` to move past `last`. A process that blocks
     in a pipe read lets its virtual CPU halt, and waking it costs about as much as our ~0.6 ms
@@ -201,7 +350,8 @@ def _spin_until_changed(counter, slot: int, last: int, spin_s: float) -> None:
         pass
 
 
-def _group_worker(conn, env_fns, first_index, num_envs, space, shm, slot, commands, replies, spin_s) -> None:
+def _group_worker(conn, env_fns, first_index, num_envs, space, shm, results, slot, commands, replies,
+                  spin_s) -> None:
     import traceback
 
     group = None
@@ -212,14 +362,14 @@ def _group_worker(conn, env_fns, first_index, num_envs, space, shm, slot, comman
         replies[slot] += 1  # after the send: the parent's recv then finds the message waiting
 
     try:
-        group = _EnvGroup(env_fns.fn, first_index, space, shm, num_envs)
+        group = _EnvGroup(env_fns.fn, first_index, space, shm, num_envs, results)
         reply(("ok", None))
         while True:
             _spin_until_changed(commands, slot, seen, spin_s)
             command, payload = conn.recv()
             seen += 1
             if command == "step":
-                reply(("ok", group.step(payload)))
+                reply(("ok", group.step(*payload)))
             elif command == "reset":
                 reply(("ok", group.reset(*payload)))
             elif command == "call":
@@ -289,6 +439,8 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         self._processes = []
         self._groups = groups
         self._sizes = [b - a for a, b in groups]
+        # The info layout, once known (from the first step's infos); sent to the workers with the next step.
+        self._info_layout, self._layout_to_send, self._layout_tried = None, None, False
         self._spin_s = float(spin_s)
         # Per worker, how many commands were sent and how many replies are waiting in its pipe.
         self._commands = ctx.RawArray("q", max(1, len(groups) - 1))
@@ -305,11 +457,12 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             self.action_space = batch_space(self.single_action_space, self.num_envs)
             self._shm = create_shared_memory(self.single_observation_space, n=self.num_envs, ctx=ctx)
             self._observations = read_from_shared_memory(self.single_observation_space, self._shm, n=self.num_envs)
+            shared_results = _StepResults.allocate(ctx, self.num_envs)
             for slot, (a, b) in enumerate(groups[1:]):
                 parent_conn, child_conn = ctx.Pipe()
                 process = ctx.Process(target=_group_worker, daemon=True,
                                       args=(child_conn, CloudpickleWrapper(env_fns[a:b]), a, self.num_envs,
-                                            self.single_observation_space, self._shm, slot,
+                                            self.single_observation_space, self._shm, shared_results, slot,
                                             self._commands, self._replies, self._spin_s))
                 process.start()
                 child_conn.close()
@@ -317,7 +470,8 @@ class DuetVectorEnv(gym.vector.VectorEnv):
                 self._processes.append(process)
             a, b = groups[0]
             self._local = _EnvGroup([lambda: local_env] + env_fns[a + 1:b], a, self.single_observation_space,
-                                    self._shm, self.num_envs)
+                                    self._shm, self.num_envs, shared_results)
+            self._results = self._local.results
             for slot in range(len(self._conns)):
                 self._receive(slot, spin=False)
         except BaseException:
@@ -371,15 +525,28 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         if len(per_env_actions) != self.num_envs:
             raise ValueError(f"step: actions for {len(per_env_actions)} envs, expected {self.num_envs}")
         parts = self._split(per_env_actions)
+        layout, self._layout_to_send = self._layout_to_send, None
         for slot, part in enumerate(parts[1:]):
-            self._send(slot, ("step", part))
-        results = [self._local.step(parts[0])]
+            self._send(slot, ("step", (part, layout)))
+        group_infos = [self._local.step(parts[0], layout)]
         for slot in range(len(self._conns)):
-            results.append(self._receive(slot))
-        rewards = np.concatenate([r[0] for r in results])
-        terminated = np.concatenate([r[1] for r in results])
-        truncated = np.concatenate([r[2] for r in results])
-        infos = concatenate_infos([r[3] for r in results], self._sizes)
+            group_infos.append(self._receive(slot))
+        rewards = self._results.rewards.copy()
+        terminated = self._results.terminated.copy()
+        truncated = self._results.truncated.copy()
+        if not self._layout_tried:
+            self._layout_tried = True
+            self._info_layout = _InfoLayout.of(self._local.last_infos[0], _StepResults.INFO_BYTES_PER_ENV)
+            self._layout_to_send = self._info_layout
+        buffer = self._results.info_buffer
+        if all(part is None for part in group_infos):
+            infos = self._info_layout.read(buffer, slice(0, self.num_envs))
+        elif len(group_infos) == 1:
+            infos = group_infos[0]
+        else:
+            bounds = self._groups
+            infos = concatenate_infos([self._info_layout.read(buffer, slice(a, b)) if part is None else part
+                                       for part, (a, b) in zip(group_infos, bounds)], self._sizes)
         obs = deepcopy(self._observations) if self.copy else self._observations
         return obs, rewards, terminated, truncated, infos
 

@@ -1,12 +1,19 @@
 """Vectorised envs: gymnasium.vector over the centralised env and over the PettingZoo view."""
 
+import itertools
+
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
 import duet_envs
-from duet_envs.vector import DuetVectorEnv, concatenate_infos, merge_infos, parallel_to_gym
+from duet_envs.vector import (
+    DuetVectorEnv,
+    concatenate_infos,
+    merge_infos,
+    parallel_to_gym,
+)
 
 
 def test_parallel_to_gym_is_a_valid_gymnasium_env():
@@ -28,7 +35,7 @@ def test_async_vector_env_steps_both_views():
         actions = ({k: np.stack([v, v]) for k, v in hold.items()} if isinstance(hold, dict)
                    else np.stack([hold, hold]))
         for _ in range(3):
-            obs, rewards, terminated, truncated, infos = venv.step(actions)
+            obs, rewards, terminated, _truncated, _infos = venv.step(actions)
         assert rewards.shape == (2,) and not terminated.any()
         pose = obs["pose"] if "pose" in obs else obs["g1"]["pose"]
         assert pose.shape[0] == 2 and not np.array_equal(pose[0], pose[1])  # two seeds, two episodes
@@ -40,7 +47,12 @@ def _assert_same(a, b):
         assert a.keys() == b.keys()
         for key in a:
             _assert_same(a[key], b[key])
+    elif isinstance(a, tuple):
+        assert isinstance(b, tuple) and len(a) == len(b)
+        for x, y in zip(a, b):
+            _assert_same(x, y)
     else:
+        assert np.asarray(a).dtype == np.asarray(b).dtype
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
@@ -82,12 +94,56 @@ def test_group_infos_concatenate_to_what_add_info_builds_over_all_envs():
     expected = merge_infos(infos)  # gymnasium's VectorEnv._add_info over the five envs
     for sizes in ([1, 4], [2, 3], [3, 1, 1], [5]):
         bounds = np.cumsum([0, *sizes])
-        parts = [merge_infos(infos[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
+        parts = [merge_infos(infos[a:b]) for a, b in itertools.pairwise(bounds)]
         got = concatenate_infos(parts, sizes)
         assert list(got) == list(expected)
         _assert_same(got, expected)
         for key in ("a", "obj", "late"):
             assert got[key].dtype == expected[key].dtype
+
+
+def test_duet_vector_env_infos_that_change_keys_and_types_match_sync_vector_env():
+    # Infos normally travel in a fixed shared-memory layout; ones that leave it (a key only some
+    # steps have, a value changing type, an object) must still batch exactly as SyncVectorEnv does.
+    class ChangingInfos(gym.Wrapper):
+        def __init__(self, env):
+            super().__init__(env)
+            self.count = self.offset = 0
+
+        def reset(self, *, seed=None, options=None):
+            if seed is not None:  # envs differ by their seeds: so do the steps whose infos change
+                self.offset = seed
+            return self.env.reset(seed=seed, options=options)
+
+        def step(self, action):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            self.count += 1
+            info = dict(info)
+            if (self.count + self.offset) % 3 == 0:
+                info["extra"] = np.full(2, self.count)
+            if (self.count + self.offset) % 4 == 0:
+                info["steps"] = float(info["steps"])
+            if self.count + self.offset == 7:
+                info["note"] = "five"
+            return obs, reward, terminated, truncated, info
+
+    def make():
+        return ChangingInfos(gym.make("Duet/BoardTilting-v0", max_episode_steps=4))
+
+    venv = DuetVectorEnv([make] * 3)
+    sync = gym.vector.SyncVectorEnv([make] * 3)
+    try:
+        _assert_same(venv.reset(seed=1), sync.reset(seed=1))
+        hold = np.stack(venv.call("hold_action"))
+        for _ in range(9):
+            ours, theirs = venv.step(hold), sync.step(hold)
+            assert list(ours[4]) == list(theirs[4])
+            for a, b in zip(ours, theirs):
+                _assert_same(a, b)
+            assert ours[4]["steps"].dtype == theirs[4]["steps"].dtype
+    finally:
+        venv.close()
+        sync.close()
 
 
 def test_duet_vector_env_reports_a_failing_worker():
