@@ -1,19 +1,22 @@
 """Scaling across cores: env steps per second of one env against N in `gymnasium.vector`.
 
-    python benchmarks/vector.py [--task BoardTilting] [--envs 2] [--steps 300] [--obs-mode state]
+    python benchmarks/vector.py [--task BoardTilting] [--envs 2,8] [--steps 1500] [--obs-mode state]
 
 Runs the centralised env alone (one process), then N copies in `AsyncVectorEnv` (one process
 each, shared-memory observations) and in `duet_envs.vector.DuetVectorEnv` (the parent steps a
 share of the envs itself), and the PettingZoo env the same way through
 `duet_envs.vector.parallel_to_gym` (agents' actions and observations concatenated per agent, the
 form SuperSuit-style vector wrappers expect). Reports aggregate env steps per second and the
-scaling efficiency, rate(N) / (N x rate(1)). Actions hold the reset posture.
+scaling efficiency against the cores used, rate(N) / (min(N, cores) x rate(1)). Every timed
+window holds --steps env steps (--steps / N vector steps); median of 3. Actions hold the reset
+posture.
 """
 
 from __future__ import annotations
 
 import argparse
 import functools
+import os
 import statistics
 import time
 
@@ -82,8 +85,8 @@ def rate_vector(make, n: int, steps: int, kind: str = "async") -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task", default="BoardTilting")
-    parser.add_argument("--envs", type=int, default=2)
-    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--envs", default="2,8", help="comma-separated numbers of sub-envs")
+    parser.add_argument("--steps", type=int, default=1500, help="env steps per timed window")
     parser.add_argument("--obs-mode", default="state")
     args = parser.parse_args()
     env_id = duet_envs.ENV_IDS[duet_envs.canonical_task_name(args.task)]
@@ -91,13 +94,16 @@ def main() -> None:
         "gymnasium (centralised)": functools.partial(_make_gym, env_id, args.obs_mode),
         "pettingzoo (per agent)": functools.partial(_make_pettingzoo, args.task, args.obs_mode),
     }
-    print(f"| {args.task} ({args.obs_mode}) | vector env | 1 env steps/s | {args.envs} envs steps/s | efficiency |")
-    print("|---|---|---|---|---|")
+    cores = os.cpu_count() or 1
+    print(f"| {args.task} ({args.obs_mode}) | vector env | envs | 1 env steps/s | N envs steps/s | efficiency |")
+    print("|---|---|---|---|---|---|")
     for name, make in makers.items():
         one = rate_single(make, args.steps)
-        for kind, label in (("async", "gymnasium AsyncVectorEnv"), ("duet", "duet_envs DuetVectorEnv")):
-            many = rate_vector(make, args.envs, args.steps, kind)
-            print(f"| {name} | {label} | {one:.0f} | {many:.0f} | {many / (args.envs * one):.2f} |", flush=True)
+        for n in (int(x) for x in args.envs.split(",")):
+            for kind, label in (("async", "gymnasium AsyncVectorEnv"), ("duet", "duet_envs DuetVectorEnv")):
+                many = rate_vector(make, n, max(1, args.steps // n), kind)
+                print(f"| {name} | {label} | {n} | {one:.0f} | {many:.0f} | {many / (min(n, cores) * one):.2f} |",
+                      flush=True)
 
 
 if __name__ == "__main__":

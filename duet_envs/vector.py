@@ -480,17 +480,30 @@ class DuetVectorEnv(gym.vector.VectorEnv):
 
     # -- plumbing
     def _send(self, slot: int, message) -> None:
-        self._conns[slot].send(message)
+        try:
+            self._conns[slot].send(message)
+        except (BrokenPipeError, ConnectionResetError):
+            process = self._processes[slot]
+            process.join(1)
+            raise RuntimeError(f"DuetVectorEnv worker {slot} died (exit code {process.exitcode}; "
+                               "see its stderr)") from None
         self._commands[slot] += 1  # after the send: the worker's recv then finds it waiting
 
     def _receive(self, slot: int, spin: bool = True):
         if spin:
             _spin_until_changed(self._replies, slot, self._received[slot], self._spin_s)
+        conn, process = self._conns[slot], self._processes[slot]
+        # A worker that dies without replying (killed, crashed, or failed to start) may not close
+        # the pipe: with spawn the parent can still hold a copy of its end. Wait in slices, then.
+        while not conn.poll(0.25):
+            if not process.is_alive():
+                raise RuntimeError(f"DuetVectorEnv worker {slot} died (exit code {process.exitcode}; "
+                                   "see its stderr)")
         try:
-            status, payload = self._conns[slot].recv()
+            status, payload = conn.recv()
             self._received[slot] += 1
         except EOFError:
-            raise RuntimeError("a DuetVectorEnv worker died (see its stderr)") from None
+            raise RuntimeError(f"DuetVectorEnv worker {slot} died (see its stderr)") from None
         if status == "error":
             raise RuntimeError(f"a DuetVectorEnv worker failed:\n{payload}")
         return payload
@@ -563,7 +576,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         for slot in range(len(self._conns)):
             try:
                 self._send(slot, ("close", None))
-            except (BrokenPipeError, OSError):
+            except (RuntimeError, OSError):  # a dead worker: nothing to tell
                 pass
         for process in self._processes:
             process.join(timeout=10)

@@ -156,3 +156,17 @@ def test_duet_vector_env_reports_a_failing_worker():
             venv.step(bad)
     finally:
         venv.close()
+
+
+def test_duet_vector_env_raises_when_a_worker_dies_without_a_word():
+    venv = DuetVectorEnv([lambda: gym.make("Duet/BoardTilting-v0")] * 2)
+    try:
+        venv.reset(seed=0)
+        worker = venv._processes[0]
+        worker.kill()  # as the OOM killer or a segfault would: no reply, no traceback
+        worker.join(5)
+        hold = np.zeros(venv.action_space.shape, np.float32)
+        with pytest.raises(RuntimeError, match="worker 0 died"):
+            venv.step(hold)
+    finally:
+        venv.close()
