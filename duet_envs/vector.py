@@ -11,7 +11,7 @@ With rgb observations, give `AsyncVectorEnv` `context="spawn"` (or "forkserver")
 from a process that has already rendered inherits its EGL context and hangs.
 
 `DuetVectorEnv` is a `gymnasium.vector.VectorEnv` with `SyncVectorEnv`'s semantics whose parent
-process steps a share of the sub-envs itself while worker processes step the rest: at our ~1 ms
+process steps a share of the sub-envs itself while worker processes step the rest: at our ~0.6 ms
 state-only step it scales across cores where `AsyncVectorEnv`'s per-step round trip does not
 (benchmarks/vector.py compares them). `duet_envs.make_vec` builds either.
 """
@@ -393,8 +393,9 @@ class DuetVectorEnv(gym.vector.VectorEnv):
     waits: per step, each worker and then the parent are woken from a pipe, and the parent merges
     the infos. At our ~1 ms state-only step that round trip costs about as much as the step on this
     machine's two cores. Here the parent hosts the first group of sub-envs itself and steps them
-    while the workers step theirs, so a step costs one wake-up per worker; observations travel
-    through shared memory (gymnasium's own helpers), rewards and infos through the pipe. The
+    while the workers step theirs, so a step costs one wake-up per worker; observations, rewards,
+    terminations and (while their keys and value types stay fixed, `_InfoLayout`) infos travel
+    through shared memory, and the pipe carries only the actions and a short reply. The
     semantics are `SyncVectorEnv`'s: next-step autoreset, `reset(seed=int)` seeds env i with
     seed + i, infos merged with the `_key` masks; the same seeds and actions give the same arrays
     bit for bit (tests compare it with `SyncVectorEnv`).
