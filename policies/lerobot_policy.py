@@ -131,6 +131,33 @@ def _dataset_action_names(pretrained: Path) -> list[str] | None:
         return None  # the dataset is elsewhere (or from the Hub): the shapes are all we can check
 
 
+def _trained_on_tasks(pretrained: Path) -> tuple[set[str], str] | None:
+    """The task descriptions of the checkpoint's training dataset, and where they were read:
+    its meta/tasks.parquet where the dataset is still on disk, else the exporter's default
+    repo_id (`duet/<task in lower case>`) in its train_config; None where neither tells."""
+    from policies.lerobot_export import TASK_TEXT
+
+    try:
+        dataset = json.loads((pretrained / "train_config.json").read_text()).get("dataset") or {}
+    except (OSError, ValueError, AttributeError):
+        return None
+    root = dataset.get("root")
+    if root and (Path(root) / "meta" / "tasks.parquet").is_file():
+        try:
+            import pandas as pd
+
+            tasks = pd.read_parquet(Path(root) / "meta" / "tasks.parquet")
+            return {str(t) for t in tasks.index}, f"{root}/meta/tasks.parquet"
+        except (OSError, ValueError, ImportError):
+            pass
+    repo_id = str(dataset.get("repo_id") or "")
+    if repo_id.startswith("duet/"):
+        texts = {text for task, text in TASK_TEXT.items() if task.lower() == repo_id[len("duet/"):]}
+        if texts:
+            return texts, f"its train_config's dataset.repo_id {repo_id!r}"
+    return None
+
+
 class LeRobotPolicy:
     """A lerobot policy checkpoint as a duet-envs centralised policy (see the module docstring)."""
 
@@ -219,6 +246,15 @@ class LeRobotPolicy:
             first = next((i for i, (a, b) in enumerate(zip(names, expected)) if a != b), min(len(names), len(expected)))
             problems.append(f"{ACTION_KEY}: the training dataset's action names differ from the env's action layout "
                             f"from index {first} on (docs/action.md)")
+        trained = _trained_on_tasks(self.path)
+        if trained is not None:
+            from policies.lerobot_export import TASK_TEXT
+
+            texts, source = trained
+            known = {text: task for task, text in TASK_TEXT.items() if not task.endswith("-OOD")}
+            others = sorted(known[t] for t in texts if t in known)
+            if others and self.task_text not in texts:
+                problems.append(f"it was trained on {', '.join(others)} demonstrations ({source}), not {self.task}'s")
         if problems:
             raise ValueError(f"{where} does not match the {self.task} env: " + "; ".join(problems))
         env_kwargs: dict[str, Any] = {"obs_mode": "rgb" if sizes else "pose"}

@@ -204,6 +204,18 @@ def test_bad_checkpoints_are_named(act_run, tmp_path):
     with pytest.raises(ValueError, match="action names differ from the env's action layout from index 3 on"):
         resolve_policy(f"lerobot:{swapped}", TASK)
 
+    # Trained on another task's demonstrations: told by the dataset's tasks, or by the exporter's
+    # repo_id once the dataset is gone. The task's out-of-distribution variant is the same task.
+    with pytest.raises(ValueError, match=r"trained on BoardTilting demonstrations .*tasks.parquet.*, not DollPassing's"):
+        resolve_policy(f"lerobot:{run}", "DollPassing")
+    gone = _edited_checkpoint(run, tmp_path / "g", lambda config: None)
+    train = json.loads((gone / "train_config.json").read_text())
+    train["dataset"]["root"] = str(tmp_path / "deleted")
+    (gone / "train_config.json").write_text(json.dumps(train))
+    with pytest.raises(ValueError, match=r"trained on BoardTilting demonstrations .*repo_id 'duet/boardtilting'"):
+        resolve_policy(f"lerobot:{gone}", "TrashCollection")
+    assert resolve_policy(f"lerobot:{gone}", "BoardTilting-OOD").task == "BoardTilting-OOD"
+
     policy = resolve_policy(f"lerobot:{run}", TASK)
     step = run / "checkpoints" / "000004"  # one checkpoint of the run names the same model
     assert resolve_policy(f"lerobot:{step}", TASK).path == policy.path.resolve() == (step / "pretrained_model").resolve()
