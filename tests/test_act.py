@@ -2,6 +2,7 @@
 two-stage warm start, checkpoints, inference, and that training learns. Tiny configs, 32 px
 images, one recorded episode; random init (no ImageNet download)."""
 
+import csv
 import json
 
 import numpy as np
@@ -234,6 +235,10 @@ def test_resume_continues_bit_for_bit(data, tmp_path):
     assert main(["--stage", "robot-only", "--data", data["robot"], "--config", data["config"],
                  "--out", str(tmp_path / "a"), "--quiet"]) == 2  # exists: no silent overwrite
     assert json.loads((tmp_path / "b" / "checkpoints" / "last.json").read_text())["step"] == 4
+    rows = list(csv.DictReader((tmp_path / "b" / "log.csv").open()))
+    walls = [float(r["wall_s"]) for r in rows]
+    assert [int(r["step"]) for r in rows] == [1, 2, 3, 4]  # log_every 1 in the test config
+    assert walls == sorted(walls)  # the resumed command adds to the run's time, not restarts it
 
 
 def test_as_a_policy_it_acts_and_refuses_a_mismatch(data, tmp_path):

@@ -16,7 +16,8 @@ kl_weight x KL (ACT's 10). Both L1 terms are means over their own dimensions, so
 joint block weigh the same whatever their sizes.
 
 The run directory: run.json (the arguments and config), log.csv (one row per log_every steps:
-step, modality, loss, l1_pose, l1_joints, kl, lr, samples_per_s, wall_s), checkpoints/NNNNNNN/
+step, modality, loss, l1_pose, l1_joints, kl, lr, samples_per_s, wall_s: the run's training
+time so far, over resumes), checkpoints/NNNNNNN/
 {model.safetensors (weights, config, normalisation stats), train_state.pt (optimizer, schedule,
 RNG states)} and checkpoints/last.json. Checkpoints are written atomically (a directory renamed
 into place); SIGINT / SIGTERM finish the current step, write a checkpoint and stop, and
@@ -216,6 +217,7 @@ class Trainer:
         self.schedule = torch.optim.lr_scheduler.LambdaLR(
             self.optimizer, lambda step: min(1.0, (step + 1) / warmup) if warmup else 1.0)
         self.step = 0
+        self.wall_before = 0.0  # training wall time of earlier commands of this run (set on --resume)
         self.run_record = {"stage": args.stage, "data": [str(Path(p).resolve()) for p in args.data],
                            "config_name": args.config, "seed": args.seed,
                            "init": getattr(self, "init_path", None), "task": self.task,
@@ -262,6 +264,8 @@ class Trainer:
         kept = [r for r in rows if int(r["step"]) <= self.step]
         lines = [",".join(LOG_FIELDS)] + [",".join(r[f] for f in LOG_FIELDS) for r in kept]
         write_text_atomic(log, "\n".join(lines) + "\n")
+        # The log's wall_s is the run's training time over all its commands: this one adds to it.
+        self.wall_before = float(kept[-1]["wall_s"]) if kept else 0.0
 
     def save_checkpoint(self) -> Path:
         root = self.out / "checkpoints"
@@ -344,7 +348,8 @@ class Trainer:
                         rate = len(window) * cfg.batch_size / max(now - window_start, 1e-9)
                         writer.writerow([self.step, "+".join(sorted({w["modality"] for w in window})),
                                          *(f"{means[k]:.6g}" for k in ("loss", "l1_pose", "l1_joints", "kl")),
-                                         f"{self.schedule.get_last_lr()[0]:.3g}", f"{rate:.2f}", f"{now - start_wall:.1f}"])
+                                         f"{self.schedule.get_last_lr()[0]:.3g}", f"{rate:.2f}",
+                                         f"{self.wall_before + now - start_wall:.1f}"])
                         log.flush()
                         if bar is not None:
                             bar.set_postfix(loss=f"{means['loss']:.4f}", kl=f"{means['kl']:.3f}")
