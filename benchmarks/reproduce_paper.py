@@ -223,13 +223,21 @@ def main(argv=None) -> int:
         parser.error(f"the paper's experiment covers {sorted(PAPER_RESULTS)}, not {unknown}")
     args.root.mkdir(parents=True, exist_ok=True)
     summary_path = args.root / "reproduce_paper.json"
-    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+
+    def read_summary() -> dict:
+        return json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+
     for task in tasks:
         start = time.perf_counter()
-        summary[task] = run_task(task, args.root, args)
-        summary[task]["wall_s"] = round(time.perf_counter() - start, 1)
-        summary[task]["config"] = args.config
+        entry = run_task(task, args.root, args)
+        # Read again before writing: another invocation (another task, same root) may have
+        # written its entry meanwhile. wall_s adds up this script's time over resumed runs.
+        summary = read_summary()
+        entry["wall_s"] = round((summary.get(task) or {}).get("wall_s", 0.0) + time.perf_counter() - start, 1)
+        entry["config"] = args.config
+        summary[task] = entry
         write_json_atomic(summary_path, summary)
+    summary = read_summary()
     md = ("# The paper's experiment in simulation\n\n"
           f"Config `{args.config}`, demos (human, robot small, robot large) {args.demos}, "
           f"training seed {args.train_seed}, evaluation seeds {args.eval_seed}+i. "
