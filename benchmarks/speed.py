@@ -1,6 +1,6 @@
 """Env speed: steps per second (state and rgb observations) and reset time, every registered task.
 
-    python benchmarks/speed.py [--steps 400] [--repeats 3] [--json PATH]
+    python benchmarks/speed.py [--steps 400] [--repeats 3] [--task T ...] [--json PATH]
 
 One process. "At rest": the env alone, the action holding the reset posture (resting contacts);
 "expert acting": one episode driven by the scripted expert, timing the env's step only (the
@@ -79,12 +79,14 @@ def main() -> None:
     parser.add_argument("--rgb-steps", type=int, default=100)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--json", default=None)
+    parser.add_argument("--task", action="append", help="a registered task (repeat); default: all")
     args = parser.parse_args()
+    tasks = [duet_envs.canonical_task_name(t) for t in args.task] if args.task else TASKS
     rows = []
     print("| task | state steps/s (at rest) | state sim s/s | state steps/s (expert acting) | "
           "rgb (2 x 224^2) steps/s | reset ms |")
     print("|---|---|---|---|---|---|")
-    for task in TASKS:
+    for task in tasks:
         state = steps_per_second(task, "state", args.steps, args.repeats)
         acting = steps_per_second_with_expert(task)
         rgb = steps_per_second(task, "rgb", args.rgb_steps, args.repeats)
