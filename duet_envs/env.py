@@ -174,6 +174,7 @@ class DuetEnv(gym.Env):
         self._view_renderer: mujoco.Renderer | None = None
         self._base_command = np.zeros(3)
         self._achieved: dict[str, bool] = {}
+        self._points, self._success = 0.0, False
         self._steps = 0
         self._unstable = False
 
@@ -258,7 +259,7 @@ class DuetEnv(gym.Env):
         self._steps += 1
         unstable = self._bad_warnings() > before or not (
             np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())
-        points_before = ms.points(self.task.milestones, self._achieved)
+        points_before = self._points
         if unstable:
             self._unstable = True
             # MuJoCo may already have reset the state; leave a finite state behind for rendering.
@@ -268,8 +269,8 @@ class DuetEnv(gym.Env):
         else:
             self.task.update(self.data)
             self._latch_milestones()
-        reward = ms.points(self.task.milestones, self._achieved) - points_before
-        success = ms.is_success(self.task.milestones, self._achieved)
+        reward = self._points - points_before
+        success = self._success
         terminated = bool(self.terminate_on_success and success and not unstable)
         truncated = bool(unstable or self._steps >= self.max_episode_steps)
         return self._observation(), float(reward), terminated, truncated, self._info()
@@ -288,7 +289,7 @@ class DuetEnv(gym.Env):
         if bad.any():
             names = [self.layout.names[i] for i in np.flatnonzero(bad)[:5]]
             raise ValueError(f"action contains NaN or inf at indices {np.flatnonzero(bad).tolist()} ({', '.join(names)})")
-        action = np.clip(action, self._action_low, self._action_high)
+        action = np.minimum(np.maximum(action, self._action_low), self._action_high)  # finite: as np.clip
         if self.control_mode == "ee":
             for name, part in self.layout.split(action).items():
                 poses = part["ee"].reshape(-1, 7)  # view: normalising writes into `action`
@@ -343,26 +344,34 @@ class DuetEnv(gym.Env):
             parts[name]["grasp"][:] = self.proprioception(name)[f"{name}_grasp"]
         return action
 
+    _BAD_WARNINGS = (int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADQPOS),
+                     int(mujoco.mjtWarning.mjWARN_BADQVEL))
+
     def _bad_warnings(self) -> int:
-        w = self.data.warning
-        return int(w[mujoco.mjtWarning.mjWARN_BADQACC].number + w[mujoco.mjtWarning.mjWARN_BADQPOS].number
-                   + w[mujoco.mjtWarning.mjWARN_BADQVEL].number)
+        count = self.data.warning.number  # all warning counters at once (one call, not three)
+        qacc, qpos, qvel = self._BAD_WARNINGS
+        return int(count[qacc] + count[qpos] + count[qvel])
 
     def _latch_milestones(self) -> None:
         now = self.task.predicates(self.data)
         for name, value in now.items():
             self._achieved[name] = self._achieved[name] or bool(value)
+        # Scored once per step here; step's reward and _info read them.
+        self._points = ms.points(self.task.milestones, self._achieved)
+        self._success = ms.is_success(self.task.milestones, self._achieved)
 
     # ------------------------------------------------------------------ observation
     def proprioception(self, name: str) -> dict[str, np.ndarray]:
         h = self.robots[name]
         r = h.robot
         d = self.data
-        finger = d.qpos[h.finger_qpos].mean(axis=1)
+        fingers = d.qpos[h.finger_qpos]
+        finger = np.add.reduce(fingers, axis=1) / fingers.shape[1]  # the mean, without np.mean's overhead
+        closed = (r.gripper.q_open - finger) / (r.gripper.q_open - r.gripper.q_close)
         out = {
-            f"{name}_qpos": d.qpos[h.joint_qpos].copy(),
-            f"{name}_qvel": d.qvel[h.joint_dof].copy(),
-            f"{name}_grasp": np.clip((r.gripper.q_open - finger) / (r.gripper.q_open - r.gripper.q_close), 0.0, 1.0),
+            f"{name}_qpos": d.qpos[h.joint_qpos],  # fancy indexing: already copies
+            f"{name}_qvel": d.qvel[h.joint_dof],
+            f"{name}_grasp": np.minimum(np.maximum(closed, 0.0), 1.0),
         }
         if r.base_velocity_limits is not None:
             yaw = d.qpos[h.base_qpos[2]]
@@ -402,8 +411,8 @@ class DuetEnv(gym.Env):
     def _info(self) -> dict[str, Any]:
         info: dict[str, Any] = {
             "milestones": dict(self._achieved),
-            "points": ms.points(self.task.milestones, self._achieved),
-            "is_success": ms.is_success(self.task.milestones, self._achieved),
+            "points": self._points,
+            "is_success": self._success,
             "physics_unstable": self._unstable,
             "steps": self._steps,
         }

@@ -136,7 +136,7 @@ class GripperSpec:
         return self.palm_depth + self.finger_length / 2
 
     def joint_target(self, grasp: np.ndarray) -> np.ndarray:
-        g = np.clip(grasp, 0.0, 1.0)
+        g = np.minimum(np.maximum(grasp, 0.0), 1.0)  # np.clip's dispatch costs more than the clipping
         return (1.0 - g) * self.q_open + g * self.q_close
 
 

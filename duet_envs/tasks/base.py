@@ -73,12 +73,16 @@ class Task(abc.ABC):
     # --- objects ---------------------------------------------------------------------------
     def object_observation(self, data: mujoco.MjData) -> np.ndarray:
         """Position (m, world) and orientation quaternion (w, x, y, z) of each object, flattened."""
-        out = []
-        for name in self.object_names:
-            body = data.body(name)
-            out.append(body.xpos)
-            out.append(body.xquat)
-        return np.concatenate(out) if out else np.zeros(0)
+        if not self.object_names:
+            return np.zeros(0)
+        ids = self._object_body_ids(data)
+        return np.concatenate([data.xpos[ids], data.xquat[ids]], axis=1).ravel()
+
+    def _object_body_ids(self, data: mujoco.MjData) -> np.ndarray:
+        ids = getattr(self, "_object_ids", None)
+        if ids is None:  # looked up once: a named lookup per object and step costs more than the copy
+            ids = self._object_ids = np.array([data.model.body(n).id for n in self.object_names])
+        return ids
 
     @property
     def object_observation_size(self) -> int:

@@ -72,13 +72,13 @@ def items_in_bin(task: "BoardTilting", data) -> int:
     """How many items rest inside the bin: within its walls, below its rim, slower than
     SETTLED_SPEED (so an item bouncing through the bin on its way out does not count)."""
     cx, cy, _ = data.mocap_pos[task.bin_mocap]
-    count = 0
-    for body, dof in zip(task.item_ids, task.item_dofs):
-        x, y, z = data.xpos[body]
-        inside = abs(x - cx) < BIN_INNER_HALF_XY[0] and abs(y - cy) < BIN_INNER_HALF_XY[1] and 0.0 < z < BIN_RIM_Z
-        if inside and np.linalg.norm(data.qvel[dof:dof + 3]) < SETTLED_SPEED:
-            count += 1
-    return count
+    xyz = data.xpos[task.item_ids]  # (items, 3), one lookup for all items
+    inside = ((np.abs(xyz[:, 0] - cx) < BIN_INNER_HALF_XY[0]) & (np.abs(xyz[:, 1] - cy) < BIN_INNER_HALF_XY[1])
+              & (xyz[:, 2] > 0.0) & (xyz[:, 2] < BIN_RIM_Z))
+    if not inside.any():
+        return 0
+    speed = np.linalg.norm(data.qvel[task.item_linear_dofs].reshape(-1, 3), axis=1)
+    return int(np.count_nonzero(inside & (speed < SETTLED_SPEED)))
 
 
 def partial_containment(task: "BoardTilting", data) -> bool:
@@ -106,6 +106,8 @@ class BoardTilting(Task):
         self.board_id = model.body("board").id
         self.item_ids = [model.body(n).id for n in ITEMS]
         self.item_dofs = [free_dof(model, n) for n in ITEMS]
+        # qvel addresses of each item's linear velocity (world frame), items in order.
+        self.item_linear_dofs = np.array([dof + k for dof in self.item_dofs for k in range(3)])
         self.bin_mocap = int(model.body_mocapid[model.body("container").id])
         self.board_stayed_on_table = True
 
