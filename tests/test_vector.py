@@ -22,11 +22,12 @@ def test_parallel_to_gym_is_a_valid_gymnasium_env():
     env.close()
 
 
-def test_async_vector_env_steps_both_views():
+@pytest.mark.parametrize("vector", ["async", "duet"])
+def test_vector_envs_step_both_views(vector):
     makers = [lambda: gym.make("Duet/BoardTilting-v0"),
               lambda: parallel_to_gym(duet_envs.parallel_env("BoardTilting"))]
     for make in makers:
-        venv = gym.vector.AsyncVectorEnv([make, make])
+        venv = gym.vector.AsyncVectorEnv([make, make]) if vector == "async" else DuetVectorEnv([make, make])
         obs, _ = venv.reset(seed=[0, 1])
         probe = make()
         probe.reset(seed=0)
@@ -170,3 +171,21 @@ def test_duet_vector_env_raises_when_a_worker_dies_without_a_word():
             venv.step(hold)
     finally:
         venv.close()
+
+
+def test_duet_vector_env_matches_sync_vector_env_on_the_pettingzoo_view():
+    # Nested Dict observations and actions (keyed by agent) through shared memory.
+    def make():
+        return parallel_to_gym(duet_envs.parallel_env("BoardTilting"))
+
+    venv, sync = DuetVectorEnv([make] * 2), gym.vector.SyncVectorEnv([make] * 2)
+    try:
+        _assert_same(venv.reset(seed=3), sync.reset(seed=3))
+        rng = np.random.default_rng(1)
+        for _ in range(4):
+            actions = {agent: rng.uniform(space.low, space.high).astype(np.float32)
+                       for agent, space in venv.action_space.items()}
+            _assert_same(venv.step(actions), sync.step(actions))
+    finally:
+        venv.close()
+        sync.close()
