@@ -239,7 +239,10 @@ def main(argv=None) -> int:
         write_json_atomic(summary_path, summary)
     summary = read_summary()
     md = ("# The paper's experiment in simulation\n\n"
-          f"Config `{args.config}`, demos (human, robot small, robot large) {args.demos}, "
+          f"Config `{args.config}`, "
+          + (f"{args.steps} training steps per model, " if args.steps else "")
+          + (f"at most {args.time_limit:g} min per training command, " if args.time_limit else "")
+          + f"demos (human, robot small, robot large) {args.demos}, "
           f"training seed {args.train_seed}, evaluation seeds {args.eval_seed}+i. "
           "Paper: real-world hardware, 10 trials per model.\n\n" + table(summary, args.demos))
     write_text_atomic(args.root / "reproduce_paper.md", md)
