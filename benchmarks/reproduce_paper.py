@@ -112,6 +112,8 @@ def train(run: Path, stage: str, data: Path, args, init: Path | None = None) -> 
         command += ["--steps", str(args.steps)]
     if args.time_limit is not None:
         command += ["--time-limit", str(args.time_limit)]
+    if args.threads is not None:
+        command += ["--threads", str(args.threads)]
     if (run / "checkpoints" / "last.json").is_file():
         command.append("--resume")  # a command killed mid-run: continue it (with a fresh time limit)
     elif run.exists():
@@ -201,6 +203,10 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=None, help="training steps per model (default: the config's)")
     parser.add_argument("--time-limit", type=float, default=None,
                         help="minutes per training command; a model cut short resumes on the next run")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="torch threads per training command (default torch's: one per core). Give 1 when "
+                             "something else runs on the cores: oversubscribed, torch's threads wait on each other "
+                             "(measured: 2 threads beside a busy recorder trained 10x slower than at the start)")
     parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per model")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--image-size", type=int, default=64, help="recorded image size (the cpu config's 64)")
