@@ -353,9 +353,10 @@ class DuetEnv(gym.Env):
         return int(count[qacc] + count[qpos] + count[qvel])
 
     def _latch_milestones(self) -> None:
-        now = self.task.predicates(self.data)
-        for name, value in now.items():
-            self._achieved[name] = self._achieved[name] or bool(value)
+        # A milestone stays achieved once reached, so only the pending ones are evaluated.
+        for milestone in self.task.milestones:
+            if not self._achieved[milestone.name] and milestone.predicate(self.task, self.data):
+                self._achieved[milestone.name] = True
         # Scored once per step here; step's reward and _info read them.
         self._points = ms.points(self.task.milestones, self._achieved)
         self._success = ms.is_success(self.task.milestones, self._achieved)
