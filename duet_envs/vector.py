@@ -230,7 +230,7 @@ class _InfoLayout:
     or new keys) goes through the pipe instead.
 
     `keys` is the key structure: (the dict's keys in order, {key: sub-structure for dict values});
-    `leaves` are (key path, value type, dtype, shape, byte offset) in `_add_info`'s order.
+    `leaves` are (key path, value type, dtype, shape, byte offset, byte size) in `_add_info`'s order.
     """
 
     def __init__(self, keys, leaves, size: int):
@@ -269,8 +269,9 @@ class _InfoLayout:
                 else:
                     return None
                 offset = -(-offset // dtype.alignment) * dtype.alignment
-                leaves.append(((*path, key), type(value), dtype, shape, offset))
-                offset += dtype.itemsize * int(np.prod(shape, dtype=np.int64))
+                nbytes = dtype.itemsize * int(np.prod(shape, dtype=np.int64))
+                leaves.append(((*path, key), type(value), dtype, shape, offset, nbytes))
+                offset += nbytes
             return (tuple(d), nested)
 
         keys = build(info, ())
@@ -285,37 +286,36 @@ class _InfoLayout:
             return False
         return all(isinstance(info[k], dict) and _InfoLayout._same_keys(sub, info[k]) for k, sub in nested.items())
 
-    def fits(self, info: dict) -> bool:
+    def values(self, info: dict) -> list | None:
+        """The info's leaf values in layout order, or None if it does not fit the layout."""
         if not self._same_keys(self.keys, info):
-            return False
-        for path, kind, dtype, shape, _ in self.leaves:
+            return None
+        out = []
+        for path, kind, dtype, shape, _, _ in self.leaves:
             value = info
             for key in path:
                 value = value[key]
             if type(value) is not kind or (kind is np.ndarray and (value.dtype != dtype or value.shape != shape)):
-                return False
-        return True
+                return None
+            out.append(value)
+        return out
 
     def _views(self, buffer: np.ndarray, row: int) -> list:
         views = self._row_views.get(row)
         if views is None:
             line = buffer[row]
-            views = []
-            for _, _, dtype, shape, offset in self.leaves:
-                count = int(np.prod(shape, dtype=np.int64))
-                views.append(line[offset:offset + dtype.itemsize * count].view(dtype).reshape(shape))
+            views = [line[offset:offset + nbytes].view(dtype).reshape(shape)
+                     for _, _, dtype, shape, offset, nbytes in self.leaves]
             self._row_views[row] = views
         return views
 
     def write(self, buffer: np.ndarray, first_row: int, infos: list[dict]) -> bool:
         """Write the infos into rows first_row, ...; False (nothing written) if one does not fit."""
-        if not all(self.fits(info) for info in infos):
+        rows = [self.values(info) for info in infos]
+        if any(values is None for values in rows):
             return False
-        for j, info in enumerate(infos):
-            for view, (path, *_) in zip(self._views(buffer, first_row + j), self.leaves):
-                value = info
-                for key in path:
-                    value = value[key]
+        for j, values in enumerate(rows):
+            for view, value in zip(self._views(buffer, first_row + j), values):
                 view[...] = value
         return True
 
@@ -323,10 +323,8 @@ class _InfoLayout:
         """The batched infos of `rows`, with all-True masks (every env had every key)."""
         block = buffer[rows]
         count = block.shape[0]
-        values = {}
-        for path, _, dtype, shape, offset in self.leaves:
-            nbytes = dtype.itemsize * int(np.prod(shape, dtype=np.int64))
-            values[path] = block[:, offset:offset + nbytes].copy().view(dtype).reshape(count, *shape)
+        values = {path: block[:, offset:offset + nbytes].copy().view(dtype).reshape(count, *shape)
+                  for path, _, dtype, shape, offset, nbytes in self.leaves}
 
         def assemble(keys, path):
             names, nested = keys

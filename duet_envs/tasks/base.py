@@ -49,6 +49,7 @@ class Task(abc.ABC):
 
     def __init__(self, model: mujoco.MjModel):
         self.model = model
+        self._object_ids = np.array([model.body(n).id for n in self.object_names], dtype=int)
 
     # --- hooks -----------------------------------------------------------------------------
     @classmethod
@@ -73,16 +74,8 @@ class Task(abc.ABC):
     # --- objects ---------------------------------------------------------------------------
     def object_observation(self, data: mujoco.MjData) -> np.ndarray:
         """Position (m, world) and orientation quaternion (w, x, y, z) of each object, flattened."""
-        if not self.object_names:
-            return np.zeros(0)
-        ids = self._object_body_ids(data)
+        ids = self._object_ids  # looked up once: a named lookup per object and step costs more than the copy
         return np.concatenate([data.xpos[ids], data.xquat[ids]], axis=1).ravel()
-
-    def _object_body_ids(self, data: mujoco.MjData) -> np.ndarray:
-        ids = getattr(self, "_object_ids", None)
-        if ids is None:  # looked up once: a named lookup per object and step costs more than the copy
-            ids = self._object_ids = np.array([data.model.body(n).id for n in self.object_names])
-        return ids
 
     @property
     def object_observation_size(self) -> int:
