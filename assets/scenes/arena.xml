@@ -33,7 +33,11 @@
   <worldbody>
     <light name="sun" pos="0 0 4" dir="0 0 -1" directional="true" castshadow="false"
            diffuse="0.6 0.6 0.6"/>
-    <geom name="floor" type="plane" size="6 6 0.05" material="floor" friction="1 0.005 0.0001"/>
+    <!-- The plane's third size is its rendering grid: MuJoCo tessellates a plane into squares of
+         that side when it builds the render context. At 0.05 m this 12 m floor was 57,600 quads,
+         half of every egocentric image's cost in software rendering; 2 m draws the same pixels
+         (bit for bit) in half the time. Collisions do not use it. -->
+    <geom name="floor" type="plane" size="6 6 2" material="floor" friction="1 0.005 0.0001"/>
     <camera name="overview" pos="1.3 -2.3 2.3" xyaxes="0.838 0.545 -0.000 -0.322 0.496 0.806" fovy="50"/>
   </worldbody>
 </mujoco>
