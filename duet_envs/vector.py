@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from copy import deepcopy
+from multiprocessing.reduction import ForkingPickler
 
 import gymnasium as gym
 import numpy as np
@@ -88,7 +88,7 @@ class _EnvGroup:
     group merges its own infos (`merge_infos`), so the parent only concatenates the groups'.
     """
 
-    def __init__(self, env_fns, first_index: int, space, shm, num_envs: int, results):
+    def __init__(self, env_fns, first_index: int, space, shm, num_envs: int, results, action_space, action_shm):
         self.envs = [fn() for fn in env_fns]
         self.first = first_index
         self.views = read_from_shared_memory(space, shm, n=num_envs)
@@ -96,6 +96,9 @@ class _EnvGroup:
         self.rows = slice(first_index, first_index + len(self.envs))
         self.layout = None
         self.autoreset = np.zeros(len(self.envs), dtype=bool)
+        # The batch of actions the parent writes into shared memory each step.
+        self.action_batch_space = batch_space(action_space, num_envs)
+        self.actions = read_from_shared_memory(action_space, action_shm, n=num_envs)
 
     def _write(self, j: int, obs) -> None:
         _assign(self.views, self.first + j, obs)
@@ -109,10 +112,10 @@ class _EnvGroup:
         self.autoreset[:] = False
         return merge_infos(infos)
 
-    def step(self, actions, layout=None):
-        """Step the group; rewards and terminations go to shared memory, and so do the infos
-        when every env's matches the info layout (then None is returned; else the group's
-        batched infos)."""
+    def step(self, layout=None):
+        """Step the group on its rows of the shared actions; rewards and terminations go to
+        shared memory, and so do the infos when every env's matches the info layout (then None is
+        returned; else the group's batched infos)."""
         if layout is not None:
             self.layout = layout
         n = len(self.envs)
@@ -120,11 +123,13 @@ class _EnvGroup:
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
         infos = []
+        # This group's rows, copied: an env may keep the array it is given.
+        actions = list(iterate(self.action_batch_space, self.actions))[self.rows]
         for j, (env, action) in enumerate(zip(self.envs, actions)):
             if self.autoreset[j]:
                 obs, info = env.reset()
             else:
-                obs, rewards[j], terminated[j], truncated[j], info = env.step(action)
+                obs, rewards[j], terminated[j], truncated[j], info = env.step(_copy_tree(action))
             self._write(j, obs)
             infos.append(info)
         self.autoreset = terminated | truncated
@@ -147,6 +152,50 @@ class _EnvGroup:
     def close(self):
         for env in self.envs:
             env.close()
+
+
+def _copy_tree(value):
+    """A copy of a (nested) observation or action of arrays: what deepcopy gives, without its memo."""
+    if isinstance(value, dict):
+        return {key: _copy_tree(sub) for key, sub in value.items()}
+    if isinstance(value, tuple):
+        return tuple(_copy_tree(sub) for sub in value)
+    return value.copy()
+
+
+def _transport_space(space: spaces.Space) -> spaces.Space:
+    """The space actions travel in between processes: float Boxes as float64, so that whatever
+    float precision the caller passes reaches every env unrounded (SyncVectorEnv hands envs the
+    caller's own rows); other spaces as they are."""
+    if isinstance(space, spaces.Dict):
+        return spaces.Dict({key: _transport_space(sub) for key, sub in space.items()})
+    if isinstance(space, spaces.Tuple):
+        return spaces.Tuple([_transport_space(sub) for sub in space])
+    if isinstance(space, spaces.Box) and np.issubdtype(space.dtype, np.floating):
+        return spaces.Box(space.low.astype(np.float64), space.high.astype(np.float64), dtype=np.float64)
+    return space
+
+
+def _write_batch(views, value, num_envs: int, name: str = "actions") -> None:
+    """views[...] = value for a (nested) batch, with the shapes checked first: numpy would
+    broadcast one env's action to every env without a word."""
+    if isinstance(views, dict):
+        if not isinstance(value, dict) or set(value) != set(views):
+            got = sorted(value) if isinstance(value, dict) else type(value).__name__
+            raise ValueError(f"step: {name} must be a dict with keys {sorted(views)}, got {got}")
+        for key, sub in views.items():
+            _write_batch(sub, value[key], num_envs, f"{name}[{key!r}]")
+    elif isinstance(views, tuple):
+        if len(value) != len(views):
+            raise ValueError(f"step: {name} must have {len(views)} parts, got {len(value)}")
+        for k, (sub, item) in enumerate(zip(views, value)):
+            _write_batch(sub, item, num_envs, f"{name}[{k}]")
+    else:
+        array = np.asarray(value)
+        if array.shape != views.shape:
+            raise ValueError(f"step: {name} has shape {array.shape}, expected {views.shape} "
+                             f"({num_envs} envs)")
+        views[...] = array
 
 
 def _assign(views, index: int, value) -> None:
@@ -337,47 +386,119 @@ class _InfoLayout:
         return assemble(self.keys, ())
 
 
-def _spin_until_changed(counter, slot: int, last: int, spin_s: float) -> None:
-    """Busy-wait (at most `spin_s`) for `counter[slot]` to move past `last`. A process that blocks
-    in a pipe read lets its virtual CPU halt, and waking it costs about as much as our ~0.6 ms
-    env step on this kind of VM; a short spin keeps it awake between steps."""
-    if counter[slot] != last or spin_s <= 0:
-        return
-    deadline = time.perf_counter() + spin_s
-    while counter[slot] == last and time.perf_counter() < deadline:
-        pass
+class _Signal:
+    """One direction of a parent-worker link: its sender posts, its receiver waits for the post.
+
+    A post bumps a shared counter, saying whether a message waits in the pipe (a step's actions
+    and results travel in shared memory, so most posts carry none). The receiver spins on the
+    counter for `spin_s`: a process that blocks lets its virtual CPU halt, and waking it costs
+    about one env step on this kind of VM, and a pipe message costs tens of microseconds each way.
+    Only then does it mark itself asleep and block on the pipe, and a post that finds it asleep
+    sends an empty wake-up message. The lock makes "bump, then look for a sleeper" and "mark
+    asleep, then look at the counter" exclusive, so no post can slip between a receiver's last
+    look and its sleep.
+    """
+
+    def __init__(self, ctx):
+        self.count = ctx.RawValue("q", 0)
+        self.with_message = ctx.RawValue("b", 0)
+        self.asleep = ctx.RawValue("b", 0)
+        self.lock = ctx.Lock()
 
 
-def _group_worker(conn, env_fns, first_index, num_envs, space, shm, results, slot, commands, replies,
-                  spin_s) -> None:
+class _Link:
+    """One end of a parent-worker pipe with its two signals: `send` posts on `outgoing`,
+    `wait`/`receive` take what `incoming` announces. Messages are pickled by hand so that an empty
+    byte string can be the wake-up."""
+
+    _WAKE = b""
+
+    def __init__(self, conn, outgoing: _Signal, incoming: _Signal, spin_s: float):
+        self.conn, self.outgoing, self.incoming, self.spin_s = conn, outgoing, incoming, spin_s
+        self.seen = 0  # posts on `incoming` taken so far
+        self._stashed = []  # messages read while waiting for their post
+
+    def send(self, message=None) -> None:
+        """Post; with a message, it goes into the pipe first (the receiver reads it once it sees the post)."""
+        out = self.outgoing
+        if message is not None:
+            self.conn.send_bytes(ForkingPickler.dumps(message))
+        out.with_message.value = message is not None
+        with out.lock:
+            out.count.value += 1
+            sleeping = out.asleep.value
+        if sleeping:
+            self.conn.send_bytes(self._WAKE)
+
+    def wait(self, alive=None, poll_s: float = 0.25) -> None:
+        """Return once the next post on `incoming` has come. `alive`, if given, is asked every
+        `poll_s` while blocked; False raises ConnectionError (the other side died without a word)."""
+        signal = self.incoming
+        if signal.count.value == self.seen and self.spin_s > 0:
+            deadline = time.perf_counter() + self.spin_s
+            while signal.count.value == self.seen and time.perf_counter() < deadline:
+                pass
+        while True:
+            with signal.lock:
+                if signal.count.value != self.seen:
+                    signal.asleep.value = 0
+                    break
+                signal.asleep.value = 1
+            if not self.conn.poll(poll_s):
+                if alive is not None and not alive():
+                    raise ConnectionError("the other end died")
+                continue
+            data = self.conn.recv_bytes()  # EOFError when the other end is gone
+            if data != self._WAKE:
+                self._stashed.append(data)
+        self.seen += 1
+
+    def receive(self):
+        """Wait for the next post; its message, or None if it carries none."""
+        return self.receive_from(None)
+
+    def receive_from(self, alive):
+        """`receive`, asking `alive()` while blocked (see `wait`)."""
+        self.wait(alive)
+        return self._message() if self.incoming.with_message.value else None
+
+    def _message(self):
+        while not self._stashed:
+            data = self.conn.recv_bytes()
+            if data != self._WAKE:
+                self._stashed.append(data)
+        return ForkingPickler.loads(self._stashed.pop(0))
+
+
+def _group_worker(conn, env_fns, first_index, num_envs, space, shm, results, action_space, action_shm,
+                  to_worker, to_parent, spin_s) -> None:
     import traceback
 
     group = None
-    seen = 0
-
-    def reply(message):
-        conn.send(message)
-        replies[slot] += 1  # after the send: the parent's recv then finds the message waiting
-
+    link = _Link(conn, outgoing=to_parent, incoming=to_worker, spin_s=spin_s)
     try:
-        group = _EnvGroup(env_fns.fn, first_index, space, shm, num_envs, results)
-        reply(("ok", None))
+        group = _EnvGroup(env_fns.fn, first_index, space, shm, num_envs, results, action_space, action_shm)
+        link.send(("ok", None))
         while True:
-            _spin_until_changed(commands, slot, seen, spin_s)
-            command, payload = conn.recv()
-            seen += 1
-            if command == "step":
-                reply(("ok", group.step(*payload)))
+            message = link.receive()
+            if message is None:  # a step: the actions are in shared memory
+                infos = group.step()
+                link.send(None if infos is None else ("ok", infos))
+                continue
+            command, payload = message
+            if command == "step":  # a step that brings the info layout
+                infos = group.step(payload)
+                link.send(None if infos is None else ("ok", infos))
             elif command == "reset":
-                reply(("ok", group.reset(*payload)))
+                link.send(("ok", group.reset(*payload)))
             elif command == "call":
-                reply(("ok", group.call(*payload)))
+                link.send(("ok", group.call(*payload)))
             elif command == "close":
                 break
     except (KeyboardInterrupt, EOFError):
         pass
     except Exception:  # noqa: BLE001 - sent to the parent, which raises it with the traceback
-        reply(("error", traceback.format_exc()))
+        link.send(("error", traceback.format_exc()))
     finally:
         if group is not None:
             group.close()
@@ -391,11 +512,13 @@ class DuetVectorEnv(gym.vector.VectorEnv):
     waits: per step, each worker and then the parent are woken from a pipe, and the parent merges
     the infos. At our ~1 ms state-only step that round trip costs about as much as the step on this
     machine's two cores. Here the parent hosts the first group of sub-envs itself and steps them
-    while the workers step theirs, so a step costs one wake-up per worker; observations, rewards,
-    terminations and (while their keys and value types stay fixed, `_InfoLayout`) infos travel
-    through shared memory, and the pipe carries only the actions and a short reply. The
-    semantics are `SyncVectorEnv`'s: next-step autoreset, `reset(seed=int)` seeds env i with
-    seed + i, infos merged with the `_key` masks; the same seeds and actions give the same arrays
+    while the workers step theirs. Actions, observations, rewards, terminations and (while their
+    keys and value types stay fixed, `_InfoLayout`) infos travel through shared memory, and a
+    step is signalled by a shared counter each side spins on (`_Signal`): the pipe carries only
+    what has no fixed layout (resets' and odd infos, `call`, errors) and wake-ups for a process
+    that has stopped spinning. Actions reach every sub-env as float64 where the space is a float
+    Box (exactly the caller's numbers, whatever their precision). The semantics are
+    `SyncVectorEnv`'s: next-step autoreset, `reset(seed=int)` seeds env i with seed + i, infos merged with the `_key` masks; the same seeds and actions give the same arrays
     bit for bit (tests compare it with `SyncVectorEnv`).
 
     Args:
@@ -441,10 +564,6 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         # The info layout, once known (from the first step's infos); sent to the workers with the next step.
         self._info_layout, self._layout_to_send, self._layout_tried = None, None, False
         self._spin_s = float(spin_s)
-        # Per worker, how many commands were sent and how many replies are waiting in its pipe.
-        self._commands = ctx.RawArray("q", max(1, len(groups) - 1))
-        self._replies = ctx.RawArray("q", max(1, len(groups) - 1))
-        self._received = [0] * (len(groups) - 1)
         try:
             local_env = env_fns[0]()
             self.single_observation_space = local_env.observation_space
@@ -456,59 +575,81 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             self.action_space = batch_space(self.single_action_space, self.num_envs)
             self._shm = create_shared_memory(self.single_observation_space, n=self.num_envs, ctx=ctx)
             self._observations = read_from_shared_memory(self.single_observation_space, self._shm, n=self.num_envs)
+            transport = _transport_space(self.single_action_space)
+            action_shm = create_shared_memory(transport, n=self.num_envs, ctx=ctx)
+            self._actions = read_from_shared_memory(transport, action_shm, n=self.num_envs)
             shared_results = _StepResults.allocate(ctx, self.num_envs)
             for slot, (a, b) in enumerate(groups[1:]):
                 parent_conn, child_conn = ctx.Pipe()
+                to_worker, to_parent = _Signal(ctx), _Signal(ctx)
                 process = ctx.Process(target=_group_worker, daemon=True,
                                       args=(child_conn, CloudpickleWrapper(env_fns[a:b]), a, self.num_envs,
-                                            self.single_observation_space, self._shm, shared_results, slot,
-                                            self._commands, self._replies, self._spin_s))
+                                            self.single_observation_space, self._shm, shared_results,
+                                            transport, action_shm, to_worker, to_parent, self._spin_s))
                 process.start()
                 child_conn.close()
-                self._conns.append(parent_conn)
+                self._conns.append(_Link(parent_conn, outgoing=to_worker, incoming=to_parent, spin_s=self._spin_s))
                 self._processes.append(process)
             a, b = groups[0]
             self._local = _EnvGroup([lambda: local_env] + env_fns[a + 1:b], a, self.single_observation_space,
-                                    self._shm, self.num_envs, shared_results)
+                                    self._shm, self.num_envs, shared_results, transport, action_shm)
             self._results = self._local.results
             for slot in range(len(self._conns)):
-                self._receive(slot, spin=False)
+                self._receive(slot)
         except BaseException:
             self.close()
             raise
 
     # -- plumbing
-    def _send(self, slot: int, message) -> None:
+    def _died(self, slot: int) -> RuntimeError:
+        process = self._processes[slot]
+        process.join(1)
+        return RuntimeError(f"DuetVectorEnv worker {slot} died (exit code {process.exitcode}; see its stderr)")
+
+    def _send(self, slot: int, message=None) -> None:
+        """Tell worker `slot` to act: a step on the shared actions (no message), or a command."""
         try:
             self._conns[slot].send(message)
         except (BrokenPipeError, ConnectionResetError):
-            process = self._processes[slot]
-            process.join(1)
-            raise RuntimeError(f"DuetVectorEnv worker {slot} died (exit code {process.exitcode}; "
-                               "see its stderr)") from None
-        self._commands[slot] += 1  # after the send: the worker's recv then finds it waiting
+            raise self._died(slot) from None
 
-    def _receive(self, slot: int, spin: bool = True):
-        if spin:
-            _spin_until_changed(self._replies, slot, self._received[slot], self._spin_s)
-        conn, process = self._conns[slot], self._processes[slot]
+    def _receive(self, slot: int):
+        """Worker `slot`'s reply: its payload, or None (a step whose results are all in shared memory)."""
         # A worker that dies without replying (killed, crashed, or failed to start) may not close
-        # the pipe: with spawn the parent can still hold a copy of its end. Wait in slices, then.
-        while not conn.poll(0.25):
-            if not process.is_alive():
-                raise RuntimeError(f"DuetVectorEnv worker {slot} died (exit code {process.exitcode}; "
-                                   "see its stderr)")
+        # the pipe: with spawn the parent can still hold a copy of its end. So the wait asks.
         try:
-            status, payload = conn.recv()
-            self._received[slot] += 1
-        except EOFError:
-            raise RuntimeError(f"DuetVectorEnv worker {slot} died (see its stderr)") from None
+            reply = self._conns[slot].receive_from(self._processes[slot].is_alive)
+        except (ConnectionError, EOFError):
+            raise self._died(slot) from None
+        if reply is None:
+            return None
+        status, payload = reply
         if status == "error":
             raise RuntimeError(f"a DuetVectorEnv worker failed:\n{payload}")
         return payload
 
     def _split(self, values):
         return [values[a:b] for a, b in self._groups]
+
+    def _gather(self, local):
+        """[local(), then each worker's reply] for a command just sent to every worker. An error,
+        here or in a worker, is raised only once every worker has replied: a reply left unread
+        would be taken for the next command's."""
+        error, results = None, []
+        try:
+            results.append(local())
+        except Exception as err:  # noqa: BLE001 - raised below, after the workers' replies
+            error = err
+            results.append(None)
+        for slot in range(len(self._conns)):
+            try:
+                results.append(self._receive(slot))
+            except RuntimeError as err:
+                error = error or err
+                results.append(None)
+        if error is not None:
+            raise error
+        return results
 
     # -- the VectorEnv API
     def reset(self, *, seed=None, options=None):
@@ -525,24 +666,17 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         parts = self._split(seeds)
         for slot, part in enumerate(parts[1:]):
             self._send(slot, ("reset", (part, options)))
-        groups = [self._local.reset(parts[0], options)]
-        for slot in range(len(self._conns)):
-            groups.append(self._receive(slot))
+        groups = self._gather(lambda: self._local.reset(parts[0], options))
         infos = concatenate_infos(groups, self._sizes)
-        obs = deepcopy(self._observations) if self.copy else self._observations
+        obs = _copy_tree(self._observations) if self.copy else self._observations
         return obs, infos
 
     def step(self, actions):
-        per_env_actions = list(iterate(self.action_space, actions))
-        if len(per_env_actions) != self.num_envs:
-            raise ValueError(f"step: actions for {len(per_env_actions)} envs, expected {self.num_envs}")
-        parts = self._split(per_env_actions)
+        _write_batch(self._actions, actions, self.num_envs)
         layout, self._layout_to_send = self._layout_to_send, None
-        for slot, part in enumerate(parts[1:]):
-            self._send(slot, ("step", (part, layout)))
-        group_infos = [self._local.step(parts[0], layout)]
         for slot in range(len(self._conns)):
-            group_infos.append(self._receive(slot))
+            self._send(slot, None if layout is None else ("step", layout))
+        group_infos = self._gather(lambda: self._local.step(layout))
         rewards = self._results.rewards.copy()
         terminated = self._results.terminated.copy()
         truncated = self._results.truncated.copy()
@@ -559,17 +693,14 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             bounds = self._groups
             infos = concatenate_infos([self._info_layout.read(buffer, slice(a, b)) if part is None else part
                                        for part, (a, b) in zip(group_infos, bounds)], self._sizes)
-        obs = deepcopy(self._observations) if self.copy else self._observations
+        obs = _copy_tree(self._observations) if self.copy else self._observations
         return obs, rewards, terminated, truncated, infos
 
     def call(self, name: str, *args, **kwargs) -> tuple:
         """Call (or read) `name` on every sub-env, in order."""
         for slot in range(len(self._conns)):
             self._send(slot, ("call", (name, args, kwargs)))
-        out = self._local.call(name, args, kwargs)
-        for slot in range(len(self._conns)):
-            out += self._receive(slot)
-        return tuple(out)
+        return tuple(itertools.chain.from_iterable(self._gather(lambda: self._local.call(name, args, kwargs))))
 
     def close_extras(self, **kwargs) -> None:
         for slot in range(len(self._conns)):
@@ -581,8 +712,8 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             process.join(timeout=10)
             if process.is_alive():
                 process.terminate()
-        for conn in self._conns:
-            conn.close()
+        for link in self._conns:
+            link.conn.close()
         if self._local is not None:
             self._local.close()
         self._conns, self._processes, self._local = [], [], None

@@ -1,6 +1,7 @@
 """Vectorised envs: gymnasium.vector over the centralised env and over the PettingZoo view."""
 
 import itertools
+import time
 
 import gymnasium as gym
 import numpy as np
@@ -186,6 +187,80 @@ def test_duet_vector_env_matches_sync_vector_env_on_the_pettingzoo_view():
             actions = {agent: rng.uniform(space.low, space.high).astype(np.float32)
                        for agent, space in venv.action_space.items()}
             _assert_same(venv.step(actions), sync.step(actions))
+    finally:
+        venv.close()
+        sync.close()
+
+
+def test_duet_vector_env_refuses_actions_of_the_wrong_shape_and_stays_usable():
+    venv = DuetVectorEnv([lambda: gym.make("Duet/BoardTilting-v0")] * 2)
+    try:
+        venv.reset(seed=0)
+        hold = np.stack(venv.call("hold_action"))
+        # One env's action would broadcast to both without the check.
+        with pytest.raises(ValueError, match=r"shape \(44,\), expected \(2, 44\)"):
+            venv.step(hold[0])
+        with pytest.raises(ValueError, match="expected"):
+            venv.step(np.concatenate([hold, hold]))
+        _, rewards, *_ = venv.step(hold)
+        assert rewards.shape == (2,)
+    finally:
+        venv.close()
+
+
+def test_duet_vector_env_hands_float64_actions_to_the_envs_unrounded():
+    # The action space is float32; a float64 policy's numbers must reach the env as they are,
+    # as SyncVectorEnv passes them (the shared action buffer is float64).
+    venv = DuetVectorEnv([lambda: gym.make("Duet/BoardTilting-v0")] * 2)
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make("Duet/BoardTilting-v0")] * 2)
+    try:
+        _assert_same(venv.reset(seed=2), sync.reset(seed=2))
+        rng = np.random.default_rng(3)
+        for _ in range(3):
+            actions = rng.uniform(venv.action_space.low, venv.action_space.high)  # float64
+            assert actions.dtype == np.float64
+            _assert_same(venv.step(actions), sync.step(actions))
+    finally:
+        venv.close()
+        sync.close()
+
+
+@pytest.mark.parametrize("spin_s", [0.0, 0.002])
+def test_duet_vector_env_wakes_a_sleeping_worker(spin_s):
+    # With no spinning every wait blocks in the pipe and each step needs a wake-up; with the
+    # default spin, pauses longer than it between steps put the worker to sleep.
+    venv = DuetVectorEnv([lambda: gym.make("CartPole-v1")] * 3, spin_s=spin_s)
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make("CartPole-v1")] * 3)
+    try:
+        _assert_same(venv.reset(seed=4), sync.reset(seed=4))
+        for t in range(40):  # through autoresets; Discrete actions (not Box) through shared memory
+            actions = np.array([(t + i) % 2 for i in range(3)])
+            _assert_same(venv.step(actions), sync.step(actions))
+            if t % 10 == 0:
+                time.sleep(0.02)
+    finally:
+        venv.close()
+        sync.close()
+
+
+def test_duet_vector_env_steps_on_after_a_bad_action_in_the_parents_own_env():
+    # Env 0 lives in the parent: its ValueError is raised after the worker's reply is read, so
+    # the next step's reply is the next step's (no reply is left behind in the pipe).
+    venv = DuetVectorEnv([lambda: gym.make("Duet/BoardTilting-v0")] * 2)
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make("Duet/BoardTilting-v0")] * 2)
+    try:
+        venv.reset(seed=0)
+        hold = np.stack(venv.call("hold_action"))
+        bad = hold.copy()
+        bad[0, 0] = np.nan
+        with pytest.raises(ValueError, match="NaN"):
+            venv.step(bad)
+        # Same episodes as a SyncVectorEnv whose env 1 took the hold action once more.
+        sync.reset(seed=0)
+        sync.envs[1].step(hold[1])
+        for _ in range(3):
+            ours, theirs = venv.step(hold), sync.step(hold)
+            np.testing.assert_array_equal(ours[0]["pose"], theirs[0]["pose"])
     finally:
         venv.close()
         sync.close()
