@@ -3,10 +3,10 @@
     python benchmarks/speed.py [--steps 400] [--repeats 3] [--task T ...] [--json PATH]
 
 One process. "At rest": the env alone, the action holding the reset posture (resting contacts);
-"expert acting": one episode driven by the scripted expert, timing the env's step only (the
+"expert acting": episodes driven by the scripted expert, timing the env's step only (the
 contacts of real manipulation: grasps, sliding, falling objects). Reported per task and obs
-mode: env steps per second (median of `repeats` timed windows), simulated seconds per wall
-second, and reset time (median over resets with fresh seeds). Floors of issue 2: >= 300 steps/s with state obs, reset
+mode: env steps per second (median of `repeats` timed windows; with the expert, of `repeats`
+episodes on seeds 0, 1, ...), simulated seconds per wall second, and reset time (median over resets with fresh seeds). Floors of issue 2: >= 300 steps/s with state obs, reset
 < 10 ms without recompiling.
 """
 
@@ -40,8 +40,8 @@ def steps_per_second(task: str, obs_mode: str, steps: int, repeats: int) -> floa
 
 
 def steps_per_second_with_expert(task: str, seed: int = 0) -> float:
-    """Env steps per second over one episode driven by the scripted expert: the env's time only
-    (the expert's IK is excluded), with the contacts of real manipulation."""
+    """Env steps per second over one episode (`seed`) driven by the scripted expert: the env's
+    time only (the expert's IK is excluded), with the contacts of real manipulation."""
     from duet_envs.policy import resolve_policy
 
     env = duet_envs.make(task)
@@ -88,7 +88,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for task in tasks:
         state = steps_per_second(task, "state", args.steps, args.repeats)
-        acting = steps_per_second_with_expert(task)
+        acting = statistics.median(steps_per_second_with_expert(task, seed) for seed in range(args.repeats))
         rgb = steps_per_second(task, "rgb", args.rgb_steps, args.repeats)
         reset = reset_ms(task)
         rows.append({"task": task, "state_steps_per_s": state, "state_sim_s_per_s": state / 10,

@@ -180,7 +180,11 @@ def add_parallel_gripper(body: mujoco.MjsBody, prefix: str, gripper: GripperSpec
                               pos=[0, 0, sign * gripper.pad_thickness / 2], mass=0.05,
                               rgba=[0.15, 0.15, 0.15, 1])
         pad.contype, pad.conaffinity = CONTACT_BIT, CONTACT_BIT
-        pad.condim = 4
+        # Sliding friction only (condim 3): a box pad on a flat face makes a patch of up to four
+        # contacts, whose spread resists twisting in the grip; the torsional term (condim 4)
+        # added a constraint row per contact (4-5 % of Board Tilting's physics time) and changed
+        # no expert's result (50/50 on every task and variant either way).
+        pad.condim = 3
         pad.friction = [gripper.friction, 0.01, 0.001]
         pad.priority = 1
         joints.append(jname)

@@ -26,6 +26,8 @@ of about 11 degrees.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from duet_envs.milestones import Milestone
@@ -71,14 +73,16 @@ def board_on_table(task: "BoardTilting", data) -> bool:
 def items_in_bin(task: "BoardTilting", data) -> int:
     """How many items rest inside the bin: within its walls, below its rim, slower than
     SETTLED_SPEED (so an item bouncing through the bin on its way out does not count)."""
-    cx, cy, _ = data.mocap_pos[task.bin_mocap]
-    xyz = data.xpos[task.item_ids]  # (items, 3), one lookup for all items
-    inside = ((np.abs(xyz[:, 0] - cx) < BIN_INNER_HALF_XY[0]) & (np.abs(xyz[:, 1] - cy) < BIN_INNER_HALF_XY[1])
-              & (xyz[:, 2] > 0.0) & (xyz[:, 2] < BIN_RIM_Z))
-    if not inside.any():
-        return 0
-    speed = np.linalg.norm(data.qvel[task.item_linear_dofs].reshape(-1, 3), axis=1)
-    return int(np.count_nonzero(inside & (speed < SETTLED_SPEED)))
+    # Plain floats: on three items numpy's per-call overhead outweighs its arithmetic, and this
+    # runs several times per env step (both predicates and the diagnostics).
+    cx, cy, _ = data.mocap_pos[task.bin_mocap].tolist()
+    half_x, half_y = BIN_INNER_HALF_XY
+    count = 0
+    for k, (x, y, z) in enumerate(data.xpos[task.item_ids].tolist()):
+        if abs(x - cx) < half_x and abs(y - cy) < half_y and 0.0 < z < BIN_RIM_Z:
+            vx, vy, vz = data.qvel[task.item_linear_dofs[3 * k:3 * k + 3]].tolist()
+            count += vx * vx + vy * vy + vz * vz < SETTLED_SPEED ** 2
+    return count
 
 
 def partial_containment(task: "BoardTilting", data) -> bool:
@@ -141,8 +145,9 @@ class BoardTilting(Task):
             self.board_stayed_on_table = False
 
     def diagnostics(self, data) -> dict:
-        rot = data.xmat[self.board_id].reshape(3, 3)
-        tilt = float(np.degrees(np.arccos(np.clip(rot[2, 2], -1.0, 1.0))))
+        # The angle between the board's normal and the vertical: acos of its rotation's (z, z) entry.
+        zz = float(data.xmat[self.board_id, 8])
+        tilt = math.degrees(math.acos(min(1.0, max(-1.0, zz))))
         return {"items_in_container": items_in_bin(self, data),
                 "board_on_table": board_on_table(self, data) and self.board_stayed_on_table,
                 "board_tilt_deg": tilt}
