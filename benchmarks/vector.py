@@ -1,15 +1,16 @@
 """Scaling across cores: env steps per second of one env against N in `gymnasium.vector`.
 
-    python benchmarks/vector.py [--task BoardTilting] [--envs 2,8] [--steps 1500] [--obs-mode state]
+    python benchmarks/vector.py [--task BoardTilting] [--envs 2,8] [--steps 1000] [--windows 5] [--obs-mode state]
 
-Runs the centralised env alone (one process), then N copies in `AsyncVectorEnv` (one process
-each, shared-memory observations) and in `duet_envs.vector.DuetVectorEnv` (the parent steps a
+Runs the centralised env alone (one process) and N copies in `AsyncVectorEnv` (one process
+each, shared-memory observations) or in `duet_envs.vector.DuetVectorEnv` (the parent steps a
 share of the envs itself), and the PettingZoo env the same way through
 `duet_envs.vector.parallel_to_gym` (agents' actions and observations concatenated per agent, the
 form SuperSuit-style vector wrappers expect). Reports aggregate env steps per second and the
-scaling efficiency against the cores used, rate(N) / (min(N, cores) x rate(1)). Every timed
-window holds --steps env steps (--steps / N vector steps); median of 3. Actions hold the reset
-posture.
+scaling efficiency against the cores used, rate(N) / (min(N, cores) x rate(1)). The one env and
+the N are timed in alternating windows of --steps env steps each (--steps / N vector steps), and
+the efficiency is the median over --windows such pairs (see `paired_rates`). Actions hold the
+reset posture.
 """
 
 from __future__ import annotations
@@ -39,54 +40,55 @@ def _hold(env) -> np.ndarray:
     return env.unwrapped.hold_action()
 
 
-def rate_single(make, steps: int) -> float:
-    env = make()
-    env.reset(seed=0)
-    action = _hold(env)
-    for _ in range(10):
-        env.step(action)
-    rates = []
-    for _ in range(3):
-        start = time.perf_counter()
-        for _ in range(steps):
-            *_, terminated, truncated, _ = env.step(action)
-            if terminated or truncated:  # as the vector env's autoreset does
-                env.reset()
-        rates.append(steps / (time.perf_counter() - start))
-    env.close()
-    return statistics.median(rates)
+def _run(env, action, steps: int, vector: bool) -> float:
+    """Steps per second over `steps` calls (env steps: times the number of envs for a vector env)."""
+    start = time.perf_counter()
+    for _ in range(steps):
+        *_, terminated, truncated, _ = env.step(action)
+        if not vector and (terminated or truncated):  # as the vector env's autoreset does
+            env.reset()
+    rate = steps / (time.perf_counter() - start)
+    return rate * env.num_envs if vector else rate
 
 
-def rate_vector(make, n: int, steps: int, kind: str = "async") -> float:
+def paired_rates(make, n: int, steps: int, windows: int, kind: str = "async") -> tuple[float, float, float]:
+    """One env alone and N envs in a vector env, timed in alternating windows of `steps` env
+    steps: (median 1-env rate, median N-env rate, median over windows of the efficiency
+    rate(N) / (min(N, cores) x rate(1)) of each window with the 1-env window before it). This
+    shared VM's speed drifts by up to 25 % within a minute; pairing windows keeps the drift out of
+    the ratio."""
+    single = make()
+    single.reset(seed=0)
+    hold = _hold(single)
     # spawn, not fork: a forked child of a process that has rendered inherits its EGL context and hangs.
     if kind == "async":
         venv = gym.vector.AsyncVectorEnv([make] * n, shared_memory=True, context="spawn")
     else:
         venv = DuetVectorEnv([make] * n)
     venv.reset(seed=list(range(n)))
-    probe = make()
-    probe.reset(seed=0)
-    hold = _hold(probe)
-    probe.close()
     actions = ({k: np.stack([v] * n) for k, v in hold.items()} if isinstance(hold, dict)
                else np.stack([hold] * n))
-    for _ in range(10):
-        venv.step(actions)
-    rates = []
-    for _ in range(3):
-        start = time.perf_counter()
-        for _ in range(steps):
-            venv.step(actions)
-        rates.append(n * steps / (time.perf_counter() - start))
+    cores = min(n, os.cpu_count() or 1)
+    _run(single, hold, 10, vector=False)
+    _run(venv, actions, 10, vector=True)
+    ones, manys, efficiencies = [], [], []
+    for _ in range(windows):
+        one = _run(single, hold, steps, vector=False)
+        many = _run(venv, actions, max(1, steps // n), vector=True)
+        ones.append(one)
+        manys.append(many)
+        efficiencies.append(many / (cores * one))
     venv.close()
-    return statistics.median(rates)
+    single.close()
+    return statistics.median(ones), statistics.median(manys), statistics.median(efficiencies)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task", default="BoardTilting")
     parser.add_argument("--envs", default="2,8", help="comma-separated numbers of sub-envs")
-    parser.add_argument("--steps", type=int, default=1500, help="env steps per timed window")
+    parser.add_argument("--steps", type=int, default=1000, help="env steps per timed window")
+    parser.add_argument("--windows", type=int, default=5, help="timed window pairs per row")
     parser.add_argument("--obs-mode", default="state")
     args = parser.parse_args()
     env_id = duet_envs.ENV_IDS[duet_envs.canonical_task_name(args.task)]
@@ -94,16 +96,13 @@ def main() -> None:
         "gymnasium (centralised)": functools.partial(_make_gym, env_id, args.obs_mode),
         "pettingzoo (per agent)": functools.partial(_make_pettingzoo, args.task, args.obs_mode),
     }
-    cores = os.cpu_count() or 1
     print(f"| {args.task} ({args.obs_mode}) | vector env | envs | 1 env steps/s | N envs steps/s | efficiency |")
     print("|---|---|---|---|---|---|")
     for name, make in makers.items():
-        one = rate_single(make, args.steps)
         for n in (int(x) for x in args.envs.split(",")):
             for kind, label in (("async", "gymnasium AsyncVectorEnv"), ("duet", "duet_envs DuetVectorEnv")):
-                many = rate_vector(make, n, max(1, args.steps // n), kind)
-                print(f"| {name} | {label} | {n} | {one:.0f} | {many:.0f} | {many / (min(n, cores) * one):.2f} |",
-                      flush=True)
+                one, many, efficiency = paired_rates(make, n, args.steps, args.windows, kind)
+                print(f"| {name} | {label} | {n} | {one:.0f} | {many:.0f} | {efficiency:.2f} |", flush=True)
 
 
 if __name__ == "__main__":
