@@ -160,7 +160,7 @@ def _copy_tree(value):
         return {key: _copy_tree(sub) for key, sub in value.items()}
     if isinstance(value, tuple):
         return tuple(_copy_tree(sub) for sub in value)
-    return value.copy()
+    return value.copy() if hasattr(value, "copy") else value  # numpy arrays and scalars; else immutable
 
 
 def _transport_space(space: spaces.Space) -> spaces.Space:
