@@ -453,12 +453,8 @@ class _Link:
                 self._stashed.append(data)
         self.seen += 1
 
-    def receive(self):
-        """Wait for the next post; its message, or None if it carries none."""
-        return self.receive_from(None)
-
-    def receive_from(self, alive):
-        """`receive`, asking `alive()` while blocked (see `wait`)."""
+    def receive(self, alive=None):
+        """Wait for the next post (`alive` as in `wait`); its message, or None if it carries none."""
         self.wait(alive)
         return self._message() if self.incoming.with_message.value else None
 
@@ -618,7 +614,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         # A worker that dies without replying (killed, crashed, or failed to start) may not close
         # the pipe: with spawn the parent can still hold a copy of its end. So the wait asks.
         try:
-            reply = self._conns[slot].receive_from(self._processes[slot].is_alive)
+            reply = self._conns[slot].receive(self._processes[slot].is_alive)
         except (ConnectionError, EOFError):
             raise self._died(slot) from None
         if reply is None:

@@ -78,9 +78,9 @@ def items_in_bin(task: "BoardTilting", data) -> int:
     cx, cy, _ = data.mocap_pos[task.bin_mocap].tolist()
     half_x, half_y = BIN_INNER_HALF_XY
     count = 0
-    for k, (x, y, z) in enumerate(data.xpos[task.item_ids].tolist()):
+    for dof, (x, y, z) in zip(task.item_dofs, data.xpos[task.item_ids].tolist()):
         if abs(x - cx) < half_x and abs(y - cy) < half_y and 0.0 < z < BIN_RIM_Z:
-            vx, vy, vz = data.qvel[task.item_linear_dofs[3 * k:3 * k + 3]].tolist()
+            vx, vy, vz = data.qvel[dof:dof + 3].tolist()  # a free joint's linear velocity (world)
             count += vx * vx + vy * vy + vz * vz < SETTLED_SPEED ** 2
     return count
 
@@ -110,8 +110,6 @@ class BoardTilting(Task):
         self.board_id = model.body("board").id
         self.item_ids = [model.body(n).id for n in ITEMS]
         self.item_dofs = [free_dof(model, n) for n in ITEMS]
-        # qvel addresses of each item's linear velocity (world frame), items in order.
-        self.item_linear_dofs = np.array([dof + k for dof in self.item_dofs for k in range(3)])
         self.bin_mocap = int(model.body_mocapid[model.body("container").id])
         self.board_stayed_on_table = True
 
