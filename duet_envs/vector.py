@@ -95,21 +95,26 @@ class _EnvGroup:
         self.results = _StepResults(*results, num_envs)
         self.rows = slice(first_index, first_index + len(self.envs))
         self.layout = None
-        self.autoreset = np.zeros(len(self.envs), dtype=bool)
-        # The batch of actions the parent writes into shared memory each step.
+        self.autoreset = [False] * len(self.envs)
+        # The batch of actions the parent writes into shared memory each step, and this group's
+        # rows of it: made once where they are views (arrays; the shared memory stays put), else
+        # (a Discrete row is a numpy scalar, a copy) read again at each step.
         self.action_batch_space = batch_space(action_space, num_envs)
         self.actions = read_from_shared_memory(action_space, action_shm, n=num_envs)
+        rows = self._action_rows()
+        self.action_rows = rows if all(_all_views(row) for row in rows) else None
+        self._write = _row_writer(self.views)
 
-    def _write(self, j: int, obs) -> None:
-        _assign(self.views, self.first + j, obs)
+    def _action_rows(self) -> list:
+        return list(iterate(self.action_batch_space, self.actions))[self.rows]
 
     def reset(self, seeds, options):
         infos = []
         for j, (env, seed) in enumerate(zip(self.envs, seeds)):
             obs, info = env.reset(seed=seed, options=options)
-            self._write(j, obs)
+            self._write(self.first + j, obs)
             infos.append(info)
-        self.autoreset[:] = False
+        self.autoreset = [False] * len(self.envs)
         return merge_infos(infos)
 
     def step(self, layout=None):
@@ -118,26 +123,25 @@ class _EnvGroup:
         returned; else the group's batched infos)."""
         if layout is not None:
             self.layout = layout
-        n = len(self.envs)
-        rewards = np.zeros(n)
-        terminated = np.zeros(n, dtype=bool)
-        truncated = np.zeros(n, dtype=bool)
+        results = self.results
+        actions = self.action_rows if self.action_rows is not None else self._action_rows()
         infos = []
-        # This group's rows, copied: an env may keep the array it is given.
-        actions = list(iterate(self.action_batch_space, self.actions))[self.rows]
-        for j, (env, action) in enumerate(zip(self.envs, actions)):
+        for j, env in enumerate(self.envs):
+            row = self.first + j
             if self.autoreset[j]:
                 obs, info = env.reset()
+                reward, terminated, truncated = 0.0, False, False
             else:
-                obs, rewards[j], terminated[j], truncated[j], info = env.step(_copy_tree(action))
-            self._write(j, obs)
+                # A copy of the row: an env may keep the array it is given.
+                obs, reward, terminated, truncated, info = env.step(_copy_tree(actions[j]))
+            self._write(row, obs)
+            results.rewards[row] = reward
+            results.terminated[row] = terminated
+            results.truncated[row] = truncated
+            self.autoreset[j] = bool(terminated or truncated)
             infos.append(info)
-        self.autoreset = terminated | truncated
-        self.results.rewards[self.rows] = rewards
-        self.results.terminated[self.rows] = terminated
-        self.results.truncated[self.rows] = truncated
         self.last_infos = infos
-        if self.layout is not None and self.layout.write(self.results.info_buffer, self.first, infos):
+        if self.layout is not None and self.layout.write(results.info_buffer, self.first, infos):
             return None
         return merge_infos(infos)
 
@@ -156,11 +160,22 @@ class _EnvGroup:
 
 def _copy_tree(value):
     """A copy of a (nested) observation or action of arrays: what deepcopy gives, without its memo."""
+    if type(value) is np.ndarray:
+        return value.copy()
     if isinstance(value, dict):
         return {key: _copy_tree(sub) for key, sub in value.items()}
     if isinstance(value, tuple):
         return tuple(_copy_tree(sub) for sub in value)
     return value.copy() if hasattr(value, "copy") else value  # numpy arrays and scalars; else immutable
+
+
+def _all_views(value) -> bool:
+    """Whether every leaf of a (nested) value is a numpy array viewing another's memory."""
+    if isinstance(value, dict):
+        return all(_all_views(sub) for sub in value.values())
+    if isinstance(value, tuple):
+        return all(_all_views(sub) for sub in value)
+    return isinstance(value, np.ndarray) and value.base is not None
 
 
 def _transport_space(space: spaces.Space) -> spaces.Space:
@@ -196,6 +211,20 @@ def _write_batch(views, value, num_envs: int, name: str = "actions") -> None:
             raise ValueError(f"step: {name} has shape {array.shape}, expected {views.shape} "
                              f"({num_envs} envs)")
         views[...] = array
+
+
+def _row_writer(views):
+    """A function (index, value) doing `_assign(views, index, value)`; for a flat dict of arrays
+    (our observations) without walking the structure on every call."""
+    if isinstance(views, dict) and all(isinstance(sub, np.ndarray) for sub in views.values()):
+        items = list(views.items())
+
+        def write(index: int, value) -> None:
+            for key, view in items:
+                view[index] = value[key]
+
+        return write
+    return lambda index, value: _assign(views, index, value)
 
 
 def _assign(views, index: int, value) -> None:
@@ -285,6 +314,18 @@ class _InfoLayout:
     def __init__(self, keys, leaves, size: int):
         self.keys, self.leaves, self.size = keys, leaves, size
         self._row_views = {}
+        # A row of the buffer as one numpy record: reading a batch is one copy, then a view per field.
+        self.record = np.dtype({"names": [f"f{i}" for i in range(len(leaves))],
+                                "formats": [(dtype, shape) if shape else dtype for _, _, dtype, shape, _, _ in leaves],
+                                "offsets": [offset for *_, offset, _ in leaves], "itemsize": size})
+        self._fields = {path: f"f{i}" for i, (path, *_) in enumerate(leaves)}
+        self._kinds = [(kind, dtype, shape) for _, kind, dtype, shape, _, _ in leaves]
+        self._mask_count = self._count_keys(keys)
+
+    @staticmethod
+    def _count_keys(keys) -> int:
+        names, nested = keys
+        return len(names) + sum(_InfoLayout._count_keys(sub) for sub in nested.values())
 
     def __getstate__(self):  # the per-row views are rebuilt in each process
         return {"keys": self.keys, "leaves": self.leaves, "size": self.size}
@@ -324,30 +365,38 @@ class _InfoLayout:
             return (tuple(d), nested)
 
         keys = build(info, ())
+        # Rows a multiple of 8 bytes: every field of every row then stays aligned.
+        offset = -(-offset // 8) * 8
         if keys is None or offset > capacity:
             return None
         return cls(keys, leaves, offset)
 
+    def values(self, info: dict) -> list | None:
+        """The info's leaf values in layout order, or None if it does not fit the layout."""
+        out = []
+        if not self._collect(self.keys, info, out):
+            return None
+        for value, (kind, dtype, shape) in zip(out, self._kinds):
+            if type(value) is not kind or (kind is np.ndarray and (value.dtype != dtype or value.shape != shape)):
+                return None
+        return out
+
     @staticmethod
-    def _same_keys(keys, info: dict) -> bool:
+    def _collect(keys, info: dict, out: list) -> bool:
+        """Append the leaves of `info` (keys in the layout's order) to `out`; False if its keys differ."""
         names, nested = keys
         if tuple(info) != names:
             return False
-        return all(isinstance(info[k], dict) and _InfoLayout._same_keys(sub, info[k]) for k, sub in nested.items())
-
-    def values(self, info: dict) -> list | None:
-        """The info's leaf values in layout order, or None if it does not fit the layout."""
-        if not self._same_keys(self.keys, info):
-            return None
-        out = []
-        for path, kind, dtype, shape, _, _ in self.leaves:
-            value = info
-            for key in path:
-                value = value[key]
-            if type(value) is not kind or (kind is np.ndarray and (value.dtype != dtype or value.shape != shape)):
-                return None
-            out.append(value)
-        return out
+        if not nested:
+            out.extend(info.values())
+            return True
+        for key, value in info.items():
+            if key in nested:
+                if not (isinstance(value, dict) and _InfoLayout._collect(nested[key], value, out)):
+                    return False
+            else:
+                out.append(value)
+        return True
 
     def _views(self, buffer: np.ndarray, row: int) -> list:
         views = self._row_views.get(row)
@@ -369,18 +418,21 @@ class _InfoLayout:
         return True
 
     def read(self, buffer: np.ndarray, rows: slice) -> dict:
-        """The batched infos of `rows`, with all-True masks (every env had every key)."""
-        block = buffer[rows]
-        count = block.shape[0]
-        values = {path: block[:, offset:offset + nbytes].copy().view(dtype).reshape(count, *shape)
-                  for path, _, dtype, shape, offset, nbytes in self.leaves}
+        """The batched infos of `rows`, with all-True masks (every env had every key). Each value
+        is a field of one fresh record array (strided, aligned), each mask a row of one fresh
+        boolean block: the values `VectorEnv._add_info` gives, at one copy for the whole batch."""
+        block = buffer[rows, :self.size]
+        # (No leaves, as in {} or {"a": {}}: no record to view, only the masks.)
+        records = block.copy().view(self.record)[:, 0] if self.leaves else None
+        masks = iter(np.ones((self._mask_count, block.shape[0]), dtype=np.bool_))
+        fields = self._fields
 
         def assemble(keys, path):
             names, nested = keys
             out = {}
             for key in names:
-                out[key] = assemble(nested[key], (*path, key)) if key in nested else values[(*path, key)]
-                out[f"_{key}"] = np.ones(count, dtype=np.bool_)
+                out[key] = assemble(nested[key], (*path, key)) if key in nested else records[fields[(*path, key)]]
+                out[f"_{key}"] = next(masks)
             return out
 
         return assemble(self.keys, ())

@@ -11,6 +11,7 @@ from gymnasium.utils.env_checker import check_env
 import duet_envs
 from duet_envs.vector import (
     DuetVectorEnv,
+    _InfoLayout,
     concatenate_infos,
     merge_infos,
     parallel_to_gym,
@@ -102,6 +103,25 @@ def test_group_infos_concatenate_to_what_add_info_builds_over_all_envs():
         _assert_same(got, expected)
         for key in ("a", "obj", "late"):
             assert got[key].dtype == expected[key].dtype
+
+
+@pytest.mark.parametrize("info", [
+    {},
+    {"empty": {}},
+    {"empty": {}, "b": 1.0},
+    {"x": np.arange(3.0), "m": {"p": True, "q": np.int32(3), "deep": {"r": np.ones((2, 2), np.float32)}}, "k": 2},
+])
+def test_info_layout_reads_back_what_add_info_builds(info):
+    # The shared-memory path for infos (a fixed record per env) must give the same keys, masks,
+    # dtypes, shapes and values as gymnasium's own batching, nested and empty dicts included.
+    infos = [info, {k: v for k, v in info.items()}]
+    layout = _InfoLayout.of(info, 4096)
+    buffer = np.zeros((3, 4096), dtype=np.uint8)
+    assert layout.write(buffer, 1, infos)
+    got, expected = layout.read(buffer, slice(1, 3)), merge_infos(infos)
+    assert list(got) == list(expected)
+    _assert_same(got, expected)
+    assert layout.values({**info, "extra": 1}) is None  # a new key leaves the layout
 
 
 def test_duet_vector_env_infos_that_change_keys_and_types_match_sync_vector_env():
