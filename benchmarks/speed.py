@@ -3,11 +3,14 @@
     python benchmarks/speed.py [--steps 400] [--repeats 3] [--task T ...] [--json PATH]
 
 One process. "At rest": the env alone, the action holding the reset posture (resting contacts);
-"expert acting": episodes driven by the scripted expert, timing the env's step only (the
-contacts of real manipulation: grasps, sliding, falling objects). Reported per task and obs
-mode: env steps per second (median of `repeats` timed windows; with the expert, of `repeats`
-episodes on seeds 0, 1, ...), simulated seconds per wall second, and reset time (median over resets with fresh seeds). Floors of issue 2: >= 300 steps/s with state obs, reset
-< 10 ms without recompiling.
+"expert's actions": episodes of the scripted expert (the contacts of real manipulation: grasps,
+sliding, falling objects), timing the env's step only, replayed from the recorded actions and,
+beside it, with the expert computing each action between the steps ("in the loop"; see
+`steps_per_second_with_expert`). Reported per task and obs mode: env steps per second (median
+of `repeats` timed windows; with the expert, of `repeats` episodes on seeds 0, 1, ...),
+simulated seconds per wall second, and reset time (median over resets with fresh seeds).
+Floors of issue 2: >= 300 steps/s with state obs, reset < 10 ms without recompiling; of issue
+4: >= 80 simulated s per wall s with state obs, >= 100 steps/s with two cameras, reset < 2 ms.
 """
 
 from __future__ import annotations
@@ -39,26 +42,42 @@ def steps_per_second(task: str, obs_mode: str, steps: int, repeats: int) -> floa
     return statistics.median(rates)
 
 
-def steps_per_second_with_expert(task: str, seed: int = 0) -> float:
-    """Env steps per second over one episode (`seed`) driven by the scripted expert: the env's
-    time only (the expert's IK is excluded), with the contacts of real manipulation."""
+def steps_per_second_with_expert(task: str, seed: int = 0) -> tuple[float, float]:
+    """Env steps per second over one episode (`seed`) driven by the scripted expert, with the
+    contacts of real manipulation (grasps, sliding, falling objects), timing the env's step only:
+    (closed loop: the expert computes each action between the steps, as in a rollout;
+     replayed: the same actions again from the same reset, with nothing between the steps).
+    The expert's IK between steps evicts the env's data from the caches (15-20 % of the step on
+    Board Tilting), a cost that belongs to whatever runs beside the env; the replay is the env's
+    own rate and reproduces the episode bit for bit (checked)."""
+    import numpy as np
+
     from duet_envs.policy import resolve_policy
 
     env = duet_envs.make(task)
     expert = resolve_policy("expert", task)
     obs, _ = env.reset(seed=seed)
     expert.reset(env=env, seed=seed)
-    spent, steps = 0.0, 0
+    actions, spent = [], 0.0
     while True:
         action = expert(obs)
+        actions.append(action)
         start = time.perf_counter()
         obs, _, terminated, truncated, _ = env.step(action)
         spent += time.perf_counter() - start
-        steps += 1
         if terminated or truncated:
             break
+    final = env.unwrapped.state()
+    closed_loop = len(actions) / spent
+    env.reset(seed=seed)
+    start = time.perf_counter()
+    for action in actions:
+        env.step(action)
+    replayed = len(actions) / (time.perf_counter() - start)
+    if not np.array_equal(env.unwrapped.state(), final):
+        raise RuntimeError(f"{task}: replaying the expert's actions did not reproduce its episode")
     env.close()
-    return steps / spent
+    return closed_loop, replayed
 
 
 def reset_ms(task: str, n: int = 50) -> float:
@@ -83,17 +102,20 @@ def main() -> None:
     args = parser.parse_args()
     tasks = [duet_envs.canonical_task_name(t) for t in args.task] if args.task else TASKS
     rows = []
-    print("| task | state steps/s (at rest) | state sim s/s | state steps/s (expert acting) | "
-          "rgb (2 x 224^2) steps/s | reset ms |")
-    print("|---|---|---|---|---|---|")
+    print("| task | state steps/s (at rest) | state sim s/s | state steps/s (expert's actions) | "
+          "(expert in the loop) | rgb (2 x 224^2) steps/s | reset ms |")
+    print("|---|---|---|---|---|---|---|")
     for task in tasks:
         state = steps_per_second(task, "state", args.steps, args.repeats)
-        acting = statistics.median(steps_per_second_with_expert(task, seed) for seed in range(args.repeats))
+        episodes = [steps_per_second_with_expert(task, seed) for seed in range(args.repeats)]
+        in_loop = statistics.median(closed for closed, _ in episodes)
+        acting = statistics.median(replayed for _, replayed in episodes)
         rgb = steps_per_second(task, "rgb", args.rgb_steps, args.repeats)
         reset = reset_ms(task)
         rows.append({"task": task, "state_steps_per_s": state, "state_sim_s_per_s": state / 10,
-                     "state_steps_per_s_expert": acting, "rgb_steps_per_s": rgb, "reset_ms": reset})
-        print(f"| {task} | {state:.0f} | {state / 10:.1f} | {acting:.0f} | {rgb:.1f} | {reset:.2f} |")
+                     "state_steps_per_s_expert": acting, "state_steps_per_s_expert_in_loop": in_loop,
+                     "rgb_steps_per_s": rgb, "reset_ms": reset})
+        print(f"| {task} | {state:.0f} | {state / 10:.1f} | {acting:.0f} | {in_loop:.0f} | {rgb:.1f} | {reset:.2f} |")
     if args.json:
         from duet_envs.io import write_json_atomic
 
