@@ -1,6 +1,7 @@
 """Scaling across cores: env steps per second of one env against N in `gymnasium.vector`.
 
     python benchmarks/vector.py [--task BoardTilting] [--envs 2,8] [--steps 1000] [--windows 5] [--obs-mode state]
+                                [--actions hold|expert]
 
 Runs the centralised env alone (one process) and N copies in `AsyncVectorEnv` (one process
 each, shared-memory observations) or in `duet_envs.vector.DuetVectorEnv` (the parent steps a
@@ -10,7 +11,8 @@ form SuperSuit-style vector wrappers expect). Reports aggregate env steps per se
 scaling efficiency against the cores used, rate(N) / (min(N, cores) x rate(1)). The one env and
 the N are timed in alternating windows of --steps env steps each (--steps / N vector steps), and
 the efficiency is the median over --windows such pairs (see `paired_rates`). Actions hold the
-reset posture.
+reset posture, or (--actions expert) replay the scripted expert's episodes, one per window and
+env (`paired_episode_rates`): the contacts, and the step cost, of real manipulation.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import gymnasium as gym
 import numpy as np
 
 import duet_envs
-from duet_envs.vector import DuetVectorEnv, parallel_to_gym
+from duet_envs.vector import DuetVectorEnv, ParallelToGym, parallel_to_gym
 
 
 def _make_gym(env_id: str, obs_mode: str):
@@ -83,6 +85,74 @@ def paired_rates(make, n: int, steps: int, windows: int, kind: str = "async") ->
     return statistics.median(ones), statistics.median(manys), statistics.median(efficiencies)
 
 
+def expert_episodes(task: str, seeds) -> list[np.ndarray]:
+    """For each seed, the scripted expert's actions over its episode from reset(seed) (centralised
+    layout, steps x action size): replayed, they give each env the contacts of real manipulation."""
+    from duet_envs.policy import resolve_policy
+
+    env = duet_envs.make(task)
+    episodes = []
+    for seed in seeds:
+        expert = resolve_policy("expert", task)
+        obs, _ = env.reset(seed=seed)
+        expert.reset(env=env, seed=seed)
+        actions = []
+        while True:
+            actions.append(np.asarray(expert(obs), dtype=np.float32))
+            obs, _, terminated, truncated, _ = env.step(actions[-1])
+            if terminated or truncated:
+                break
+        episodes.append(np.stack(actions))
+    env.close()
+    return episodes
+
+
+def _for_view(env, actions: np.ndarray):
+    """Centralised actions (..., action size) in the form `env` takes: per agent for the PettingZoo view."""
+    base = env.unwrapped
+    if isinstance(base, ParallelToGym):
+        slices = base.penv.env.layout.agent_slices
+        return {agent: actions[..., cut] for agent, cut in slices.items()}
+    return actions
+
+
+def paired_episode_rates(make, n: int, windows: int, episodes: list[np.ndarray], kind: str = "async"):
+    """As `paired_rates`, with every env replaying an expert episode: each window is one episode
+    (its steps before the last, so that no env autoresets) of the one env, seed w, then of the N
+    envs, seeds w*N ... w*N+N-1 (`episodes[seed]`: that seed's actions). Only steps are timed."""
+    single = make()
+    single.reset(seed=0)
+    if kind == "async":
+        venv = gym.vector.AsyncVectorEnv([make] * n, shared_memory=True, context="spawn")
+    else:
+        venv = DuetVectorEnv([make] * n)
+    cores = min(n, os.cpu_count() or 1)
+    ones, manys, efficiencies = [], [], []
+    for w in range(windows):
+        plan = episodes[w % len(episodes)]
+        single.reset(seed=w % len(episodes))
+        steps = [_for_view(single, a) for a in plan[:-1]]
+        start = time.perf_counter()
+        for action in steps:
+            single.step(action)
+        one = len(steps) / (time.perf_counter() - start)
+        seeds = [(w * n + i) % len(episodes) for i in range(n)]
+        length = min(len(episodes[s]) for s in seeds) - 1
+        batch = np.stack([episodes[s][:length] for s in seeds], axis=1)  # steps x envs x action
+        venv.reset(seed=seeds)
+        steps = [_for_view(single, a) for a in batch]
+        start = time.perf_counter()
+        for actions in steps:
+            venv.step(actions)
+        many = n * length / (time.perf_counter() - start)
+        ones.append(one)
+        manys.append(many)
+        efficiencies.append(many / (cores * one))
+    venv.close()
+    single.close()
+    return statistics.median(ones), statistics.median(manys), statistics.median(efficiencies)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task", default="BoardTilting")
@@ -90,18 +160,30 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1000, help="env steps per timed window")
     parser.add_argument("--windows", type=int, default=5, help="timed window pairs per row")
     parser.add_argument("--obs-mode", default="state")
+    parser.add_argument("--actions", choices=("hold", "expert"), default="hold",
+                        help="hold the reset posture (resting contacts), or replay the scripted "
+                             "expert's episodes (one per window; --steps is then unused)")
     args = parser.parse_args()
+    task = duet_envs.canonical_task_name(args.task)
+    episodes = None
+    if args.actions == "expert":
+        most = max(int(x) for x in args.envs.split(","))
+        episodes = expert_episodes(task, range(max(most * args.windows, args.windows)))
     env_id = duet_envs.ENV_IDS[duet_envs.canonical_task_name(args.task)]
     makers = {
         "gymnasium (centralised)": functools.partial(_make_gym, env_id, args.obs_mode),
         "pettingzoo (per agent)": functools.partial(_make_pettingzoo, args.task, args.obs_mode),
     }
-    print(f"| {args.task} ({args.obs_mode}) | vector env | envs | 1 env steps/s | N envs steps/s | efficiency |")
+    actions = "expert's actions" if episodes is not None else "at rest"
+    print(f"| {args.task} ({args.obs_mode}, {actions}) | vector env | envs | 1 env steps/s | N envs steps/s | efficiency |")
     print("|---|---|---|---|---|---|")
     for name, make in makers.items():
         for n in (int(x) for x in args.envs.split(",")):
             for kind, label in (("async", "gymnasium AsyncVectorEnv"), ("duet", "duet_envs DuetVectorEnv")):
-                one, many, efficiency = paired_rates(make, n, args.steps, args.windows, kind)
+                if episodes is None:
+                    one, many, efficiency = paired_rates(make, n, args.steps, args.windows, kind)
+                else:
+                    one, many, efficiency = paired_episode_rates(make, n, args.windows, episodes, kind)
                 print(f"| {name} | {label} | {n} | {one:.0f} | {many:.0f} | {efficiency:.2f} |", flush=True)
 
 
