@@ -53,36 +53,45 @@ def _run(env, action, steps: int, vector: bool) -> float:
     return rate * env.num_envs if vector else rate
 
 
-def paired_rates(make, n: int, steps: int, windows: int, kind: str = "async") -> tuple[float, float, float]:
-    """One env alone and N envs in a vector env, timed in alternating windows of `steps` env
-    steps: (median 1-env rate, median N-env rate, median over windows of the efficiency
-    rate(N) / (min(N, cores) x rate(1)) of each window with the 1-env window before it). This
-    shared VM's speed drifts by up to 25 % within a minute; pairing windows keeps the drift out of
-    the ratio."""
-    single = make()
-    single.reset(seed=0)
-    hold = _hold(single)
+def _vector_env(make, n: int, kind: str):
     # spawn, not fork: a forked child of a process that has rendered inherits its EGL context and hangs.
     if kind == "async":
-        venv = gym.vector.AsyncVectorEnv([make] * n, shared_memory=True, context="spawn")
-    else:
-        venv = DuetVectorEnv([make] * n)
-    venv.reset(seed=list(range(n)))
-    actions = ({k: np.stack([v] * n) for k, v in hold.items()} if isinstance(hold, dict)
-               else np.stack([hold] * n))
+        return gym.vector.AsyncVectorEnv([make] * n, shared_memory=True, context="spawn")
+    return DuetVectorEnv([make] * n)
+
+
+def _medians_of_pairs(single, venv, n: int, windows: int, timed_pair) -> tuple[float, float, float]:
+    """Run `timed_pair(w)` -> (1-env rate, N-env rate) for each window w, close both envs, and
+    return (median 1-env rate, median N-env rate, median over windows of the efficiency
+    rate(N) / (min(N, cores) x rate(1)))."""
     cores = min(n, os.cpu_count() or 1)
-    _run(single, hold, 10, vector=False)
-    _run(venv, actions, 10, vector=True)
     ones, manys, efficiencies = [], [], []
-    for _ in range(windows):
-        one = _run(single, hold, steps, vector=False)
-        many = _run(venv, actions, max(1, steps // n), vector=True)
+    for w in range(windows):
+        one, many = timed_pair(w)
         ones.append(one)
         manys.append(many)
         efficiencies.append(many / (cores * one))
     venv.close()
     single.close()
     return statistics.median(ones), statistics.median(manys), statistics.median(efficiencies)
+
+
+def paired_rates(make, n: int, steps: int, windows: int, kind: str = "async") -> tuple[float, float, float]:
+    """One env alone and N envs in a vector env, timed in alternating windows of `steps` env
+    steps: (median 1-env rate, median N-env rate, median over windows of the efficiency of each
+    window with the 1-env window before it). This shared VM's speed drifts by up to 25 % within a
+    minute; pairing windows keeps the drift out of the ratio."""
+    single = make()
+    single.reset(seed=0)
+    hold = _hold(single)
+    venv = _vector_env(make, n, kind)
+    venv.reset(seed=list(range(n)))
+    actions = ({k: np.stack([v] * n) for k, v in hold.items()} if isinstance(hold, dict)
+               else np.stack([hold] * n))
+    _run(single, hold, 10, vector=False)
+    _run(venv, actions, 10, vector=True)
+    return _medians_of_pairs(single, venv, n, windows, lambda _: (
+        _run(single, hold, steps, vector=False), _run(venv, actions, max(1, steps // n), vector=True)))
 
 
 def expert_episodes(task: str, seeds) -> list[np.ndarray]:
@@ -121,17 +130,11 @@ def paired_episode_rates(make, n: int, windows: int, episodes: list[np.ndarray],
     (its steps before the last, so that no env autoresets) of the one env, seed w, then of the N
     envs, seeds w*N ... w*N+N-1 (`episodes[seed]`: that seed's actions). Only steps are timed."""
     single = make()
-    single.reset(seed=0)
-    if kind == "async":
-        venv = gym.vector.AsyncVectorEnv([make] * n, shared_memory=True, context="spawn")
-    else:
-        venv = DuetVectorEnv([make] * n)
-    cores = min(n, os.cpu_count() or 1)
-    ones, manys, efficiencies = [], [], []
-    for w in range(windows):
-        plan = episodes[w % len(episodes)]
+    venv = _vector_env(make, n, kind)
+
+    def timed_pair(w: int) -> tuple[float, float]:
         single.reset(seed=w % len(episodes))
-        steps = [_for_view(single, a) for a in plan[:-1]]
+        steps = [_for_view(single, a) for a in episodes[w % len(episodes)][:-1]]
         start = time.perf_counter()
         for action in steps:
             single.step(action)
@@ -144,13 +147,9 @@ def paired_episode_rates(make, n: int, windows: int, episodes: list[np.ndarray],
         start = time.perf_counter()
         for actions in steps:
             venv.step(actions)
-        many = n * length / (time.perf_counter() - start)
-        ones.append(one)
-        manys.append(many)
-        efficiencies.append(many / (cores * one))
-    venv.close()
-    single.close()
-    return statistics.median(ones), statistics.median(manys), statistics.median(efficiencies)
+        return one, n * length / (time.perf_counter() - start)
+
+    return _medians_of_pairs(single, venv, n, windows, timed_pair)
 
 
 def main() -> None:
