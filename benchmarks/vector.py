@@ -6,8 +6,9 @@
 Runs the centralised env alone (one process) and N copies in `AsyncVectorEnv` (one process
 each, shared-memory observations) or in `duet_envs.vector.DuetVectorEnv` (the parent steps a
 share of the envs itself), and the PettingZoo env the same way through
-`duet_envs.vector.parallel_to_gym` (agents' actions and observations concatenated per agent, the
-form SuperSuit-style vector wrappers expect). Reports aggregate env steps per second and the
+`duet_envs.vector.parallel_to_gym` (actions and observations keyed by agent) and, where
+SuperSuit is installed (the `marl` extra), SuperSuit's own way with a row per agent
+(`duet_envs.vector.supersuit_vector_env`, its worker processes; state at rest only). Reports aggregate env steps per second and the
 scaling efficiency against the cores used, rate(N) / (min(N, cores) x rate(1)). The one env and
 the N are timed in alternating windows of --steps env steps each (--steps / N vector steps), and
 the efficiency is the median over --windows such pairs (see `paired_rates`). Actions hold the
@@ -27,7 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 import duet_envs
-from duet_envs.vector import DuetVectorEnv, ParallelToGym, parallel_to_gym
+from duet_envs.vector import DuetVectorEnv, ParallelToGym, parallel_to_gym, supersuit_vector_env
 
 
 def _make_gym(env_id: str, obs_mode: str):
@@ -43,21 +44,35 @@ def _hold(env) -> np.ndarray:
 
 
 def _run(env, action, steps: int, vector: bool) -> float:
-    """Steps per second over `steps` calls (env steps: times the number of envs for a vector env)."""
+    """Steps per second over `steps` calls (env steps: times the number of envs for a vector env;
+    a SuperSuit vector env's rows are agents, two per env)."""
     start = time.perf_counter()
     for _ in range(steps):
         *_, terminated, truncated, _ = env.step(action)
         if not vector and (terminated or truncated):  # as the vector env's autoreset does
             env.reset()
     rate = steps / (time.perf_counter() - start)
-    return rate * env.num_envs if vector else rate
+    return rate * getattr(env, "duet_num_envs", env.num_envs) if vector else rate
 
 
-def _vector_env(make, n: int, kind: str):
+def _vector_env(make, n: int, kind: str, task: str | None = None):
     # spawn, not fork: a forked child of a process that has rendered inherits its EGL context and hangs.
     if kind == "async":
         return gym.vector.AsyncVectorEnv([make] * n, shared_memory=True, context="spawn")
+    if kind == "supersuit":  # the PettingZoo env SuperSuit's way: a row per agent, its worker processes
+        venv = supersuit_vector_env(task, n, num_cpus=min(n, os.cpu_count() or 1))
+        venv.duet_num_envs = n
+        return venv
     return DuetVectorEnv([make] * n)
+
+
+def _as_rows(single, actions: np.ndarray) -> np.ndarray:
+    """Centralised actions (envs x action size) as SuperSuit's agent rows (2 envs x padded size)."""
+    layout = single.unwrapped.penv.env.layout
+    parts = [actions[:, cut] for cut in layout.agent_slices.values()]
+    width = max(part.shape[1] for part in parts)
+    padded = [np.pad(part, ((0, 0), (0, width - part.shape[1]))) for part in parts]
+    return np.stack(padded, axis=1).reshape(-1, width).astype(np.float32)
 
 
 def _medians_of_pairs(single, venv, n: int, windows: int, timed_pair) -> tuple[float, float, float]:
@@ -76,7 +91,8 @@ def _medians_of_pairs(single, venv, n: int, windows: int, timed_pair) -> tuple[f
     return statistics.median(ones), statistics.median(manys), statistics.median(efficiencies)
 
 
-def paired_rates(make, n: int, steps: int, windows: int, kind: str = "async") -> tuple[float, float, float]:
+def paired_rates(make, n: int, steps: int, windows: int, kind: str = "async",
+                 task: str | None = None) -> tuple[float, float, float]:
     """One env alone and N envs in a vector env, timed in alternating windows of `steps` env
     steps: (median 1-env rate, median N-env rate, median over windows of the efficiency of each
     window with the 1-env window before it). This shared VM's speed drifts by up to 25 % within a
@@ -84,10 +100,14 @@ def paired_rates(make, n: int, steps: int, windows: int, kind: str = "async") ->
     single = make()
     single.reset(seed=0)
     hold = _hold(single)
-    venv = _vector_env(make, n, kind)
-    venv.reset(seed=list(range(n)))
-    actions = ({k: np.stack([v] * n) for k, v in hold.items()} if isinstance(hold, dict)
-               else np.stack([hold] * n))
+    venv = _vector_env(make, n, kind, task)
+    if kind == "supersuit":
+        venv.reset(seed=0)
+        actions = _as_rows(single, np.stack([single.unwrapped.penv.env.hold_action()] * n))
+    else:
+        venv.reset(seed=list(range(n)))
+        actions = ({k: np.stack([v] * n) for k, v in hold.items()} if isinstance(hold, dict)
+                   else np.stack([hold] * n))
     _run(single, hold, 10, vector=False)
     _run(venv, actions, 10, vector=True)
     return _medians_of_pairs(single, venv, n, windows, lambda _: (
@@ -125,12 +145,13 @@ def _for_view(env, actions: np.ndarray):
     return actions
 
 
-def paired_episode_rates(make, n: int, windows: int, episodes: list[np.ndarray], kind: str = "async"):
+def paired_episode_rates(make, n: int, windows: int, episodes: list[np.ndarray], kind: str = "async",
+                         task: str | None = None):
     """As `paired_rates`, with every env replaying an expert episode: each window is one episode
     (its steps before the last, so that no env autoresets) of the one env, seed w, then of the N
     envs, seeds w*N ... w*N+N-1 (`episodes[seed]`: that seed's actions). Only steps are timed."""
     single = make()
-    venv = _vector_env(make, n, kind)
+    venv = _vector_env(make, n, kind, task)
 
     def timed_pair(w: int) -> tuple[float, float]:
         single.reset(seed=w % len(episodes))
@@ -150,6 +171,12 @@ def paired_episode_rates(make, n: int, windows: int, episodes: list[np.ndarray],
         return one, n * length / (time.perf_counter() - start)
 
     return _medians_of_pairs(single, venv, n, windows, timed_pair)
+
+
+def _has_supersuit() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("supersuit") is not None
 
 
 def main() -> None:
@@ -178,11 +205,18 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for name, make in makers.items():
         for n in (int(x) for x in args.envs.split(",")):
-            for kind, label in (("async", "gymnasium AsyncVectorEnv"), ("duet", "duet_envs DuetVectorEnv")):
+            kinds = [("async", "gymnasium AsyncVectorEnv"), ("duet", "duet_envs DuetVectorEnv")]
+            # SuperSuit at rest with state observations only: it seeds its copies from one seed,
+            # two alike with more copies than processes (the expert's episodes cannot be matched
+            # to its copies), and forks its workers (a fork of a process that has rendered hangs).
+            if (name.startswith("pettingzoo") and _has_supersuit() and episodes is None
+                    and args.obs_mode == "state"):
+                kinds.append(("supersuit", "SuperSuit concat_vec_envs_v1 (agent rows)"))
+            for kind, label in kinds:
                 if episodes is None:
-                    one, many, efficiency = paired_rates(make, n, args.steps, args.windows, kind)
+                    one, many, efficiency = paired_rates(make, n, args.steps, args.windows, kind, task)
                 else:
-                    one, many, efficiency = paired_episode_rates(make, n, args.windows, episodes, kind)
+                    one, many, efficiency = paired_episode_rates(make, n, args.windows, episodes, kind, task)
                 print(f"| {name} | {label} | {n} | {one:.0f} | {many:.0f} | {efficiency:.2f} |", flush=True)
 
 

@@ -15,6 +15,7 @@ from duet_envs.vector import (
     concatenate_infos,
     merge_infos,
     parallel_to_gym,
+    supersuit_vector_env,
 )
 
 
@@ -284,3 +285,50 @@ def test_duet_vector_env_steps_on_after_a_bad_action_in_the_parents_own_env():
     finally:
         venv.close()
         sync.close()
+
+
+@pytest.mark.parametrize("num_cpus", [0, 2])
+def test_supersuit_vector_env_rows_are_the_agents_of_parallel_envs(num_cpus):
+    # SuperSuit's usual chain over the PettingZoo env (flatten, pad, agents as rows, copies
+    # concatenated, in-process or in its worker processes) must carry each agent's own
+    # observation, action and the team reward, row for row, as the ParallelEnv does.
+    pytest.importorskip("supersuit")
+    from gymnasium import spaces
+
+    penvs = [duet_envs.parallel_env("BoardTilting") for _ in range(2)]
+    venv = supersuit_vector_env("BoardTilting", 2, num_cpus=num_cpus)
+    try:
+        agents = penvs[0].possible_agents
+        width = venv.single_observation_space.shape[0] if hasattr(venv, "single_observation_space") \
+            else venv.observation_space.shape[-1]
+
+        def expected_rows(observations):
+            rows = []
+            for obs in observations:
+                for agent in agents:
+                    flat = spaces.flatten(penvs[0].observation_space(agent), obs[agent])
+                    rows.append(np.concatenate([flat, np.zeros(width - flat.size)]))
+            return np.stack(rows)
+
+        obs, infos = venv.reset(seed=5)
+        assert obs.shape == (4, width)
+        if num_cpus == 0:  # (SuperSuit's worker processes return reset infos still compressed)
+            assert len(infos) == 4 and infos[0]["steps"] == 0
+        observations = [penv.reset(seed=5 + i)[0] for i, penv in enumerate(penvs)]  # copy i: seed + i
+        np.testing.assert_array_equal(obs, expected_rows(observations))
+        hold = penvs[0].env.hold_action()
+        slices = penvs[0].env.layout.agent_slices
+        per_agent = {agent: hold[slices[agent]].astype(np.float32) for agent in agents}
+        size = max(a.size for a in per_agent.values())
+        row_actions = np.stack([np.concatenate([per_agent[agent], np.zeros(size - per_agent[agent].size, np.float32)])
+                                for _ in penvs for agent in agents])
+        for _ in range(3):
+            obs, rewards, terminations, truncations, infos = venv.step(row_actions)
+            steps = [penv.step(per_agent) for penv in penvs]
+            np.testing.assert_array_equal(obs, expected_rows([o for o, *_ in steps]))
+            np.testing.assert_array_equal(rewards, np.array([r[a] for _, r, *_ in steps for a in agents], np.float32))
+            assert not terminations.any() and not truncations.any()
+    finally:
+        venv.close()
+        for penv in penvs:
+            penv.close()
