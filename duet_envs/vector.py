@@ -111,8 +111,8 @@ def supersuit_vector_env(task: str, num_envs: int = 1, *, num_cpus: int = 0, bas
     whose copies then take s + p, s + p + 1, ..., so with more copies than processes two copies
     share a seed (seen: 4 copies on 2 processes, copies 1 and 2 alike; keep num_envs <= num_cpus,
     or num_cpus 0); and it starts them with the default method, fork on Linux before Python 3.14,
-    so with rgb observations make it before anything renders
-    in the process (a forked child inherits the EGL context and hangs)."""
+    so with rgb observations make it before anything renders in the process (a forked child
+    inherits the EGL context and hangs)."""
     import supersuit
 
     from duet_envs import parallel_env
