@@ -127,3 +127,29 @@ def test_objects_at_rest_stay_at_rest(task):
             moved = np.linalg.norm(data.xpos[b] - pos)
             assert moved < 1e-3, f"{model.body(b).name} drifted {moved * 1000:.2f} mm at rest (seed {seed})"
     env.close()
+
+
+@pytest.mark.parametrize("task", ALL_TASKS)
+def test_reset_never_recompiles_the_model(task, monkeypatch):
+    # Issue 4: resets re-randomise the episode in the compiled model and data; the scene (and
+    # any task's own IK model) compiles when the env is made, never again.
+    import mujoco
+
+    compiles = []
+    original = mujoco.MjSpec.compile
+
+    def counted(spec, *args, **kwargs):
+        compiles.append(spec)
+        return original(spec, *args, **kwargs)
+
+    monkeypatch.setattr(mujoco.MjSpec, "compile", counted)
+    env = duet_envs.make(task).unwrapped
+    made = len(compiles)
+    assert made >= 1
+    model, data = env.model, env.data
+    first = env.reset(seed=0)[0]
+    for seed in (1, 2, 0):
+        obs, _ = env.reset(seed=seed)
+    assert len(compiles) == made and env.model is model and env.data is data
+    np.testing.assert_array_equal(obs["objects"], first["objects"])  # the same seed, the same episode
+    env.close()
