@@ -363,9 +363,17 @@ class _InfoLayout:
         self.record = np.dtype({"names": [f"f{i}" for i in range(len(leaves))],
                                 "formats": [(dtype, shape) if shape else dtype for _, _, dtype, shape, _, _ in leaves],
                                 "offsets": [offset for *_, offset, _ in leaves], "itemsize": size})
-        self._fields = {path: f"f{i}" for i, (path, *_) in enumerate(leaves)}
         self._kinds = [(kind, dtype, shape) for _, kind, dtype, shape, _, _ in leaves]
         self._mask_count = self._count_keys(keys)
+        # How `read` assembles a batch: per dict level, (key, mask key, record field, sub-plan).
+        fields = {path: f"f{i}" for i, (path, *_) in enumerate(leaves)}
+
+        def plan(level, path):
+            names, nested = level
+            return [(key, f"_{key}", fields.get((*path, key)),
+                     plan(nested[key], (*path, key)) if key in nested else None) for key in names]
+
+        self._plan = plan(keys, ())
 
     @staticmethod
     def _count_keys(keys) -> int:
@@ -470,17 +478,15 @@ class _InfoLayout:
         # (No leaves, as in {} or {"a": {}}: no record to view, only the masks.)
         records = block.copy().view(self.record)[:, 0] if self.leaves else None
         masks = iter(np.ones((self._mask_count, block.shape[0]), dtype=np.bool_))
-        fields = self._fields
 
-        def assemble(keys, path):
-            names, nested = keys
+        def assemble(plan):
             out = {}
-            for key in names:
-                out[key] = assemble(nested[key], (*path, key)) if key in nested else records[fields[(*path, key)]]
-                out[f"_{key}"] = next(masks)
+            for key, mask_key, field, sub in plan:
+                out[key] = records[field] if sub is None else assemble(sub)
+                out[mask_key] = next(masks)
             return out
 
-        return assemble(self.keys, ())
+        return assemble(self._plan)
 
 
 class _Signal:
