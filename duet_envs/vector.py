@@ -133,8 +133,10 @@ class _EnvGroup:
     group merges its own infos (`merge_infos`), so the parent only concatenates the groups'.
     """
 
-    def __init__(self, env_fns, first_index: int, space, shm, num_envs: int, results, action_space, action_shm):
+    def __init__(self, env_fns, first_index: int, space, shm, num_envs: int, results, action_space, action_shm,
+                 same_step: bool = False):
         self.envs = [fn() for fn in env_fns]
+        self.same_step = same_step  # AutoresetMode.SAME_STEP, else NEXT_STEP
         self.first = first_index
         self.views = read_from_shared_memory(space, shm, n=num_envs)
         self.results = _StepResults(*results, num_envs)
@@ -176,14 +178,24 @@ class _EnvGroup:
             if self.autoreset[j]:
                 obs, info = env.reset()
                 reward, terminated, truncated = 0.0, False, False
+                terminated_or_truncated = False
             else:
                 # A copy of the row: an env may keep the array it is given.
                 obs, reward, terminated, truncated, info = env.step(_copy_tree(actions[j]))
+                if self.same_step and (terminated or truncated):
+                    # As SyncVectorEnv: the episode's last observation and info under final_obs
+                    # and final_info, the reset's observation and info in their place.
+                    final = {"final_obs": obs, "final_info": info}
+                    obs, info = env.reset()
+                    info = {**final, **info}
+                    terminated_or_truncated = False
+                else:
+                    terminated_or_truncated = bool(terminated or truncated)
             self._write(row, obs)
             results.rewards[row] = reward
             results.terminated[row] = terminated
             results.truncated[row] = truncated
-            self.autoreset[j] = bool(terminated or truncated)
+            self.autoreset[j] = terminated_or_truncated
             infos.append(info)
         self.last_infos = infos
         if self.layout is not None and self.layout.write(results.info_buffer, self.first, infos):
@@ -570,13 +582,14 @@ class _Link:
 
 
 def _group_worker(conn, env_fns, first_index, num_envs, space, shm, results, action_space, action_shm,
-                  to_worker, to_parent, spin_s) -> None:
+                  to_worker, to_parent, spin_s, same_step) -> None:
     import traceback
 
     group = None
     link = _Link(conn, outgoing=to_parent, incoming=to_worker, spin_s=spin_s)
     try:
-        group = _EnvGroup(env_fns.fn, first_index, space, shm, num_envs, results, action_space, action_shm)
+        group = _EnvGroup(env_fns.fn, first_index, space, shm, num_envs, results, action_space, action_shm,
+                          same_step)
         link.send(("ok", None))
         while True:
             message = link.receive()
@@ -617,7 +630,8 @@ class DuetVectorEnv(gym.vector.VectorEnv):
     what has no fixed layout (resets' and odd infos, `call`, errors) and wake-ups for a process
     that has stopped spinning. Actions reach every sub-env as float64 where the space is a float
     Box (exactly the caller's numbers, whatever their precision). The semantics are
-    `SyncVectorEnv`'s: next-step autoreset, `reset(seed=int)` seeds env i with seed + i, infos merged with the `_key` masks; the same seeds and actions give the same arrays
+    `SyncVectorEnv`'s: next-step autoreset (or same-step), `reset(seed=int)` seeds env i with
+    seed + i, infos merged with the `_key` masks; the same seeds and actions give the same arrays
     bit for bit (tests compare it with `SyncVectorEnv`).
 
     Args:
@@ -633,16 +647,31 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             steps, the parent for their results). A blocked process lets its virtual CPU halt, and
             on this 2-core VM waking it costs about one env step; 0 disables spinning (use that
             with more processes than cores).
+        autoreset_mode: gymnasium's `AutoresetMode` (or its name): NEXT_STEP (the default: the
+            step after an episode ends resets that env) or SAME_STEP (the ending step resets it
+            and returns the episode's last observation and info as infos["final_obs"] and
+            infos["final_info"]). DISABLED needs `reset(options={"reset_mask": ...})`, which this
+            vector env does not offer.
     """
 
     def __init__(self, env_fns, *, num_workers: int | None = None, context: str = "spawn", copy: bool = True,
-                 spin_s: float = 0.002):
+                 spin_s: float = 0.002, autoreset_mode: str | gym.vector.AutoresetMode = "NextStep"):
         import multiprocessing as mp
         import os
 
         env_fns = list(env_fns)
         if not env_fns:
             raise ValueError("DuetVectorEnv needs at least one env function")
+        modes = gym.vector.AutoresetMode
+        try:
+            mode = autoreset_mode if isinstance(autoreset_mode, modes) else modes(autoreset_mode)
+        except ValueError:
+            mode = None
+        if mode not in (modes.NEXT_STEP, modes.SAME_STEP):
+            raise ValueError(f"DuetVectorEnv: autoreset_mode must be {modes.NEXT_STEP.value!r} or "
+                             f"{modes.SAME_STEP.value!r}, got {autoreset_mode!r}")
+        self.autoreset_mode = mode
+        same_step = mode == modes.SAME_STEP
         self.num_envs = len(env_fns)
         if num_workers is None:
             num_workers = max(0, (os.cpu_count() or 1) - 1)
@@ -668,7 +697,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             self.single_observation_space = local_env.observation_space
             self.single_action_space = local_env.action_space
             self.metadata = dict(getattr(local_env, "metadata", {}))
-            self.metadata["autoreset_mode"] = gym.vector.AutoresetMode.NEXT_STEP
+            self.metadata["autoreset_mode"] = mode
             self.render_mode = None
             self.observation_space = batch_space(self.single_observation_space, self.num_envs)
             self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -684,14 +713,15 @@ class DuetVectorEnv(gym.vector.VectorEnv):
                 process = ctx.Process(target=_group_worker, daemon=True,
                                       args=(child_conn, CloudpickleWrapper(env_fns[a:b]), a, self.num_envs,
                                             self.single_observation_space, self._shm, shared_results,
-                                            transport, action_shm, to_worker, to_parent, self._spin_s))
+                                            transport, action_shm, to_worker, to_parent, self._spin_s,
+                                            same_step))
                 process.start()
                 child_conn.close()
                 self._conns.append(_Link(parent_conn, outgoing=to_worker, incoming=to_parent, spin_s=self._spin_s))
                 self._processes.append(process)
             a, b = groups[0]
             self._local = _EnvGroup([lambda: local_env] + env_fns[a + 1:b], a, self.single_observation_space,
-                                    self._shm, self.num_envs, shared_results, transport, action_shm)
+                                    self._shm, self.num_envs, shared_results, transport, action_shm, same_step)
             self._results = self._local.results
             for slot in range(len(self._conns)):
                 self._receive(slot)
@@ -834,11 +864,13 @@ class _DuetEnvFactory:
 
 
 def make_vector_env(num_envs: int = 1, *, task: str, max_episode_steps: int | None = None,
-                    num_workers: int | None = None, **env_kwargs) -> DuetVectorEnv:
+                    num_workers: int | None = None, autoreset_mode: str | gym.vector.AutoresetMode = "NextStep",
+                    **env_kwargs) -> DuetVectorEnv:
     """The registered ids' vector entry point: `gym.make_vec("Duet/BoardTilting-v0", num_envs=2)`
-    builds a DuetVectorEnv of DuetEnv(task, **env_kwargs); `vectorization_mode="async"` or
-    `"sync"` gives gymnasium's own vector envs instead."""
+    builds a DuetVectorEnv of DuetEnv(task, **env_kwargs) (`autoreset_mode="SameStep"` among the
+    keyword arguments for same-step autoreset: gymnasium hands a custom vector env everything
+    there); `vectorization_mode="async"` or `"sync"` gives gymnasium's own vector envs instead."""
     from duet_envs.registration import canonical_task_name
 
     factory = _DuetEnvFactory(canonical_task_name(task), max_episode_steps, env_kwargs)
-    return DuetVectorEnv([factory] * int(num_envs), num_workers=num_workers)
+    return DuetVectorEnv([factory] * int(num_envs), num_workers=num_workers, autoreset_mode=autoreset_mode)

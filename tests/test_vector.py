@@ -55,6 +55,12 @@ def _assert_same(a, b):
         assert isinstance(b, tuple) and len(a) == len(b)
         for x, y in zip(a, b):
             _assert_same(x, y)
+    elif isinstance(a, np.ndarray) and a.dtype == object:  # e.g. final_obs of only some envs
+        assert isinstance(b, np.ndarray) and b.dtype == object and a.shape == b.shape
+        for x, y in zip(a.ravel(), b.ravel()):
+            assert (x is None) == (y is None)
+            if x is not None:
+                _assert_same(x, y)
     else:
         assert np.asarray(a).dtype == np.asarray(b).dtype
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
@@ -332,3 +338,41 @@ def test_supersuit_vector_env_rows_are_the_agents_of_parallel_envs(num_cpus):
         venv.close()
         for penv in penvs:
             penv.close()
+
+
+def test_duet_vector_env_same_step_autoreset_matches_sync_vector_env():
+    # SAME_STEP: the ending step resets the env and hands back the episode's last observation and
+    # info in infos["final_obs"] / ["final_info"]. CartPole's episodes end at different steps in
+    # different envs (only some groups carry those keys); ours end together at the time limit
+    # (Dict observations nested under final_obs).
+    cases = [(lambda: gym.make("CartPole-v1"), 3, 60, 4),
+             (lambda: gym.make("Duet/BoardTilting-v0", max_episode_steps=4), 2, 9, 1)]
+    for make, n, steps, seed in cases:
+        venv = DuetVectorEnv([make] * n, autoreset_mode="SameStep")
+        sync = gym.vector.SyncVectorEnv([make] * n, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+        try:
+            assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+            _assert_same(venv.reset(seed=seed), sync.reset(seed=seed))
+            probe = make()
+            probe.action_space.seed(seed)
+            rng = np.random.default_rng(seed)
+            ended = 0
+            for _ in range(steps):
+                actions = np.stack([probe.action_space.sample() for _ in range(n)]) \
+                    if isinstance(probe.action_space, gym.spaces.Discrete) else \
+                    rng.uniform(venv.action_space.low, venv.action_space.high)
+                got, expected = venv.step(actions), sync.step(actions)
+                _assert_same(got, expected)
+                ended += int("final_obs" in got[4])
+            assert ended >= 1  # the test went through at least one same-step reset
+            probe.close()
+        finally:
+            venv.close()
+            sync.close()
+
+
+def test_duet_vector_env_refuses_autoreset_modes_it_cannot_serve():
+    with pytest.raises(ValueError, match="autoreset_mode must be"):
+        DuetVectorEnv([lambda: gym.make("CartPole-v1")], autoreset_mode="Disabled")
+    with pytest.raises(ValueError, match="autoreset_mode must be"):
+        DuetVectorEnv([lambda: gym.make("CartPole-v1")], autoreset_mode="sometimes")
