@@ -125,8 +125,9 @@ def supersuit_vector_env(task: str, num_envs: int = 1, *, num_cpus: int = 0, bas
 # ---------------------------------------------------------------------------- DuetVectorEnv
 class _EnvGroup:
     """Some of a vector env's sub-envs, hosted in one process (a worker, or the parent), with
-    gymnasium's next-step autoreset: the step after an episode ends resets that env instead of
-    stepping it, returning the reset observation, reward 0 and no termination.
+    gymnasium's autoreset modes: next-step (the step after an episode ends resets that env
+    instead of stepping it, returning the reset observation, reward 0 and no termination),
+    same-step, or none (the caller resets ended envs with a reset mask).
 
     Observations go straight into numpy views of the shared memory, made once (gymnasium's
     `write_to_shared_memory` rebuilds them on every call, ~0.1 ms per env step here), and the
@@ -134,15 +135,16 @@ class _EnvGroup:
     """
 
     def __init__(self, env_fns, first_index: int, space, shm, num_envs: int, results, action_space, action_shm,
-                 same_step: bool = False):
+                 autoreset_mode: gym.vector.AutoresetMode = gym.vector.AutoresetMode.NEXT_STEP):
         self.envs = [fn() for fn in env_fns]
-        self.same_step = same_step  # AutoresetMode.SAME_STEP, else NEXT_STEP
+        self.mode = autoreset_mode
         self.first = first_index
         self.views = read_from_shared_memory(space, shm, n=num_envs)
         self.results = _StepResults(*results, num_envs)
         self.rows = slice(first_index, first_index + len(self.envs))
         self.layout = None
-        self.autoreset = [False] * len(self.envs)
+        # Per env, next-step autoreset: its episode ended at the last step, so this step resets it.
+        self.ended = [False] * len(self.envs)
         # The batch of actions the parent writes into shared memory each step, and this group's
         # rows of it: made once where they are views (arrays; the shared memory stays put), else
         # (a Discrete row is a numpy scalar, a copy) read again at each step.
@@ -155,13 +157,18 @@ class _EnvGroup:
     def _action_rows(self) -> list:
         return list(iterate(self.action_batch_space, self.actions))[self.rows]
 
-    def reset(self, seeds, options):
+    def reset(self, seeds, options, mask=None):
+        """Reset the group's envs (those with `mask` True, if given: the others keep their
+        observations, and their infos are left out as SyncVectorEnv leaves them out)."""
         infos = []
         for j, (env, seed) in enumerate(zip(self.envs, seeds)):
+            if mask is not None and not mask[j]:
+                infos.append(None)
+                continue
             obs, info = env.reset(seed=seed, options=options)
             self._write(self.first + j, obs)
+            self.ended[j] = False
             infos.append(info)
-        self.autoreset = [False] * len(self.envs)
         return merge_infos(infos)
 
     def step(self, layout=None):
@@ -170,32 +177,29 @@ class _EnvGroup:
         returned; else the group's batched infos)."""
         if layout is not None:
             self.layout = layout
+        modes = gym.vector.AutoresetMode
         results = self.results
         actions = self.action_rows if self.action_rows is not None else self._action_rows()
         infos = []
         for j, env in enumerate(self.envs):
             row = self.first + j
-            if self.autoreset[j]:
+            if self.ended[j]:
                 obs, info = env.reset()
                 reward, terminated, truncated = 0.0, False, False
-                terminated_or_truncated = False
             else:
                 # A copy of the row: an env may keep the array it is given.
                 obs, reward, terminated, truncated, info = env.step(_copy_tree(actions[j]))
-                if self.same_step and (terminated or truncated):
+                if self.mode == modes.SAME_STEP and (terminated or truncated):
                     # As SyncVectorEnv: the episode's last observation and info under final_obs
                     # and final_info, the reset's observation and info in their place.
                     final = {"final_obs": obs, "final_info": info}
                     obs, info = env.reset()
                     info = {**final, **info}
-                    terminated_or_truncated = False
-                else:
-                    terminated_or_truncated = bool(terminated or truncated)
             self._write(row, obs)
             results.rewards[row] = reward
             results.terminated[row] = terminated
             results.truncated[row] = truncated
-            self.autoreset[j] = terminated_or_truncated
+            self.ended[j] = bool(terminated or truncated) and self.mode == modes.NEXT_STEP
             infos.append(info)
         self.last_infos = infos
         if self.layout is not None and self.layout.write(results.info_buffer, self.first, infos):
@@ -304,11 +308,13 @@ class _InfoBatcher(gym.vector.VectorEnv):
         self.num_envs = num_envs
 
 
-def merge_infos(infos: list[dict]) -> dict:
-    """The envs' infos batched as a VectorEnv of len(infos) envs batches them."""
+def merge_infos(infos: list[dict | None]) -> dict:
+    """The envs' infos batched as a VectorEnv of len(infos) envs batches them (None: an env that
+    gave none, as one left out of a masked reset)."""
     batcher, merged = _InfoBatcher(len(infos)), {}
     for i, info in enumerate(infos):
-        merged = batcher._add_info(merged, info, i)
+        if info is not None:
+            merged = batcher._add_info(merged, info, i)
     return merged
 
 
@@ -582,14 +588,14 @@ class _Link:
 
 
 def _group_worker(conn, env_fns, first_index, num_envs, space, shm, results, action_space, action_shm,
-                  to_worker, to_parent, spin_s, same_step) -> None:
+                  to_worker, to_parent, spin_s, autoreset_mode) -> None:
     import traceback
 
     group = None
     link = _Link(conn, outgoing=to_parent, incoming=to_worker, spin_s=spin_s)
     try:
         group = _EnvGroup(env_fns.fn, first_index, space, shm, num_envs, results, action_space, action_shm,
-                          same_step)
+                          autoreset_mode)
         link.send(("ok", None))
         while True:
             message = link.receive()
@@ -630,8 +636,8 @@ class DuetVectorEnv(gym.vector.VectorEnv):
     what has no fixed layout (resets' and odd infos, `call`, errors) and wake-ups for a process
     that has stopped spinning. Actions reach every sub-env as float64 where the space is a float
     Box (exactly the caller's numbers, whatever their precision). The semantics are
-    `SyncVectorEnv`'s: next-step autoreset (or same-step), `reset(seed=int)` seeds env i with
-    seed + i, infos merged with the `_key` masks; the same seeds and actions give the same arrays
+    `SyncVectorEnv`'s: next-step autoreset (or same-step, or none), `reset(seed=int)` seeds env i
+    with seed + i, `options["reset_mask"]` resets some envs only, infos merged with the `_key` masks; the same seeds and actions give the same arrays
     bit for bit (tests compare it with `SyncVectorEnv`).
 
     Args:
@@ -648,10 +654,10 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             on this 2-core VM waking it costs about one env step; 0 disables spinning (use that
             with more processes than cores).
         autoreset_mode: gymnasium's `AutoresetMode` (or its name): NEXT_STEP (the default: the
-            step after an episode ends resets that env) or SAME_STEP (the ending step resets it
-            and returns the episode's last observation and info as infos["final_obs"] and
-            infos["final_info"]). DISABLED needs `reset(options={"reset_mask": ...})`, which this
-            vector env does not offer.
+            step after an episode ends resets that env), SAME_STEP (the ending step resets it and
+            returns the episode's last observation and info as infos["final_obs"] and
+            infos["final_info"]) or DISABLED (the caller resets ended envs with
+            `reset(options={"reset_mask": mask})`; stepping one it has not reset is a ValueError).
     """
 
     def __init__(self, env_fns, *, num_workers: int | None = None, context: str = "spawn", copy: bool = True,
@@ -667,12 +673,13 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             mode = autoreset_mode if isinstance(autoreset_mode, modes) else modes(autoreset_mode)
         except ValueError:
             mode = None
-        if mode not in (modes.NEXT_STEP, modes.SAME_STEP):
-            raise ValueError(f"DuetVectorEnv: autoreset_mode must be {modes.NEXT_STEP.value!r} or "
-                             f"{modes.SAME_STEP.value!r}, got {autoreset_mode!r}")
+        if mode is None:
+            raise ValueError(f"DuetVectorEnv: autoreset_mode must be one of {[m.value for m in modes]}, "
+                             f"got {autoreset_mode!r}")
         self.autoreset_mode = mode
-        same_step = mode == modes.SAME_STEP
         self.num_envs = len(env_fns)
+        # Autoreset Disabled: envs whose episode ended and that the caller has not reset yet.
+        self._awaiting_reset = np.zeros(self.num_envs, dtype=bool)
         if num_workers is None:
             num_workers = max(0, (os.cpu_count() or 1) - 1)
         num_workers = max(0, min(num_workers, self.num_envs - 1))
@@ -714,14 +721,14 @@ class DuetVectorEnv(gym.vector.VectorEnv):
                                       args=(child_conn, CloudpickleWrapper(env_fns[a:b]), a, self.num_envs,
                                             self.single_observation_space, self._shm, shared_results,
                                             transport, action_shm, to_worker, to_parent, self._spin_s,
-                                            same_step))
+                                            mode))
                 process.start()
                 child_conn.close()
                 self._conns.append(_Link(parent_conn, outgoing=to_worker, incoming=to_parent, spin_s=self._spin_s))
                 self._processes.append(process)
             a, b = groups[0]
             self._local = _EnvGroup([lambda: local_env] + env_fns[a + 1:b], a, self.single_observation_space,
-                                    self._shm, self.num_envs, shared_results, transport, action_shm, same_step)
+                                    self._shm, self.num_envs, shared_results, transport, action_shm, mode)
             self._results = self._local.results
             for slot in range(len(self._conns)):
                 self._receive(slot)
@@ -790,17 +797,37 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             seeds = list(seed)
         if len(seeds) != self.num_envs:
             raise ValueError(f"reset: {len(seeds)} seeds for {self.num_envs} envs")
+        mask = None
         if options is not None and "reset_mask" in options:
-            raise ValueError("DuetVectorEnv does not support options['reset_mask']; reset all envs")
+            # As SyncVectorEnv checks it; the other options reach the envs (the caller's dict
+            # is left as it was).
+            mask = options["reset_mask"]
+            options = {key: value for key, value in options.items() if key != "reset_mask"}
+            if not isinstance(mask, np.ndarray):
+                raise TypeError(f"`options['reset_mask']` must be a numpy array, got {type(mask)}")
+            if mask.shape != (self.num_envs,):
+                raise ValueError(f"`options['reset_mask']` must have shape `({self.num_envs},)`, got {mask.shape}")
+            if mask.dtype != np.bool_:
+                raise TypeError(f"`options['reset_mask']` must have `dtype=np.bool_`, got {mask.dtype}")
+            if not mask.any():
+                raise ValueError(f"`options['reset_mask']` must contain at least one True value, got {mask}")
         parts = self._split(seeds)
-        for slot, part in enumerate(parts[1:]):
-            self._send(slot, ("reset", (part, options)))
-        groups = self._gather(lambda: self._local.reset(parts[0], options))
+        masks = self._split(mask) if mask is not None else [None] * len(parts)
+        for slot, (part, part_mask) in enumerate(zip(parts[1:], masks[1:])):
+            self._send(slot, ("reset", (part, options, part_mask)))
+        groups = self._gather(lambda: self._local.reset(parts[0], options, masks[0]))
+        if mask is None:
+            self._awaiting_reset[:] = False
+        else:
+            self._awaiting_reset[mask] = False
         infos = concatenate_infos(groups, self._sizes)
         obs = _copy_tree(self._observations) if self.copy else self._observations
         return obs, infos
 
     def step(self, actions):
+        if self._awaiting_reset.any():
+            raise ValueError(f"step: envs {np.flatnonzero(self._awaiting_reset).tolist()} ended and have not been "
+                             f"reset (autoreset_mode Disabled): reset them with options={{'reset_mask': mask}}")
         _write_batch(self._actions, actions, self.num_envs)
         layout, self._layout_to_send = self._layout_to_send, None
         for slot in range(len(self._conns)):
@@ -822,6 +849,8 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             bounds = self._groups
             infos = concatenate_infos([self._info_layout.read(buffer, slice(a, b)) if part is None else part
                                        for part, (a, b) in zip(group_infos, bounds)], self._sizes)
+        if self.autoreset_mode == gym.vector.AutoresetMode.DISABLED:
+            self._awaiting_reset |= terminated | truncated
         obs = _copy_tree(self._observations) if self.copy else self._observations
         return obs, rewards, terminated, truncated, infos
 

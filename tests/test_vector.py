@@ -371,8 +371,58 @@ def test_duet_vector_env_same_step_autoreset_matches_sync_vector_env():
             sync.close()
 
 
-def test_duet_vector_env_refuses_autoreset_modes_it_cannot_serve():
-    with pytest.raises(ValueError, match="autoreset_mode must be"):
-        DuetVectorEnv([lambda: gym.make("CartPole-v1")], autoreset_mode="Disabled")
-    with pytest.raises(ValueError, match="autoreset_mode must be"):
+@pytest.mark.parametrize("mode", ["Disabled", "NextStep"])
+def test_duet_vector_env_reset_mask_matches_sync_vector_env(mode):
+    # Disabled: the caller resets the envs that ended, and only those, with a reset mask (CartPole's
+    # episodes end at different steps, in different groups). NextStep: a masked reset mid-episode.
+    make = lambda: gym.make("CartPole-v1")  # noqa: E731
+    venv = DuetVectorEnv([make] * 3, autoreset_mode=mode)
+    sync = gym.vector.SyncVectorEnv([make] * 3, autoreset_mode=gym.vector.AutoresetMode(mode))
+    try:
+        _assert_same(venv.reset(seed=7), sync.reset(seed=7))
+        rng = np.random.default_rng(7)
+        masked_resets = 0
+        for t in range(80):
+            actions = rng.integers(0, 2, size=3)
+            got = venv.step(actions)
+            _assert_same(got, sync.step(actions))
+            ended = got[2] | got[3]
+            mask = ended if mode == "Disabled" else np.array([False, t % 25 == 24, False])
+            if mask.any():
+                seeds = [100 + t + i for i in range(3)]
+                options = {"reset_mask": mask.copy()}
+                _assert_same(venv.reset(seed=seeds, options=options), sync.reset(seed=seeds, options={"reset_mask": mask.copy()}))
+                assert "reset_mask" in options  # the caller's options are left as they were
+                masked_resets += 1
+        assert masked_resets >= 2
+    finally:
+        venv.close()
+        sync.close()
+
+
+def test_duet_vector_env_autoreset_disabled_and_reset_mask_errors():
+    with pytest.raises(ValueError, match="autoreset_mode must be one of"):
         DuetVectorEnv([lambda: gym.make("CartPole-v1")], autoreset_mode="sometimes")
+    venv = DuetVectorEnv([lambda: gym.make("CartPole-v1", max_episode_steps=2)] * 2, autoreset_mode="Disabled")
+    try:
+        venv.reset(seed=0)
+        for _ in range(2):
+            *_, truncated, _ = venv.step(np.zeros(2, dtype=np.int64))
+        assert truncated.all()
+        with pytest.raises(ValueError, match=r"envs \[0, 1\] ended and have not been reset"):
+            venv.step(np.zeros(2, dtype=np.int64))
+        with pytest.raises(TypeError, match="must be a numpy array"):
+            venv.reset(options={"reset_mask": [True, False]})
+        with pytest.raises(ValueError, match="must have shape"):
+            venv.reset(options={"reset_mask": np.ones(3, dtype=bool)})
+        with pytest.raises(TypeError, match="dtype=np.bool_"):
+            venv.reset(options={"reset_mask": np.ones(2, dtype=int)})
+        with pytest.raises(ValueError, match="at least one True"):
+            venv.reset(options={"reset_mask": np.zeros(2, dtype=bool)})
+        venv.reset(options={"reset_mask": np.array([True, False])})
+        with pytest.raises(ValueError, match=r"envs \[1\] ended"):
+            venv.step(np.zeros(2, dtype=np.int64))
+        venv.reset(options={"reset_mask": np.array([False, True])})
+        venv.step(np.zeros(2, dtype=np.int64))  # both reset: steps again
+    finally:
+        venv.close()
