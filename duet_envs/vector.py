@@ -705,7 +705,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             self.single_action_space = local_env.action_space
             self.metadata = dict(getattr(local_env, "metadata", {}))
             self.metadata["autoreset_mode"] = mode
-            self.render_mode = None
+            self.render_mode = getattr(local_env, "render_mode", None)
             self.observation_space = batch_space(self.single_observation_space, self.num_envs)
             self.action_space = batch_space(self.single_action_space, self.num_envs)
             self._shm = create_shared_memory(self.single_observation_space, n=self.num_envs, ctx=ctx)
@@ -853,6 +853,10 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             self._awaiting_reset |= terminated | truncated
         obs = _copy_tree(self._observations) if self.copy else self._observations
         return obs, rewards, terminated, truncated, infos
+
+    def render(self) -> tuple:
+        """Each sub-env's `render()`, in order (as SyncVectorEnv gives them)."""
+        return self.call("render")
 
     def call(self, name: str, *args, **kwargs) -> tuple:
         """Call (or read) `name` on every sub-env, in order."""

@@ -426,3 +426,16 @@ def test_duet_vector_env_autoreset_disabled_and_reset_mask_errors():
         venv.step(np.zeros(2, dtype=np.int64))  # both reset: steps again
     finally:
         venv.close()
+
+
+def test_duet_vector_env_renders_every_sub_env():
+    venv = gym.make_vec("Duet/BoardTilting-v0", num_envs=2, render_mode="rgb_array")
+    try:
+        assert isinstance(venv, DuetVectorEnv) and venv.render_mode == "rgb_array"
+        venv.reset(seed=0)
+        frames = venv.render()  # one from the parent's env, one from the worker's
+        assert len(frames) == 2
+        for frame in frames:
+            assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 1
+    finally:
+        venv.close()
