@@ -214,6 +214,13 @@ class _EnvGroup:
             out.append(attr(*args, **kwargs) if callable(attr) else attr)
         return out
 
+    def set(self, name, values):
+        for env, value in zip(self.envs, values):
+            if hasattr(env, "set_wrapper_attr"):
+                env.set_wrapper_attr(name, value)
+            else:
+                setattr(env, name, value)
+
     def close(self):
         for env in self.envs:
             env.close()
@@ -611,6 +618,8 @@ def _group_worker(conn, env_fns, first_index, num_envs, space, shm, results, act
                 link.send(("ok", group.reset(*payload)))
             elif command == "call":
                 link.send(("ok", group.call(*payload)))
+            elif command == "set":
+                link.send(("ok", group.set(*payload)))
             elif command == "close":
                 break
     except (KeyboardInterrupt, EOFError):
@@ -853,6 +862,22 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             self._awaiting_reset |= terminated | truncated
         obs = _copy_tree(self._observations) if self.copy else self._observations
         return obs, rewards, terminated, truncated, infos
+
+    def get_attr(self, name: str) -> tuple:
+        """`name` of every sub-env, in order (called, if callable: as SyncVectorEnv's get_attr)."""
+        return self.call(name)
+
+    def set_attr(self, name: str, values) -> None:
+        """Set `name` on every sub-env: `values` one per env (a list or tuple of num_envs), or
+        one value for all."""
+        if not isinstance(values, (list, tuple)):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise ValueError(f"set_attr: {len(values)} values for {self.num_envs} envs")
+        parts = self._split(list(values))
+        for slot, part in enumerate(parts[1:]):
+            self._send(slot, ("set", (name, part)))
+        self._gather(lambda: self._local.set(name, parts[0]))
 
     def render(self) -> tuple:
         """Each sub-env's `render()`, in order (as SyncVectorEnv gives them)."""

@@ -439,3 +439,17 @@ def test_duet_vector_env_renders_every_sub_env():
             assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 1
     finally:
         venv.close()
+
+
+def test_duet_vector_env_gets_and_sets_sub_env_attributes():
+    venv = DuetVectorEnv([lambda: gym.make("Duet/BoardTilting-v0")] * 3)
+    try:
+        assert venv.get_attr("max_episode_steps") == (200, 200, 200)
+        venv.set_attr("terminate_on_success", [False, True, False])  # one per env, across processes
+        assert venv.get_attr("terminate_on_success") == (False, True, False)
+        venv.set_attr("terminate_on_success", True)  # one for all
+        assert venv.get_attr("terminate_on_success") == (True, True, True)
+        with pytest.raises(ValueError, match="2 values for 3 envs"):
+            venv.set_attr("terminate_on_success", [True, False])
+    finally:
+        venv.close()
