@@ -19,6 +19,7 @@ import argparse
 import statistics
 import time
 
+import numpy as np
 
 import duet_envs
 from duet_envs.registration import TASKS
@@ -42,31 +43,35 @@ def steps_per_second(task: str, obs_mode: str, steps: int, repeats: int) -> floa
     return statistics.median(rates)
 
 
-def steps_per_second_with_expert(task: str, seed: int = 0) -> tuple[float, float]:
-    """Env steps per second over one episode (`seed`) driven by the scripted expert, with the
-    contacts of real manipulation (grasps, sliding, falling objects), timing the env's step only:
-    (closed loop: the expert computes each action between the steps, as in a rollout;
-     replayed: the same actions again from the same reset, with nothing between the steps).
-    The expert's IK between steps evicts the env's data from the caches (15-20 % of the step on
-    Board Tilting), a cost that belongs to whatever runs beside the env; the replay is the env's
-    own rate and reproduces the episode bit for bit (checked)."""
-    import numpy as np
-
+def expert_episode(env, task: str, seed: int) -> tuple[list[np.ndarray], float]:
+    """The scripted expert's episode on `env` from reset(seed): its actions, and the seconds the
+    env's steps took (closed loop: the expert computes each action between the steps)."""
     from duet_envs.policy import resolve_policy
 
-    env = duet_envs.make(task)
     expert = resolve_policy("expert", task)
     obs, _ = env.reset(seed=seed)
     expert.reset(env=env, seed=seed)
     actions, spent = [], 0.0
     while True:
-        action = expert(obs)
+        action = np.asarray(expert(obs), dtype=np.float64)
         actions.append(action)
         start = time.perf_counter()
         obs, _, terminated, truncated, _ = env.step(action)
         spent += time.perf_counter() - start
         if terminated or truncated:
-            break
+            return actions, spent
+
+
+def steps_per_second_with_expert(task: str, seed: int = 0) -> tuple[float, float]:
+    """Env steps per second over one episode (`seed`) driven by the scripted expert, with the
+    contacts of real manipulation (grasps, sliding, falling objects), timing the env's step only:
+    (closed loop: the expert computes each action between the steps, as in a rollout;
+     replayed: the same actions again from the same reset, with nothing between the steps).
+    The expert's IK between steps evicts the env's data from the caches (the step 14-16 % longer
+    on Board Tilting), a cost that belongs to whatever runs beside the env; the replay is the
+    env's own rate and reproduces the episode bit for bit (checked)."""
+    env = duet_envs.make(task)
+    actions, spent = expert_episode(env, task, seed)
     final = env.unwrapped.state()
     closed_loop = len(actions) / spent
     env.reset(seed=seed)

@@ -22,13 +22,17 @@ import argparse
 import functools
 import os
 import statistics
+import sys
 import time
 
 import gymnasium as gym
 import numpy as np
 
-import duet_envs
-from duet_envs.vector import DuetVectorEnv, ParallelToGym, parallel_to_gym, supersuit_vector_env
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))  # benchmarks.speed
+
+import duet_envs  # noqa: E402
+from benchmarks.speed import expert_episode  # noqa: E402
+from duet_envs.vector import DuetVectorEnv, ParallelToGym, parallel_to_gym, supersuit_vector_env  # noqa: E402
 
 
 def _make_gym(env_id: str, obs_mode: str):
@@ -117,21 +121,8 @@ def paired_rates(make, n: int, steps: int, windows: int, kind: str = "async",
 def expert_episodes(task: str, seeds) -> list[np.ndarray]:
     """For each seed, the scripted expert's actions over its episode from reset(seed) (centralised
     layout, steps x action size): replayed, they give each env the contacts of real manipulation."""
-    from duet_envs.policy import resolve_policy
-
     env = duet_envs.make(task)
-    episodes = []
-    for seed in seeds:
-        expert = resolve_policy("expert", task)
-        obs, _ = env.reset(seed=seed)
-        expert.reset(env=env, seed=seed)
-        actions = []
-        while True:
-            actions.append(np.asarray(expert(obs), dtype=np.float32))
-            obs, _, terminated, truncated, _ = env.step(actions[-1])
-            if terminated or truncated:
-                break
-        episodes.append(np.stack(actions))
+    episodes = [np.stack(expert_episode(env, task, seed)[0]) for seed in seeds]
     env.close()
     return episodes
 

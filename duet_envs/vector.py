@@ -113,11 +113,12 @@ def supersuit_vector_env(task: str, num_envs: int = 1, *, num_cpus: int = 0, bas
     or num_cpus 0); and it starts them with the default method, fork on Linux before Python 3.14,
     so with rgb observations make it before anything renders in the process (a forked child
     inherits the EGL context and hangs)."""
-    import supersuit
-
     from duet_envs import parallel_env
 
-    markov = supersuit.pettingzoo_env_to_vec_env_v1(supersuit_agents(parallel_env(task, **env_kwargs)))
+    agents = supersuit_agents(parallel_env(task, **env_kwargs))  # (raises the install hint without SuperSuit)
+    import supersuit
+
+    markov = supersuit.pettingzoo_env_to_vec_env_v1(agents)
     return supersuit.concat_vec_envs_v1(markov, int(num_envs), num_cpus=int(num_cpus), base_class=base_class)
 
 
@@ -137,7 +138,8 @@ class _EnvGroup:
     def __init__(self, env_fns, first_index: int, space, shm, num_envs: int, results, action_space, action_shm,
                  autoreset_mode: gym.vector.AutoresetMode = gym.vector.AutoresetMode.NEXT_STEP):
         self.envs = [fn() for fn in env_fns]
-        self.mode = autoreset_mode
+        self.next_step = autoreset_mode == gym.vector.AutoresetMode.NEXT_STEP
+        self.same_step = autoreset_mode == gym.vector.AutoresetMode.SAME_STEP
         self.first = first_index
         self.views = read_from_shared_memory(space, shm, n=num_envs)
         self.results = _StepResults(*results, num_envs)
@@ -177,7 +179,6 @@ class _EnvGroup:
         returned; else the group's batched infos)."""
         if layout is not None:
             self.layout = layout
-        modes = gym.vector.AutoresetMode
         results = self.results
         actions = self.action_rows if self.action_rows is not None else self._action_rows()
         infos = []
@@ -189,7 +190,7 @@ class _EnvGroup:
             else:
                 # A copy of the row: an env may keep the array it is given.
                 obs, reward, terminated, truncated, info = env.step(_copy_tree(actions[j]))
-                if self.mode == modes.SAME_STEP and (terminated or truncated):
+                if self.same_step and (terminated or truncated):
                     # As SyncVectorEnv: the episode's last observation and info under final_obs
                     # and final_info, the reset's observation and info in their place.
                     final = {"final_obs": obs, "final_info": info}
@@ -199,7 +200,7 @@ class _EnvGroup:
             results.rewards[row] = reward
             results.terminated[row] = terminated
             results.truncated[row] = truncated
-            self.ended[j] = bool(terminated or truncated) and self.mode == modes.NEXT_STEP
+            self.ended[j] = self.next_step and bool(terminated or truncated)
             infos.append(info)
         self.last_infos = infos
         if self.layout is not None and self.layout.write(results.info_buffer, self.first, infos):
@@ -378,17 +379,18 @@ class _InfoLayout:
     or new keys) goes through the pipe instead.
 
     `keys` is the key structure: (the dict's keys in order, {key: sub-structure for dict values});
-    `leaves` are (key path, value type, dtype, shape, byte offset, byte size) in `_add_info`'s order.
+    `leaves` are (key path, value type, dtype, shape, byte offset) in `_add_info`'s order. A row
+    of the buffer is one numpy record (`record`): a write assigns its fields at once, a read of a
+    batch is one copy and a view per field.
     """
 
     def __init__(self, keys, leaves, size: int):
         self.keys, self.leaves, self.size = keys, leaves, size
-        self._row_views = {}
-        # A row of the buffer as one numpy record: reading a batch is one copy, then a view per field.
+        self._row_records = {}
         self.record = np.dtype({"names": [f"f{i}" for i in range(len(leaves))],
-                                "formats": [(dtype, shape) if shape else dtype for _, _, dtype, shape, _, _ in leaves],
-                                "offsets": [offset for *_, offset, _ in leaves], "itemsize": size})
-        self._kinds = [(kind, dtype, shape) for _, kind, dtype, shape, _, _ in leaves]
+                                "formats": [(dtype, shape) if shape else dtype for _, _, dtype, shape, _ in leaves],
+                                "offsets": [offset for *_, offset in leaves], "itemsize": size})
+        self._kinds = [(kind, dtype, shape) for _, kind, dtype, shape, _ in leaves]
         self._mask_count = self._count_keys(keys)
         # How `read` assembles a batch: per dict level, (key, mask key, record field, sub-plan).
         fields = {path: f"f{i}" for i, (path, *_) in enumerate(leaves)}
@@ -405,7 +407,7 @@ class _InfoLayout:
         names, nested = keys
         return len(names) + sum(_InfoLayout._count_keys(sub) for sub in nested.values())
 
-    def __getstate__(self):  # the per-row views are rebuilt in each process
+    def __getstate__(self):  # the per-row records are rebuilt in each process
         return {"keys": self.keys, "leaves": self.leaves, "size": self.size}
 
     def __setstate__(self, state):
@@ -438,7 +440,7 @@ class _InfoLayout:
                     return None
                 offset = -(-offset // dtype.alignment) * dtype.alignment
                 nbytes = dtype.itemsize * int(np.prod(shape, dtype=np.int64))
-                leaves.append(((*path, key), type(value), dtype, shape, offset, nbytes))
+                leaves.append(((*path, key), type(value), dtype, shape, offset))
                 offset += nbytes
             return (tuple(d), nested)
 
@@ -476,23 +478,18 @@ class _InfoLayout:
                 out.append(value)
         return True
 
-    def _views(self, buffer: np.ndarray, row: int) -> list:
-        views = self._row_views.get(row)
-        if views is None:
-            line = buffer[row]
-            views = [line[offset:offset + nbytes].view(dtype).reshape(shape)
-                     for _, _, dtype, shape, offset, nbytes in self.leaves]
-            self._row_views[row] = views
-        return views
-
     def write(self, buffer: np.ndarray, first_row: int, infos: list[dict]) -> bool:
         """Write the infos into rows first_row, ...; False (nothing written) if one does not fit."""
         rows = [self.values(info) for info in infos]
         if any(values is None for values in rows):
             return False
-        for j, values in enumerate(rows):
-            for view, value in zip(self._views(buffer, first_row + j), values):
-                view[...] = value
+        if self.leaves:  # (no leaves: nothing to write)
+            for j, values in enumerate(rows):
+                row = first_row + j
+                record = self._row_records.get(row)
+                if record is None:
+                    record = self._row_records[row] = buffer[row, :self.size].view(self.record)
+                record[0] = tuple(values)
         return True
 
     def read(self, buffer: np.ndarray, rows: slice) -> dict:
@@ -686,6 +683,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"DuetVectorEnv: autoreset_mode must be one of {[m.value for m in modes]}, "
                              f"got {autoreset_mode!r}")
         self.autoreset_mode = mode
+        self._disabled = mode == modes.DISABLED
         self.num_envs = len(env_fns)
         # Autoreset Disabled: envs whose episode ended and that the caller has not reset yet.
         self._awaiting_reset = np.zeros(self.num_envs, dtype=bool)
@@ -834,7 +832,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         return obs, infos
 
     def step(self, actions):
-        if self._awaiting_reset.any():
+        if self._disabled and self._awaiting_reset.any():
             raise ValueError(f"step: envs {np.flatnonzero(self._awaiting_reset).tolist()} ended and have not been "
                              f"reset (autoreset_mode Disabled): reset them with options={{'reset_mask': mask}}")
         _write_batch(self._actions, actions, self.num_envs)
@@ -858,7 +856,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             bounds = self._groups
             infos = concatenate_infos([self._info_layout.read(buffer, slice(a, b)) if part is None else part
                                        for part, (a, b) in zip(group_infos, bounds)], self._sizes)
-        if self.autoreset_mode == gym.vector.AutoresetMode.DISABLED:
+        if self._disabled:
             self._awaiting_reset |= terminated | truncated
         obs = _copy_tree(self._observations) if self.copy else self._observations
         return obs, rewards, terminated, truncated, infos
