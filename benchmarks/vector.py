@@ -47,16 +47,16 @@ def _hold(env) -> np.ndarray:
     return env.unwrapped.hold_action()
 
 
-def _run(env, action, steps: int, vector: bool) -> float:
-    """Steps per second over `steps` calls (env steps: times the number of envs for a vector env;
-    a SuperSuit vector env's rows are agents, two per env)."""
+def _run(env, action, steps: int, envs: int | None = None) -> float:
+    """Env steps per second over `steps` calls: of one env (`envs` None), or of a vector env of
+    `envs` envs (not its num_envs: a SuperSuit vector env's rows are agents, two per env)."""
     start = time.perf_counter()
     for _ in range(steps):
         *_, terminated, truncated, _ = env.step(action)
-        if not vector and (terminated or truncated):  # as the vector env's autoreset does
+        if envs is None and (terminated or truncated):  # as the vector env's autoreset does
             env.reset()
     rate = steps / (time.perf_counter() - start)
-    return rate * getattr(env, "duet_num_envs", env.num_envs) if vector else rate
+    return rate if envs is None else rate * envs
 
 
 def _vector_env(make, n: int, kind: str, task: str | None = None):
@@ -64,9 +64,7 @@ def _vector_env(make, n: int, kind: str, task: str | None = None):
     if kind == "async":
         return gym.vector.AsyncVectorEnv([make] * n, shared_memory=True, context="spawn")
     if kind == "supersuit":  # the PettingZoo env SuperSuit's way: a row per agent, its worker processes
-        venv = supersuit_vector_env(task, n, num_cpus=min(n, os.cpu_count() or 1))
-        venv.duet_num_envs = n
-        return venv
+        return supersuit_vector_env(task, n, num_cpus=min(n, os.cpu_count() or 1))
     return DuetVectorEnv([make] * n)
 
 
@@ -112,10 +110,10 @@ def paired_rates(make, n: int, steps: int, windows: int, kind: str = "async",
         venv.reset(seed=list(range(n)))
         actions = ({k: np.stack([v] * n) for k, v in hold.items()} if isinstance(hold, dict)
                    else np.stack([hold] * n))
-    _run(single, hold, 10, vector=False)
-    _run(venv, actions, 10, vector=True)
+    _run(single, hold, 10)
+    _run(venv, actions, 10, envs=n)
     return _medians_of_pairs(single, venv, n, windows, lambda _: (
-        _run(single, hold, steps, vector=False), _run(venv, actions, max(1, steps // n), vector=True)))
+        _run(single, hold, steps), _run(venv, actions, max(1, steps // n), envs=n)))
 
 
 def expert_episodes(task: str, seeds) -> list[np.ndarray]:
