@@ -10,10 +10,13 @@ share of the envs itself), and the PettingZoo env the same way through
 SuperSuit is installed (the `marl` extra), SuperSuit's own way with a row per agent
 (`duet_envs.vector.supersuit_vector_env`, its worker processes; state at rest only). Reports aggregate env steps per second and the
 scaling efficiency against the cores used, rate(N) / (min(N, cores) x rate(1)). The one env and
-the N are timed in alternating windows of --steps env steps each (--steps / N vector steps), and
-the efficiency is the median over --windows such pairs (see `paired_rates`). Actions hold the
-reset posture, or (--actions expert) replay the scripted expert's episodes, one per window and
-env (`paired_episode_rates`): the contacts, and the step cost, of real manipulation.
+the N are timed in alternating windows, --steps steps of the one env then as many vector steps
+(rounded to whole episodes; --steps / N vector steps for SuperSuit), and the efficiency is the median over --windows such pairs (see `paired_episode_rates`). Every env
+is reset with its own seed and then either holds its own reset posture (resting contacts; the
+episode's steps before the last, so no env autoresets while timed, --steps of them per window)
+or (--actions expert) replays the scripted expert's episode from that seed, one per window and
+env: the contacts, and the step cost, of real manipulation. SuperSuit seeds its copies itself, so
+its rows hold one posture across autoresets (`paired_rates`).
 """
 
 from __future__ import annotations
@@ -98,7 +101,9 @@ def paired_rates(make, n: int, steps: int, windows: int, kind: str = "async",
     """One env alone and N envs in a vector env, timed in alternating windows of `steps` env
     steps: (median 1-env rate, median N-env rate, median over windows of the efficiency of each
     window with the 1-env window before it). This shared VM's speed drifts by up to 25 % within a
-    minute; pairing windows keeps the drift out of the ratio."""
+    minute; pairing windows keeps the drift out of the ratio. Every env holds the posture of the
+    one env's reset(seed=0), across autoresets: for vector envs that seed their copies themselves
+    (SuperSuit); the others go through `paired_episode_rates`, each env holding its own."""
     single = make()
     single.reset(seed=0)
     hold = _hold(single)
@@ -114,6 +119,20 @@ def paired_rates(make, n: int, steps: int, windows: int, kind: str = "async",
     _run(venv, actions, 10, envs=n)
     return _medians_of_pairs(single, venv, n, windows, lambda _: (
         _run(single, hold, steps), _run(venv, actions, max(1, steps // n), envs=n)))
+
+
+def hold_episodes(task: str, seeds) -> list[np.ndarray]:
+    """For each seed, an episode's worth (its step limit) of the action holding the posture that
+    reset(seed) gives (centralised layout, steps x action size): each env at rest in its own pose.
+    A pose held from another seed's reset would drive the robots towards it, contacts and all."""
+    env = gym.make(duet_envs.ENV_IDS[task])
+    length = env.spec.max_episode_steps
+    episodes = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        episodes.append(np.repeat(env.unwrapped.hold_action()[None], length, axis=0))
+    env.close()
+    return episodes
 
 
 def expert_episodes(task: str, seeds) -> list[np.ndarray]:
@@ -135,29 +154,35 @@ def _for_view(env, actions: np.ndarray):
 
 
 def paired_episode_rates(make, n: int, windows: int, episodes: list[np.ndarray], kind: str = "async",
-                         task: str | None = None):
-    """As `paired_rates`, with every env replaying an expert episode: each window is one episode
-    (its steps before the last, so that no env autoresets) of the one env, seed w, then of the N
-    envs, seeds w*N ... w*N+N-1 (`episodes[seed]`: that seed's actions). Only steps are timed."""
+                         task: str | None = None, per_window: int = 1):
+    """As `paired_rates`, with every env replaying an episode of its own seed (`episodes[seed]`:
+    that seed's actions): a window is `per_window` episodes (each its steps before the last, so
+    that no env autoresets) of the one env, seeds k = w*per_window ..., then as many of the N
+    envs, seeds k*N ... k*N+N-1. Only steps are timed, resets not."""
     single = make()
     venv = _vector_env(make, n, kind, task)
 
     def timed_pair(w: int) -> tuple[float, float]:
-        single.reset(seed=w % len(episodes))
-        steps = [_for_view(single, a) for a in episodes[w % len(episodes)][:-1]]
-        start = time.perf_counter()
-        for action in steps:
-            single.step(action)
-        one = len(steps) / (time.perf_counter() - start)
-        seeds = [(w * n + i) % len(episodes) for i in range(n)]
-        length = min(len(episodes[s]) for s in seeds) - 1
-        batch = np.stack([episodes[s][:length] for s in seeds], axis=1)  # steps x envs x action
-        venv.reset(seed=seeds)
-        steps = [_for_view(single, a) for a in batch]
-        start = time.perf_counter()
-        for actions in steps:
-            venv.step(actions)
-        return one, n * length / (time.perf_counter() - start)
+        one_steps = one_time = many_steps = many_time = 0.0
+        for k in range(w * per_window, (w + 1) * per_window):
+            single.reset(seed=k % len(episodes))
+            steps = [_for_view(single, a) for a in episodes[k % len(episodes)][:-1]]
+            start = time.perf_counter()
+            for action in steps:
+                single.step(action)
+            one_time += time.perf_counter() - start
+            one_steps += len(steps)
+            seeds = [(k * n + i) % len(episodes) for i in range(n)]
+            length = min(len(episodes[s]) for s in seeds) - 1
+            batch = np.stack([episodes[s][:length] for s in seeds], axis=1)  # steps x envs x action
+            venv.reset(seed=seeds)
+            steps = [_for_view(single, a) for a in batch]
+            start = time.perf_counter()
+            for actions in steps:
+                venv.step(actions)
+            many_time += time.perf_counter() - start
+            many_steps += n * length
+        return one_steps / one_time, many_steps / many_time
 
     return _medians_of_pairs(single, venv, n, windows, timed_pair)
 
@@ -172,7 +197,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task", default="BoardTilting")
     parser.add_argument("--envs", default="2,8", help="comma-separated numbers of sub-envs")
-    parser.add_argument("--steps", type=int, default=1000, help="env steps per timed window")
+    parser.add_argument("--steps", type=int, default=1000,
+                        help="env steps per timed window, at rest (whole episodes: rounded to them)")
     parser.add_argument("--windows", type=int, default=5, help="timed window pairs per row")
     parser.add_argument("--obs-mode", default="state")
     parser.add_argument("--actions", choices=("hold", "expert"), default="hold",
@@ -180,16 +206,19 @@ def main() -> None:
                              "expert's episodes (one per window; --steps is then unused)")
     args = parser.parse_args()
     task = duet_envs.canonical_task_name(args.task)
-    episodes = None
+    most = max(int(x) for x in args.envs.split(","))
     if args.actions == "expert":
-        most = max(int(x) for x in args.envs.split(","))
+        per_window = 1
         episodes = expert_episodes(task, range(max(most * args.windows, args.windows)))
+    else:
+        per_window = max(1, round(args.steps / (gym.spec(duet_envs.ENV_IDS[task]).max_episode_steps - 1)))
+        episodes = hold_episodes(task, range(most * args.windows * per_window))
     env_id = duet_envs.ENV_IDS[duet_envs.canonical_task_name(args.task)]
     makers = {
         "gymnasium (centralised)": functools.partial(_make_gym, env_id, args.obs_mode),
         "pettingzoo (per agent)": functools.partial(_make_pettingzoo, args.task, args.obs_mode),
     }
-    actions = "expert's actions" if episodes is not None else "at rest"
+    actions = "expert's actions" if args.actions == "expert" else "at rest"
     print(f"| {args.task} ({args.obs_mode}, {actions}) | vector env | envs | 1 env steps/s | N envs steps/s | efficiency |")
     print("|---|---|---|---|---|---|")
     for name, make in makers.items():
@@ -198,14 +227,15 @@ def main() -> None:
             # SuperSuit at rest with state observations only: it seeds its copies from one seed,
             # two alike with more copies than processes (the expert's episodes cannot be matched
             # to its copies), and forks its workers (a fork of a process that has rendered hangs).
-            if (name.startswith("pettingzoo") and _has_supersuit() and episodes is None
+            if (name.startswith("pettingzoo") and _has_supersuit() and args.actions == "hold"
                     and args.obs_mode == "state"):
                 kinds.append(("supersuit", "SuperSuit concat_vec_envs_v1 (agent rows)"))
             for kind, label in kinds:
-                if episodes is None:
+                if kind == "supersuit":
                     one, many, efficiency = paired_rates(make, n, args.steps, args.windows, kind, task)
                 else:
-                    one, many, efficiency = paired_episode_rates(make, n, args.windows, episodes, kind, task)
+                    one, many, efficiency = paired_episode_rates(make, n, args.windows, episodes, kind, task,
+                                                                 per_window)
                 print(f"| {name} | {label} | {n} | {one:.0f} | {many:.0f} | {efficiency:.2f} |", flush=True)
 
 
