@@ -516,9 +516,10 @@ class _Signal:
 
     A post bumps a shared counter, saying whether a message waits in the pipe (a step's actions
     and results travel in shared memory, so most posts carry none). The receiver spins on the
-    counter for `spin_s`: a process that blocks lets its virtual CPU halt, and waking it costs
-    about one env step on this kind of VM, and a pipe message costs tens of microseconds each way.
-    Only then does it mark itself asleep and block on the pipe, and a post that finds it asleep
+    counter for `spin_s`: on this 2-core VM a round trip through a pipe between two blocked
+    processes takes 80-90 us (each wake-up halts and restarts a virtual CPU: the guest's halt
+    polling is off), 95-125 us beyond the work when both sides work 0.5 ms, against 4-6 us for a
+    reply seen while spinning. Only then does it mark itself asleep and block on the pipe, and a post that finds it asleep
     sends an empty wake-up message. The lock makes "bump, then look for a sleeper" and "mark
     asleep, then look at the counter" exclusive, so no post can slip between a receiver's last
     look and its sleep.
@@ -633,9 +634,11 @@ class DuetVectorEnv(gym.vector.VectorEnv):
     """A `gymnasium.vector.VectorEnv` that keeps both cores busy at about 1 ms per env step.
 
     `gymnasium.vector.AsyncVectorEnv` runs every sub-env in a worker process while the parent
-    waits: per step, each worker and then the parent are woken from a pipe, and the parent merges
-    the infos. At our ~1 ms state-only step that round trip costs about as much as the step on this
-    machine's two cores. Here the parent hosts the first group of sub-envs itself and steps them
+    waits: per step, each worker and then the parent are woken from a pipe, the infos travel
+    pickled, the worker rebuilds its shared-memory views and the parent merges the infos. With a
+    zero-cost env of our spaces and infos that is about 0.29 ms per vector step on this machine
+    (this class: 0.02 ms at 1 env, 0.04 at 2), against a 0.55 ms state-only env step. Here the
+    parent hosts the first group of sub-envs itself and steps them
     while the workers step theirs. Actions, observations, rewards, terminations and (while their
     keys and value types stay fixed, `_InfoLayout`) infos travel through shared memory, and a
     step is signalled by a shared counter each side spins on (`_Signal`): the pipe carries only
@@ -656,9 +659,9 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         copy: return copies of the observations (else views into shared memory, overwritten by
             the next step).
         spin_s: seconds a waiting process busy-waits before blocking in the pipe (workers between
-            steps, the parent for their results). A blocked process lets its virtual CPU halt, and
-            on this 2-core VM waking it costs about one env step; 0 disables spinning (use that
-            with more processes than cores).
+            steps, the parent for their results). Waking a blocked process costs 40-60 us on this
+            2-core VM, and spinning costs the env on the other core nothing measurable; 0 disables
+            spinning (use that with more processes than cores).
         autoreset_mode: gymnasium's `AutoresetMode` (or its name): NEXT_STEP (the default: the
             step after an episode ends resets that env), SAME_STEP (the ending step resets it and
             returns the episode's last observation and info as infos["final_obs"] and
