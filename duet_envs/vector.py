@@ -519,10 +519,10 @@ class _Signal:
     counter for `spin_s`: on this 2-core VM a round trip through a pipe between two blocked
     processes takes 80-90 us (each wake-up halts and restarts a virtual CPU: the guest's halt
     polling is off), 95-125 us beyond the work when both sides work 0.5 ms, against 4-6 us for a
-    reply seen while spinning. Only then does it mark itself asleep and block on the pipe, and a post that finds it asleep
-    sends an empty wake-up message. The lock makes "bump, then look for a sleeper" and "mark
-    asleep, then look at the counter" exclusive, so no post can slip between a receiver's last
-    look and its sleep.
+    reply seen while spinning. Only then does it mark itself asleep and block on the pipe, and a
+    post that finds it asleep sends an empty wake-up message. The lock makes "bump, then look for
+    a sleeper" and "mark asleep, then look at the counter" exclusive, so no post can slip between
+    a receiver's last look and its sleep.
     """
 
     def __init__(self, ctx):
@@ -638,16 +638,16 @@ class DuetVectorEnv(gym.vector.VectorEnv):
     pickled, the worker rebuilds its shared-memory views and the parent merges the infos. With a
     zero-cost env of our spaces and infos that is about 0.29 ms per vector step on this machine
     (this class: 0.02 ms at 1 env, 0.04 at 2), against a 0.55 ms state-only env step. Here the
-    parent hosts the first group of sub-envs itself and steps them
-    while the workers step theirs. Actions, observations, rewards, terminations and (while their
-    keys and value types stay fixed, `_InfoLayout`) infos travel through shared memory, and a
-    step is signalled by a shared counter each side spins on (`_Signal`): the pipe carries only
-    what has no fixed layout (resets' and odd infos, `call`, errors) and wake-ups for a process
-    that has stopped spinning. Actions reach every sub-env as float64 where the space is a float
-    Box (exactly the caller's numbers, whatever their precision). The semantics are
-    `SyncVectorEnv`'s: next-step autoreset (or same-step, or none), `reset(seed=int)` seeds env i
-    with seed + i, `options["reset_mask"]` resets some envs only, infos merged with the `_key` masks; the same seeds and actions give the same arrays
-    bit for bit (tests compare it with `SyncVectorEnv`).
+    parent hosts the first group of sub-envs itself and steps them while the workers step theirs.
+    Actions, observations, rewards, terminations and (while their keys and value types stay
+    fixed, `_InfoLayout`) infos travel through shared memory, and a step is signalled by a shared
+    counter each side spins on (`_Signal`): the pipe carries only what has no fixed layout
+    (resets' and odd infos, `call`, errors) and wake-ups for a process that has stopped spinning.
+    Actions reach every sub-env as float64 where the space is a float Box (exactly the caller's
+    numbers, whatever their precision). The semantics are `SyncVectorEnv`'s: next-step autoreset
+    (or same-step, or none), `reset(seed=int)` seeds env i with seed + i,
+    `options["reset_mask"]` resets some envs only, infos merged with the `_key` masks; the same
+    seeds and actions give the same arrays bit for bit (tests compare it with `SyncVectorEnv`).
 
     Args:
         env_fns: callables making each sub-env (picklable: workers are spawned).
