@@ -31,21 +31,16 @@ import os
 import statistics
 import time
 
+import sys
+
 import gymnasium as gym
 import numpy as np
 
-import duet_envs
-from duet_envs.vector import DuetVectorEnv
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))  # benchmarks.speed
 
-
-def _hold_episode(env, seed: int, steps: int) -> float:
-    """Seconds per step over `steps` steps from reset(seed), holding the reset posture."""
-    env.reset(seed=seed)
-    action = env.unwrapped.hold_action()
-    start = time.perf_counter()
-    for _ in range(steps):
-        env.step(action)
-    return (time.perf_counter() - start) / steps
+import duet_envs  # noqa: E402
+from benchmarks.speed import hold_step_seconds  # noqa: E402
+from duet_envs.vector import DuetVectorEnv  # noqa: E402
 
 
 def _pair_member(index: int, env_id: str, conn, counters, cpu: int | None) -> None:
@@ -152,7 +147,7 @@ def main() -> None:
     try:
         for r in range(args.rounds + 1):  # round 0 warms every phase up and is not counted
             seeds = (2 * r, 2 * r + 1)
-            alone = statistics.fmean(_hold_episode(alone_env, seed, steps) for seed in seeds)
+            alone = statistics.fmean(hold_step_seconds(alone_env, seed, steps) for seed in seeds)
             measured = {name: phases[name](seeds) for name in rng.permutation(list(phases))}
             if r == 0:
                 continue

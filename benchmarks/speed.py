@@ -25,20 +25,21 @@ import duet_envs
 from duet_envs.registration import TASKS
 
 
+def hold_step_seconds(env, seed: int, steps: int) -> float:
+    """Seconds per env step over `steps` steps from reset(seed), the action holding the reset
+    posture (resting contacts)."""
+    env.reset(seed=seed)
+    action = env.unwrapped.hold_action()
+    start = time.perf_counter()
+    for _ in range(steps):
+        env.step(action)
+    return (time.perf_counter() - start) / steps
+
+
 def steps_per_second(task: str, obs_mode: str, steps: int, repeats: int) -> float:
     env = duet_envs.make(task, obs_mode=obs_mode)
-    env.reset(seed=0)
-    action = env.hold_action()
-    for _ in range(5):  # warm up (renderer creation, caches)
-        env.step(action)
-    rates = []
-    for r in range(repeats):
-        env.reset(seed=r)
-        action = env.hold_action()
-        start = time.perf_counter()
-        for _ in range(steps):
-            env.step(action)
-        rates.append(steps / (time.perf_counter() - start))
+    hold_step_seconds(env, 0, 5)  # warm up (renderer creation, caches)
+    rates = [1.0 / hold_step_seconds(env, r, steps) for r in range(repeats)]
     env.close()
     return statistics.median(rates)
 

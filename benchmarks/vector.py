@@ -16,7 +16,7 @@ is reset with its own seed and then either holds its own reset posture (resting 
 episode's steps before the last, so no env autoresets while timed, --steps of them per window)
 or (--actions expert) replays the scripted expert's episode from that seed, one per window and
 env: the contacts, and the step cost, of real manipulation. SuperSuit seeds its copies itself, so
-its rows hold one posture across autoresets (`paired_rates`).
+its rows hold one posture across autoresets (`supersuit_paired_rates`).
 """
 
 from __future__ import annotations
@@ -44,10 +44,6 @@ def _make_gym(env_id: str, obs_mode: str):
 
 def _make_pettingzoo(task: str, obs_mode: str):
     return parallel_to_gym(duet_envs.parallel_env(task, obs_mode=obs_mode))
-
-
-def _hold(env) -> np.ndarray:
-    return env.unwrapped.hold_action()
 
 
 def _run(env, action, steps: int, envs: int | None = None) -> float:
@@ -96,25 +92,20 @@ def _medians_of_pairs(single, venv, n: int, windows: int, timed_pair) -> tuple[f
     return statistics.median(ones), statistics.median(manys), statistics.median(efficiencies)
 
 
-def paired_rates(make, n: int, steps: int, windows: int, kind: str = "async",
-                 task: str | None = None) -> tuple[float, float, float]:
-    """One env alone and N envs in a vector env, timed in alternating windows of `steps` env
-    steps: (median 1-env rate, median N-env rate, median over windows of the efficiency of each
-    window with the 1-env window before it). This shared VM's speed drifts by up to 25 % within a
-    minute; pairing windows keeps the drift out of the ratio. Every env holds the posture of the
-    one env's reset(seed=0), across autoresets: for vector envs that seed their copies themselves
-    (SuperSuit); the others go through `paired_episode_rates`, each env holding its own."""
+def supersuit_paired_rates(make, n: int, steps: int, windows: int,
+                           task: str) -> tuple[float, float, float]:
+    """One env alone (the PettingZoo view) and SuperSuit's vector env of N copies (agent rows),
+    timed in alternating windows of `steps` env steps: (median 1-env rate, median N-env rate,
+    median over windows of the efficiency of each window with the 1-env window before it).
+    SuperSuit seeds its copies itself, so every env holds the posture of the one env's
+    reset(seed=0), across autoresets (the other vector envs go through `paired_episode_rates`,
+    each env holding its own)."""
     single = make()
     single.reset(seed=0)
-    hold = _hold(single)
-    venv = _vector_env(make, n, kind, task)
-    if kind == "supersuit":
-        venv.reset(seed=0)
-        actions = _as_rows(single, np.stack([single.unwrapped.penv.env.hold_action()] * n))
-    else:
-        venv.reset(seed=list(range(n)))
-        actions = ({k: np.stack([v] * n) for k, v in hold.items()} if isinstance(hold, dict)
-                   else np.stack([hold] * n))
+    hold = single.unwrapped.hold_action()
+    venv = _vector_env(make, n, "supersuit", task)
+    venv.reset(seed=0)
+    actions = _as_rows(single, np.stack([single.unwrapped.penv.env.hold_action()] * n))
     _run(single, hold, 10)
     _run(venv, actions, 10, envs=n)
     return _medians_of_pairs(single, venv, n, windows, lambda _: (
@@ -155,10 +146,13 @@ def _for_view(env, actions: np.ndarray):
 
 def paired_episode_rates(make, n: int, windows: int, episodes: list[np.ndarray], kind: str = "async",
                          task: str | None = None, per_window: int = 1):
-    """As `paired_rates`, with every env replaying an episode of its own seed (`episodes[seed]`:
-    that seed's actions): a window is `per_window` episodes (each its steps before the last, so
-    that no env autoresets) of the one env, seeds k = w*per_window ..., then as many of the N
-    envs, seeds k*N ... k*N+N-1. Only steps are timed, resets not."""
+    """One env alone and N envs in a vector env (`kind`), timed in alternating windows, every env
+    replaying an episode of its own seed (`episodes[seed]`: that seed's actions): a window is
+    `per_window` episodes (each its steps before the last, so that no env autoresets) of the one
+    env, seeds k = w*per_window ..., then as many of the N envs, seeds k*N ... k*N+N-1; only
+    steps are timed, resets not. Returns (median 1-env rate, median N-env rate, median over
+    windows of the efficiency of each window). This shared VM's speed drifts by up to 25 % within
+    a minute; pairing windows keeps the drift out of the ratio."""
     single = make()
     venv = _vector_env(make, n, kind, task)
 
@@ -232,7 +226,7 @@ def main() -> None:
                 kinds.append(("supersuit", "SuperSuit concat_vec_envs_v1 (agent rows)"))
             for kind, label in kinds:
                 if kind == "supersuit":
-                    one, many, efficiency = paired_rates(make, n, args.steps, args.windows, kind, task)
+                    one, many, efficiency = supersuit_paired_rates(make, n, args.steps, args.windows, task)
                 else:
                     one, many, efficiency = paired_episode_rates(make, n, args.windows, episodes, kind, task,
                                                                  per_window)
