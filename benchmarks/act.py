@@ -20,9 +20,9 @@ import time
 
 import torch
 
-from policies.act.configuration import named_config
-from policies.act.modeling import DualHeadACT, kl_divergence
-from policies.act.processing import masked_l1
+from duet_policies.act.configuration import named_config
+from duet_policies.act.modeling import DualHeadACT, kl_divergence
+from duet_policies.act.processing import masked_l1
 
 
 def inputs(cfg, batch: int):

@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from duet_envs.human.estimator import EstimatorNoise
-from duet_envs.human.pose import NINE_JOINTS
-from duet_envs.human.process import ROLES, run_pipeline
-from duet_envs.human.record import simulated_recording
-from duet_envs.human.sim import HumanScene, human_tasks
+from duet_envs.human.sim.estimator import EstimatorNoise
+from duet_envs.human.pipeline.pose import NINE_JOINTS
+from duet_envs.human.pipeline.process import ROLES, run_pipeline
+from duet_envs.human.sim.record import simulated_recording
+from duet_envs.human.sim.scene import HumanScene, human_tasks
 
 J = list(NINE_JOINTS)
 

@@ -39,7 +39,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from duet_envs import effort
+from duet_envs.evaluation import effort
 from duet_envs.io import write_json_atomic, write_text_atomic
 from duet_envs.registration import canonical_task_name
 

@@ -5,7 +5,7 @@
                                   [--operators N] [--json PATH]
 
 What is measured, per robot, over every 10 Hz frame of `episodes` simulated demonstrations
-(duet_envs.human.sim, seeds seed .. seed + episodes - 1):
+(duet_envs.human.sim.scene, seeds seed .. seed + episodes - 1):
 
 1. mhr70 ground truth: the demonstrators' own 70 keypoints (`ground_truth_keypoints`) retargeted
    with the mhr70 tables; error = |robot grasp site - its target| (mm), the target being the
@@ -64,7 +64,7 @@ def stats(values_mm) -> dict[str, float] | None:
 
 
 def ground_truth(task: str, seeds: list[int]) -> dict:
-    from duet_envs.human.sim import HumanScene, ground_truth_keypoints
+    from duet_envs.human.sim.scene import HumanScene, ground_truth_keypoints
 
     scene = HumanScene(task, master_size=(48, 64), head_size=8)
     out = {"mhr70": {n: [] for n in ROBOTS}, "nine": {n: [] for n in ROBOTS}, "ms_per_frame": {n: [] for n in ROBOTS},
@@ -121,7 +121,7 @@ def teleop_tick_ms(task: str, ticks: int) -> dict[str, float]:
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     import pygame
 
-    from duet_envs.teleop.cli import run_live
+    from duet_envs.cli.teleop import run_live
 
     out = {}
     for view in ("ego", "third"):
@@ -144,7 +144,7 @@ def teleop_tick_ms(task: str, ticks: int) -> dict[str, float]:
 def board_tilting_operators(session, delay: float = 2.5):
     """Per tick, both operators' controller states for Board Tilting (a generator).
 
-    The hands follow the scripted expert's plan (policies.experts.board_tilting, its hand-target
+    The hands follow the scripted expert's plan (duet_policies.experts.board_tilting, its hand-target
     arc, with a shorter hold), `delay` seconds late: Vega1's operator first drives to the working
     spot on the drive layer (the sticks cannot drive and jog at once), then switches to the arms
     (View). Tick 0: G1's operator starts (Menu), Vega1's records (Y); tick 1: Vega1's starts (X).
@@ -153,8 +153,8 @@ def board_tilting_operators(session, delay: float = 2.5):
     from duet_envs.tasks import board_tilting as T
     from duet_envs.teleop.devices import ControllerState
     from duet_envs.teleop.operator import JogOperator
-    from policies.experts.board_tilting import BoardTiltingExpert, BoardTiltingPlan
-    from policies.experts.common import drive_base, to_root
+    from duet_policies.experts.board_tilting import BoardTiltingExpert, BoardTiltingPlan
+    from duet_policies.experts.common import drive_base, to_root
 
     expert = BoardTiltingExpert(plan=BoardTiltingPlan(tilt_end=11.0, hold_end=14.0, lower_end=17.0, release_end=17.5))
     expert.reset(env=session.env)
@@ -225,7 +225,7 @@ def main() -> int:
         result["ground_truth"] = ground_truth(args.task, seeds)
     human = args.human_dataset
     if human is None and args.record:
-        from duet_envs.human.record import record_human
+        from duet_envs.human.sim.record import record_human
 
         human = os.path.join(tempfile.mkdtemp(), "human.hdf5")
         record_human(args.task, args.record, args.seed, human, image_size=32, master_size=(240, 320), progress=False)

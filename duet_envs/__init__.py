@@ -12,7 +12,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from duet_envs.registration import ENV_IDS, TASKS, canonical_task_name, register_envs  # noqa: E402
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 
 def make(task: str, **kwargs):

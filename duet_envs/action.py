@@ -126,6 +126,6 @@ as a unit quaternion (w, x, y, z) of the grasp site's axes (x toward the fingert
 the fingers open). The quaternion is normalised (a zero quaternion raises `ValueError`; q and -q
 are the same target); positions are clipped to the workspace box below. Then the grasp commands
 and, for Vega1, the base velocity, as in the joint mode. Inside the env, mink's differential IK
-(`duet_envs.ik.ArmIK`, the code the scripted experts use) turns the poses into joint targets every
+(`duet_envs.robots.ik.ArmIK`, the code the scripted experts use) turns the poses into joint targets every
 step, starting from the previous step's solution; it moves the arms only: G1's waist and Vega1's
 torso and head hold their reset posture. Unreachable targets give the closest reachable pose."""

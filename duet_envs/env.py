@@ -66,9 +66,10 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from duet_envs import milestones as ms
+from duet_envs.tasks import milestones as ms
 from duet_envs.action import ActionLayout
-from duet_envs.ik import ArmIK
+from duet_envs.constants import CONTROL_HZ, CONTROL_MODES, OBS_MODES
+from duet_envs.robots.ik import ArmIK
 from duet_envs.pose import POSE_SIZE, pose_vector
 from duet_envs.registration import make_task
 from duet_envs.robots import ROBOTS
@@ -77,9 +78,6 @@ from duet_envs.robots.vega1 import BASE_JOINTS
 from duet_envs.scene import build_scene
 from duet_envs.tasks.base import RootPose, Task
 
-CONTROL_HZ = 10
-OBS_MODES = ("state", "pose", "rgb")
-CONTROL_MODES = ("joint", "ee")
 RENDER_SIZE = (480, 640)  # (height, width) of the third-person view
 
 

@@ -15,9 +15,8 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from duet_envs.env import DuetEnv
-from duet_envs.pose import BASE_VELOCITY_SLICE, G1_SLICE, VEGA1_SLICE
+from duet_envs.constants import AGENTS, BASE_VELOCITY_SLICE, G1_SLICE, VEGA1_SLICE
 
-AGENTS = ("g1", "vega1")
 
 
 def agent_observations(obs: dict) -> dict[str, dict]:

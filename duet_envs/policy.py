@@ -9,14 +9,14 @@ A policy maps the centralised observation to the centralised action:
 ACT's scripted policies read the physics); learned policies ignore it. Policies are named by an
 import string resolved at run time, so this package never imports `policies` (or torch):
 
-- "expert": the task's scripted expert, `policies.experts:make_expert`.
+- "expert": the task's scripted expert, `duet_policies.experts:make_expert`.
 - "zero": hold the reset posture (a baseline that scores what doing nothing scores).
 - "random": uniform actions over the action space, seeded by the episode's seed.
 - "package.module:factory": any callable `factory(task=NAME) -> policy`.
 - a directory: a trained dual-head ACT run (`duet train --out RUN`), loaded by
-  `policies.act.policy:make_policy(task=NAME, path=RUN)`.
+  `duet_policies.act.policy:make_policy(task=NAME, path=RUN)`.
 - "lerobot:PATH": a checkpoint trained with lerobot's own trainer on an exported dataset, loaded
-  by `policies.lerobot_policy:make_policy(task=NAME, path=PATH)` (in the lerobot environment).
+  by `duet_policies.lerobot_policy:make_policy(task=NAME, path=PATH)` (in the lerobot environment).
 
 A policy may carry `env_kwargs` (a dict, e.g. `{"obs_mode": "rgb", "image_size": 96}`): the
 evaluator builds the env with them, since a learned policy can act only on what it was trained on.
@@ -37,12 +37,12 @@ import numpy as np
 from duet_envs.registration import canonical_task_name, load
 
 BUILTIN_POLICIES = {
-    "expert": "policies.experts:make_expert",
+    "expert": "duet_policies.experts:make_expert",
     "zero": "duet_envs.policy:HoldPolicy",
     "random": "duet_envs.policy:RandomPolicy",
 }
-ACT_RUN_LOADER = "policies.act.policy:make_policy"
-LEROBOT_LOADER = "policies.lerobot_policy:make_policy"
+ACT_RUN_LOADER = "duet_policies.act.policy:make_policy"
+LEROBOT_LOADER = "duet_policies.lerobot_policy:make_policy"
 
 
 @runtime_checkable

@@ -16,11 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
-N_KEYPOINTS = 9
-POSE_SIZE = 2 * 3 * N_KEYPOINTS + 3
-G1_SLICE = slice(0, 27)
-VEGA1_SLICE = slice(27, 54)
-BASE_VELOCITY_SLICE = slice(54, 57)
+from duet_envs.constants import BASE_VELOCITY_SLICE, G1_SLICE, N_KEYPOINTS, POSE_SIZE, VEGA1_SLICE
+
+__all__ = ["BASE_VELOCITY_SLICE", "G1_SLICE", "N_KEYPOINTS", "POSE_SIZE", "VEGA1_SLICE",
+           "keypoints_head_relative", "pose_vector"]
 
 
 def keypoints_head_relative(data, handles) -> np.ndarray:

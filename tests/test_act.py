@@ -13,10 +13,10 @@ torch = pytest.importorskip("torch")
 # processes (pytest -n 2) spin against each other.
 torch.set_num_threads(1)
 
-from policies.act.configuration import ACTConfig, cpu_config, paper_config
-from policies.act.modeling import CheckpointError, DualHeadACT, load_model, save_model
-from policies.act.processing import Normalizer, collate
-from policies.act.train import Trainer, build_parser, main, run_model_path
+from duet_policies.act.configuration import ACTConfig, cpu_config, paper_config
+from duet_policies.act.modeling import CheckpointError, DualHeadACT, load_model, save_model
+from duet_policies.act.processing import Normalizer, collate
+from duet_policies.act.train import Trainer, build_parser, main, run_model_path
 
 TINY = {"image_size": 32, "history": 2, "image_history": 2, "horizon": 8, "dim_model": 32, "n_heads": 2,
         "dim_feedforward": 64, "n_encoder_layers": 1, "n_decoder_layers": 1, "n_vae_encoder_layers": 1,
@@ -30,7 +30,7 @@ def data(tmp_path_factory):
     """One recorded BoardTilting episode (32 px), its human-modality twin, and a tiny config file."""
     from duet_envs.datasets import DemoDataset
     from duet_envs.datasets.record import record
-    from duet_envs.human.dataset import write_human_dataset
+    from duet_envs.human.pipeline.dataset import write_human_dataset
 
     root = tmp_path_factory.mktemp("act")
     robot = root / "robot.hdf5"
@@ -198,7 +198,7 @@ def test_a_tiny_training_run_lowers_the_loss(data, tmp_path):
     trainer = _trainer(data, tmp_path / "run", source="few",
                        extra=("--steps", "30", "--checkpoint-every", "100", "--lr", "3e-3"))
     from duet_envs.datasets import DemoDataset
-    from policies.act.processing import masked_l1
+    from duet_policies.act.processing import masked_l1
 
     with DemoDataset(data["few"]) as ds:
         windows = [ds.window(0, t, trainer.config.history, trainer.config.horizon) for t in range(0, 20, 3)]
@@ -243,7 +243,7 @@ def test_resume_continues_bit_for_bit(data, tmp_path):
 
 def test_as_a_policy_it_acts_and_refuses_a_mismatch(data, tmp_path):
     from duet_envs.env import DuetEnv
-    from policies.act.policy import make_policy
+    from duet_policies.act.policy import make_policy
 
     trainer = _trainer(data, tmp_path / "run", extra=("--steps", "1"))
     trainer.run(progress=False)
@@ -260,7 +260,7 @@ def test_as_a_policy_it_acts_and_refuses_a_mismatch(data, tmp_path):
     assert actions[0].shape == env.action_space.shape == (44,)
     # The base command is the pose head's base velocity, unnormalised.
     chunk = policy.predict_chunk()
-    from policies.act.processing import images_to_tensor
+    from duet_policies.act.processing import images_to_tensor
 
     norm = Normalizer(policy.stats, "robot")
     with torch.no_grad():

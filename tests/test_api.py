@@ -91,7 +91,7 @@ def test_points_are_what_the_milestones_imply(task):
     """Every milestone is worth 0.5; a trial scores 0, 0.5 or 1 and succeeds when all are met."""
     import itertools
 
-    from duet_envs import milestones as ms
+    from duet_envs.tasks import milestones as ms
     from duet_envs.registration import make_task
 
     milestones = make_task(task).milestones
@@ -108,7 +108,7 @@ def test_objects_at_rest_stay_at_rest(task):
     hold action: no jitter, no creeping, no tunnelling."""
     import mujoco
 
-    from duet_envs.contacts import body_geoms, robot_geoms, touching
+    from duet_envs.tasks.contacts import body_geoms, robot_geoms, touching
 
     env = duet_envs.make(task)
     model, data = env.model, env.data

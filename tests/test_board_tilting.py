@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import duet_envs
-from duet_envs import milestones as ms
+from duet_envs.tasks import milestones as ms
 from duet_envs.tasks import board_tilting as bt
 from duet_envs.tasks.base import set_free_body
 from tests.conftest import hold_action

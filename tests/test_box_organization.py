@@ -54,9 +54,15 @@ def _box_on_table(env, near_x, y=0.0):
     mujoco.mj_forward(env.model, env.data)
 
 
+# How far (m, along the hand's approach axis) the box wall stays in front of the finger pads when
+# a tab is put between them: a real gap, so that no contact test turns on a rounding error.
+WALL_CLEARANCE = 0.01
+
+
 def _box_in_left_hand(env, grasp):
     """Close Vega1's left hand to `grasp` and put the box's tab on that side between its pads,
-    the box in the air in front of Vega1."""
+    the box in the air in front of Vega1, its wall WALL_CLEARANCE beyond the pads' tips (the tab
+    reaches 4.5 cm out of the wall; the pads grip its outer part)."""
     name, h = "vega1", env.robots["vega1"]
     env.set_robot_joints(name, env.data.qpos[h.joint_qpos], grasp=np.array([grasp, 0.0]))
     mujoco.mj_forward(env.model, env.data)
@@ -67,8 +73,16 @@ def _box_in_left_hand(env, grasp):
     tab = max(bo.TAB_CENTERS, key=lambda c: (base_rot.T @ box_rot @ np.array(c))[1])
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, box_rot.ravel())
-    set_free_body(env.model, env.data, "box", site_pos - box_rot @ np.array(tab), quat)
+    approach = site_rot[:, 0]
+    set_free_body(env.model, env.data, "box", site_pos - box_rot @ np.array(tab) + WALL_CLEARANCE * approach, quat)
     mujoco.mj_forward(env.model, env.data)
+
+
+def _pad_gaps(env):
+    """Signed distance (m) from each pad of Vega1's left hand to the nearest box geom."""
+    pads = env.robots["vega1"].finger_pads[0]
+    return [min(mujoco.mj_geomDistance(env.model, env.data, int(p), int(g), 0.1, None)
+                for g in env.task.box_geom_set) for p in pads]
 
 
 def test_start_scores_nothing(fresh):
@@ -80,6 +94,7 @@ def test_start_scores_nothing(fresh):
 def test_cleared_object_and_held_box_secure(fresh):
     _clear_object(fresh)
     _box_in_left_hand(fresh, PINCH)
+    assert max(_pad_gaps(fresh)) < -0.0003  # both pads squeeze the tab by a fraction of a millimetre
     assert bo.object_cleared(fresh.task, fresh.data) and bo.vega1_holds_box(fresh.task, fresh.data)
     assert _score(fresh)["clear_and_secure"]
 
@@ -101,7 +116,8 @@ def test_object_knocked_off_the_table_is_not_cleared(fresh):
 
 def test_open_hand_or_box_on_its_stand_is_not_secure(fresh):
     _clear_object(fresh)
-    _box_in_left_hand(fresh, 0.0)  # open: the pads 3 cm off the tab
+    _box_in_left_hand(fresh, 0.0)  # open
+    assert min(_pad_gaps(fresh)) > 0.005  # both pads clear of the box by millimetres
     assert not _score(fresh)["clear_and_secure"]
     fresh.reset(seed=0)
     _clear_object(fresh)

@@ -129,8 +129,8 @@ def test_ctrl_c_during_a_write_waits_for_the_episode(tmp_path):
 
 
 def test_plan_variation_keeps_phase_order_and_is_seeded():
-    from policies.experts.board_tilting import BoardTiltingPlan
-    from policies.experts.variation import vary_plan
+    from duet_policies.experts.board_tilting import BoardTiltingPlan
+    from duet_policies.experts.variation import vary_plan
 
     base = BoardTiltingPlan()
     a = vary_plan(base, np.random.default_rng(1), tempo=0.1, waypoints=0.03)

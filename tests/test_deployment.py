@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import duet_envs
-from duet_envs.deployment import SynchronizedDeployment
+from duet_envs.evaluation.deployment import SynchronizedDeployment
 
 
 def _run(wrapper, steps=60, seed=0):

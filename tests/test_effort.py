@@ -2,7 +2,7 @@
 
 import pytest
 
-from duet_envs import effort
+from duet_envs.evaluation import effort
 from duet_envs.cli import main
 
 

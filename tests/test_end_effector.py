@@ -5,7 +5,7 @@ import pytest
 
 import duet_envs
 from duet_envs.action import ActionLayout
-from duet_envs.ik import ArmIK
+from duet_envs.robots.ik import ArmIK
 from duet_envs.robots import ROBOTS
 
 

@@ -9,7 +9,7 @@ import pytest
 import duet_envs
 from duet_envs.action import action_doc
 from duet_envs.cli import main
-from duet_envs.evaluation import wilson_interval
+from duet_envs.evaluation.evaluator import wilson_interval
 from duet_envs.policy import resolve_policy
 from duet_envs.registration import CLIP_SECONDS, TASKS, make_task
 from duet_envs.robots import ROBOTS
@@ -80,7 +80,7 @@ def test_env_suite_does_not_import_torch_or_policies():
 
 
 def test_results_do_not_depend_on_the_number_of_workers():
-    from duet_envs.evaluation import evaluate_task
+    from duet_envs.evaluation.evaluator import evaluate_task
 
     one = evaluate_task("BoardTilting", "random", 3, seed=7, workers=1, progress=False)
     two = evaluate_task("BoardTilting", "random", 3, seed=7, workers=2, progress=False)
@@ -112,7 +112,7 @@ def test_the_readmes_custom_policy_runs(tmp_path, monkeypatch, capsys):
 
 
 def test_decentralised_policies_one_per_robot():
-    from duet_envs.evaluation import evaluate_task
+    from duet_envs.evaluation.evaluator import evaluate_task
 
     # Each robot's part of the expert, run as two separate agents, still solves the task.
     r = evaluate_task("BoardTilting", "g1=expert,vega1=expert", 1, seed=0, progress=False)
@@ -170,7 +170,7 @@ def test_eval_films_the_first_episode(tmp_path):
 
 def test_ray_backend_gives_the_same_results_as_local():
     pytest.importorskip("ray")
-    from duet_envs.evaluation import evaluate_task
+    from duet_envs.evaluation.evaluator import evaluate_task
 
     local = evaluate_task("BoardTilting", "random", 2, seed=11, workers=1, progress=False)
     on_ray = evaluate_task("BoardTilting", "random", 2, seed=11, workers=2, progress=False, backend="ray")

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from duet_envs.human import calibration as cal
-from duet_envs.human import pose as hp
+from duet_envs.human.pipeline import calibration as cal
+from duet_envs.human.pipeline import pose as hp
 
 W, H = 640, 480
 
@@ -126,7 +126,7 @@ def test_base_velocity_of_a_walking_turning_person():
 
 
 def test_roles_frozen_by_box_centre_and_missing_boxes_reused():
-    from duet_envs.human.tracking import assign_roles
+    from duet_envs.human.pipeline.tracking import assign_roles
 
     left, right = np.array([10, 0, 50, 100.0]), np.array([300, 0, 340, 100.0])
     frames = [
@@ -146,7 +146,7 @@ def test_roles_frozen_by_box_centre_and_missing_boxes_reused():
 
 
 def test_nearest_frame_alignment_and_10hz_resampling():
-    from duet_envs.human.tracking import nearest_frames, resample
+    from duet_envs.human.pipeline.tracking import nearest_frames, resample
 
     master = np.arange(0, 1, 1 / 15)
     head = master + 0.02
@@ -161,7 +161,7 @@ def test_nearest_frame_alignment_and_10hz_resampling():
 
 def test_human_dataset_has_no_joint_block(tmp_path):
     from duet_envs.datasets import DemoDataset
-    from duet_envs.human.dataset import write_human_dataset
+    from duet_envs.human.pipeline.dataset import write_human_dataset
 
     t = 30
     episode = {"pose": np.random.default_rng(0).normal(size=(t, 57)), "g1_rgb": np.zeros((t, 8, 8, 3), np.uint8),
@@ -181,7 +181,7 @@ def _sam_like(true_points, true_vertices, scale, f_sam, master, cam_t):
     """A SAM-style estimate of a body whose true camera-frame points are given: the pseudo-camera
     frame is the truth shrunk by `scale` along each pixel ray, so that SAM's own projection (f_sam,
     image centre) lands on the true pixels of the master image."""
-    from duet_envs.human.estimate import BodyEstimate
+    from duet_envs.human.pipeline.estimate import BodyEstimate
 
     def pseudo(points):
         u = master.fx * points[:, 0] / points[:, 2] + master.cx
@@ -202,7 +202,7 @@ def _sam_like(true_points, true_vertices, scale, f_sam, master, cam_t):
 def test_end_to_end_two_people_recover_their_metric_joints():
     """Two people, one partly in front of the other, a master camera with other intrinsics than
     SAM's: the calibrated nine joints equal the truth (the method is exact without noise)."""
-    from duet_envs.human.estimate import calibrate_frame, from_sam3d_output
+    from duet_envs.human.pipeline.estimate import calibrate_frame, from_sam3d_output
 
     master = cal.Intrinsics(fx=605.0, fy=603.0, cx=318.0, cy=243.0, width=W, height=H)
     people = {}
@@ -241,7 +241,7 @@ def test_mhr70_indices_of_the_nine_joints_and_the_pelvis():
     # neck 69, left/right wrist 62/41, left/right elbow 7/8, left/right shoulder 5/6, hips 9/10.
     assert hp.NINE_JOINTS == (69, 62, 41, 7, 8, 5, 6, 9, 10)
     assert (hp.LEFT_HIP, hp.RIGHT_HIP) == (9, 10)
-    from duet_envs.human import body
+    from duet_envs.human.sim import body
 
     assert body.WRIST == {"right": 41, "left": 62} and body.NECK == 69 and body.N_MHR70 == 70
     assert body.HAND_FIRST["right"] + 20 == body.WRIST["right"] and body.HAND_FIRST["left"] + 20 == body.WRIST["left"]
@@ -306,7 +306,7 @@ def test_scale_falls_back_to_the_median_below_20_inliers():
 
 
 def test_projection_round_trip():
-    from duet_envs.human.estimator import project
+    from duet_envs.human.sim.estimator import project
 
     master = cal.Intrinsics(fx=615.0, fy=612.0, cx=319.5, cy=241.0, width=W, height=H)
     rng = np.random.default_rng(3)

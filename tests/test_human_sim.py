@@ -9,14 +9,14 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from duet_envs.human import body as B
+from duet_envs.human.sim import body as B
 
 SMALL = dict(master_size=(240, 320), head_size=16)
 
 
 @pytest.fixture(scope="module")
 def scene():
-    from duet_envs.human.sim import HumanScene
+    from duet_envs.human.sim.scene import HumanScene
 
     s = HumanScene("BoardTilting", **SMALL)
     yield s
@@ -67,7 +67,7 @@ def test_two_link_ik_reaches_and_clamps():
 
 
 def test_the_people_carry_the_robots_names_so_the_tasks_contact_queries_work(scene):
-    from duet_envs.contacts import finger_pad_geoms, robot_geoms
+    from duet_envs.tasks.contacts import finger_pad_geoms, robot_geoms
 
     m = scene.model
     for role in ("g1", "vega1"):
@@ -90,7 +90,7 @@ def test_board_tilting_by_two_people_scored_by_the_task(scene):
 
 
 def test_doll_passing_by_two_people_hands_over_by_friction():
-    from duet_envs.human.sim import HUMAN_CLIP_SECONDS, HumanScene
+    from duet_envs.human.sim.scene import HUMAN_CLIP_SECONDS, HumanScene
 
     s = HumanScene("DollPassing", **SMALL)
     ep = s.run(seed=1, render=False, keep_vertices=False)
@@ -102,7 +102,7 @@ def test_doll_passing_by_two_people_hands_over_by_friction():
 
 
 def test_trash_collection_bin_carried_by_two_pinches_and_swept_into():
-    from duet_envs.human.sim import HumanScene
+    from duet_envs.human.sim.scene import HumanScene
 
     s = HumanScene("TrashCollection", **SMALL)
     ep = s.run(seed=2, render=False, keep_vertices=False)
@@ -115,7 +115,7 @@ def test_trash_collection_bin_carried_by_two_pinches_and_swept_into():
 
 
 def test_box_organization_sweep_pick_place_and_nudge():
-    from duet_envs.human.sim import HumanScene, human_tasks
+    from duet_envs.human.sim.scene import HumanScene, human_tasks
 
     assert {"TrashCollection", "BoxOrganization", "BoardTilting", "DollPassing"} <= set(human_tasks())
     s = HumanScene("BoxOrganization", **SMALL)
@@ -135,7 +135,7 @@ def test_same_seed_same_objects_as_the_robot_env_and_reproducible(scene):
     for name in ("board", "item_block", "item_notepad"):
         np.testing.assert_array_equal(env.data.body(name).xpos, scene.data.body(name).xpos)
     env.close()
-    from duet_envs.human.sim import ground_truth_keypoints
+    from duet_envs.human.sim.scene import ground_truth_keypoints
 
     a = ground_truth_keypoints("BoardTilting", 5, scene=scene)
     ep = scene.run(5, max_seconds=0.2)
@@ -147,7 +147,7 @@ def test_same_seed_same_objects_as_the_robot_env_and_reproducible(scene):
 
 
 def test_cameras_see_both_people_and_depth_matches_the_mesh(scene, short_episode):
-    from duet_envs.human.estimator import detect, project, world_to_optical
+    from duet_envs.human.sim.estimator import detect, project, world_to_optical
 
     ep = short_episode
     assert ep.master_rgb.shape == (7, 240, 320, 3) and ep.master_depth.shape == (7, 240, 320)
@@ -168,10 +168,10 @@ def test_cameras_see_both_people_and_depth_matches_the_mesh(scene, short_episode
 
 
 def test_noise_free_estimates_give_back_the_true_joints(short_episode):
-    from duet_envs.human.estimator import EstimatorNoise
-    from duet_envs.human.pose import NINE_JOINTS
-    from duet_envs.human.process import run_pipeline
-    from duet_envs.human.record import simulated_recording
+    from duet_envs.human.sim.estimator import EstimatorNoise
+    from duet_envs.human.pipeline.pose import NINE_JOINTS
+    from duet_envs.human.pipeline.process import run_pipeline
+    from duet_envs.human.sim.record import simulated_recording
 
     rec, truth = simulated_recording(short_episode, EstimatorNoise.named("none"), seed=0)
     est = rec.estimates[0][7]
@@ -194,7 +194,7 @@ def test_noise_free_estimates_give_back_the_true_joints(short_episode):
 def test_simulate_then_process_end_to_end_and_the_dataset_reads(tmp_path):
     from duet_envs.cli import main
     from duet_envs.datasets import DemoDataset
-    from duet_envs.human.recording import read_ground_truth
+    from duet_envs.human.pipeline.recording import read_ground_truth
 
     rec = tmp_path / "recs" / "ep0"
     assert main(["human", "simulate", "--task", "BoardTilting", "--seed", "2", "--out", str(rec), "--seconds", "0.7",
@@ -217,7 +217,7 @@ def test_simulate_then_process_end_to_end_and_the_dataset_reads(tmp_path):
 
 
 def test_recording_errors_are_clear(tmp_path):
-    from duet_envs.human.recording import (
+    from duet_envs.human.pipeline.recording import (
         RecordingError,
         read_recording,
         track_people_yolo,
@@ -240,7 +240,7 @@ def test_recording_errors_are_clear(tmp_path):
 
 
 def test_realsense_adapter_names_its_extra(tmp_path):
-    from duet_envs.human.recording import RecordingError, read_realsense_bag
+    from duet_envs.human.pipeline.recording import RecordingError, read_realsense_bag
 
     try:
         import pyrealsense2  # noqa: F401
@@ -254,7 +254,7 @@ def test_realsense_adapter_names_its_extra(tmp_path):
 
 def test_demos_record_source_human_reports_at(tmp_path, capsys):
     from duet_envs.datasets import DemoDataset
-    from duet_envs.human.record import record_human
+    from duet_envs.human.sim.record import record_human
 
     out = tmp_path / "h.hdf5"
     # A clip cut to 1 s cannot succeed: keep it anyway to exercise the whole path quickly.
@@ -271,8 +271,8 @@ def test_demos_record_source_human_reports_at(tmp_path, capsys):
 
 
 def test_estimates_made_while_running_equal_those_from_stored_frames(scene):
-    from duet_envs.human.estimator import EstimatorNoise
-    from duet_envs.human.record import FrameEstimates, simulated_recording
+    from duet_envs.human.sim.estimator import EstimatorNoise
+    from duet_envs.human.sim.record import FrameEstimates, simulated_recording
 
     frames = FrameEstimates(scene.master_size, EstimatorNoise(), 4)
     ep = scene.run(seed=4, max_seconds=0.3, on_frame=frames)

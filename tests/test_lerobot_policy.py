@@ -132,7 +132,7 @@ def test_the_adapter_gives_the_policy_what_lerobot_gave_it_in_training(act_run):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from duet_envs.datasets import DemoDataset
-    from policies.lerobot_export import TASK_TEXT
+    from duet_policies.lerobot_export import TASK_TEXT
 
     dataset, run = act_run
     policy = resolve_policy(f"lerobot:{run}", TASK)

@@ -146,7 +146,7 @@ def test_a_sequence_is_warm_started_and_deterministic():
 
 
 def _human_dataset(path, frames=10):
-    from duet_envs.human.dataset import write_human_dataset
+    from duet_envs.human.pipeline.dataset import write_human_dataset
     from duet_envs.retarget import nine_joints_of
 
     people = {}

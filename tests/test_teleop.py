@@ -377,7 +377,7 @@ def test_gamepads_map_sdl_events_by_instance_id():
 
 def test_live_keyboard_session_with_windows_saves_a_log_that_replays(tmp_path):
     pygame = pytest.importorskip("pygame")
-    from duet_envs.teleop.cli import run_live
+    from duet_envs.cli.teleop import run_live
 
     script = {0: [("down", "1"), ("down", "9")], 1: [("up", "1"), ("up", "9"), ("down", "0")],
               2: [("up", "0"), ("down", "w"), ("down", "e"), ("down", "up")], 3: [("down", "3")],
@@ -416,7 +416,7 @@ def test_viewer_shows_ego_views_zoomed_and_a_third_view(session):
 def test_pose_stream_drives_the_robots_by_retargeting(tmp_path):
     from duet_envs.retarget import Retargeter, robot_as_human
     from duet_envs.robots import ROBOTS
-    from duet_envs.teleop.cli import run_live
+    from duet_envs.cli.teleop import run_live
     from duet_envs.teleop.devices import PoseStream
 
     T = 6

@@ -40,7 +40,7 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
     """Record `episodes` kept episodes into `out`; returns the summary stored in the metadata.
 
     vary_tempo, vary_waypoints: per-episode diversity of a scripted expert's plan (fractions, see
-        policies.experts.variation; needs an expert with a plan).
+        duet_policies.experts.variation; needs an expert with a plan).
     perturb: DART-style injected noise: the robots execute the policy's joint block plus Gaussian
         noise of this standard deviation (rad, and grasp units), while the dataset records the
         policy's own, corrected action.
@@ -57,7 +57,7 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
     if vary_tempo or vary_waypoints:
         from duet_envs.registration import load
 
-        agent = load("policies.experts.variation:VariedExpert")(agent, vary_tempo, vary_waypoints)
+        agent = load("duet_policies.experts.variation:VariedExpert")(agent, vary_tempo, vary_waypoints)
     joints = joint_block_indices(env.layout)
     noise_rng = np.random.default_rng([0xDA27, seed])
     milestone_names = [m.name for m in env.task.milestones]

@@ -15,7 +15,7 @@ from typing import ClassVar
 import mujoco
 import numpy as np
 
-from duet_envs.milestones import Milestone
+from duet_envs.tasks.milestones import Milestone
 
 
 @dataclasses.dataclass(frozen=True)

@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from duet_envs.milestones import Milestone
+from duet_envs.tasks.milestones import Milestone
 from duet_envs.tasks.base import (RootPose, Task, UniformBox, free_dof, home_with_arm_noise, perturbed,
                                   set_free_body, yaw_quat)
 

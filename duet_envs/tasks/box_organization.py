@@ -47,8 +47,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from duet_envs.contacts import body_geoms, finger_pad_geoms, hand_holds, robot_geoms, touching
-from duet_envs.milestones import Milestone
+from duet_envs.tasks.contacts import body_geoms, finger_pad_geoms, hand_holds, robot_geoms, touching
+from duet_envs.tasks.milestones import Milestone
 from duet_envs.tasks.base import (RootPose, Task, UniformBox, free_dof, home_with_arm_noise, perturbed,
                                   set_free_body, yaw_quat)
 

@@ -29,8 +29,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from duet_envs.ik import ArmIK
-from duet_envs.milestones import Milestone
+from duet_envs.robots.ik import ArmIK
+from duet_envs.tasks.milestones import Milestone
 from duet_envs.robots.vega1 import VEGA1
 from duet_envs.tasks.base import (RootPose, Task, UniformBox, free_dof, home_with_arm_noise, perturbed,
                                   set_free_body, yaw_quat)

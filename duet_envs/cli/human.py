@@ -1,0 +1,149 @@
+"""`duet human ...`: the human pipeline on recordings.
+
+    duet human process RECORDING_DIR --task BoardTilting --out demos/board_human.hdf5
+    duet human process RECORDING_DIR --task BoardTilting --out OUT --detector yolo --weights yolov8n.pt
+    duet human simulate --task BoardTilting --seed 0 --out recordings/board_0
+    duet human import-realsense --master m.bag --g1-head a.bag --vega1-head b.bag --task BoardTilting --out REC
+
+RECORDING_DIR has the layout of duet_envs.human.pipeline.recording; several recordings (directories holding
+recording.json) under one directory are processed as the episodes of one dataset. `simulate`
+writes a simulated recording in the same layout (ground truth included); `import-realsense`
+fills the camera part of a real one (detections and SAM 3D Body outputs come next).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+
+def _recording_dirs(root: Path) -> list[Path]:
+    if (root / "recording.json").is_file():
+        return [root]
+    dirs = sorted(p.parent for p in root.glob("*/recording.json"))
+    if not dirs:
+        from duet_envs.human.pipeline.recording import RecordingError
+
+        raise RecordingError(f"{root}: neither a recording (recording.json) nor a directory of recordings")
+    return dirs
+
+
+def _cmd_process(args) -> int:
+    from duet_envs.human.pipeline.dataset import write_human_dataset
+    from duet_envs.human.pipeline.process import run_pipeline
+    from duet_envs.human.pipeline.recording import read_recording, track_people_yolo
+
+    if args.detector == "yolo" and not args.weights:
+        raise ValueError("--detector yolo needs --weights FILE (a local YOLO .pt)")
+    episodes = []
+    for i, d in enumerate(_recording_dirs(Path(args.recording))):
+        detections = None
+        if args.detector == "yolo":
+            with np.load(d / "master.npz") as m:
+                detections = track_people_yolo(m["color"], args.weights)
+        rec, _ = read_recording(d, task=args.task, detections=detections)
+        result = run_pipeline(rec, smooth_window=args.smooth)
+        valid = {r: float(v.mean()) for r, v in result.valid.items()}
+        print(f"{d}: {len(rec.times)} master frames -> {len(result.pose)} poses at 10 Hz; "
+              f"calibrated frames g1 {valid['g1']:.0%}, vega1 {valid['vega1']:.0%}")
+        episodes.append(dict(result.episode(), seed=i))
+    n = write_human_dataset(args.out, args.task, episodes, meta={"source": "human-pipeline:recordings"},
+                            overwrite=args.overwrite)
+    print(f"wrote {n} episodes to {args.out}")
+    return 0
+
+
+def _cmd_simulate(args) -> int:
+    from duet_envs.human.sim.estimator import EstimatorNoise
+    from duet_envs.human.sim.record import FrameEstimates, simulated_recording
+    from duet_envs.human.pipeline.recording import write_recording
+    from duet_envs.human.sim.scene import HumanScene
+
+    scene = HumanScene(args.task, master_size=(args.master_height, args.master_width), head_size=args.image_size)
+    frames = FrameEstimates(scene.master_size, EstimatorNoise.named(args.noise), args.seed)
+    ep = scene.run(args.seed, max_seconds=args.seconds, keep_vertices=False, on_frame=frames)
+    rec, _ = simulated_recording(ep, seed=args.seed, frames=frames)
+    write_recording(args.out, rec, clip_seconds=scene.clip_seconds, head_intrinsics=ep.head_intrinsics,
+                    ground_truth=ep.keypoints, overwrite=args.overwrite)
+    print(f"{args.task} seed {args.seed}: milestones {ep.info['milestones']}; wrote {args.out}")
+    scene.close()
+    return 0
+
+
+def _cmd_import_realsense(args) -> int:
+    import json
+
+    from duet_envs.human.pipeline.recording import (
+        DEPTH_UNIT_M,
+        FORMAT,
+        VERSION,
+        _intrinsics_dict,
+        read_realsense_bag,
+    )
+    from duet_envs.registration import canonical_task_name
+
+    out = Path(args.out)
+    if out.exists() and not args.overwrite:
+        raise FileExistsError(f"{out} exists; pass --overwrite to replace it")
+    master = read_realsense_bag(args.master)
+    heads = {"g1": read_realsense_bag(args.g1_head), "vega1": read_realsense_bag(args.vega1_head)}
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = master["times"][0]
+    cameras = {"master": _intrinsics_dict(master["intrinsics"])}
+    np.savez_compressed(out / "master.npz", times=master["times"] - t0, color=master["color"],
+                        depth=np.clip(np.round(master["depth"] / DEPTH_UNIT_M), 0, 65535).astype(np.uint16))
+    for role, h in heads.items():
+        cameras[f"{role}_head"] = _intrinsics_dict(h["intrinsics"])
+        np.savez_compressed(out / f"{role}_head.npz", times=h["times"] - t0, color=h["color"])
+    meta = {"format": FORMAT, "version": VERSION, "task": canonical_task_name(args.task),
+            "clip_seconds": float(master["times"][-1] - t0), "depth_unit_m": DEPTH_UNIT_M, "cameras": cameras}
+    (out / "recording.json").write_text(json.dumps(meta, indent=1))
+    (out / "sam3d").mkdir(exist_ok=True)
+    print(f"wrote the cameras of {out}; add detections.npz (or use --detector yolo) and sam3d/ outputs")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="duet human", description="the human-demonstration pipeline")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("process", help="run the pose pipeline on a recording directory into a human dataset")
+    p.add_argument("recording", help="a recording directory (or a directory of them)")
+    p.add_argument("--task", required=True)
+    p.add_argument("--out", required=True, help="the human dataset (.hdf5) to write")
+    p.add_argument("--detector", choices=("recorded", "yolo"), default="recorded",
+                   help="the recording's detections.npz, or ultralytics YOLO + ByteTrack on its colour frames")
+    p.add_argument("--weights", default=None, help="local YOLO weights file for --detector yolo")
+    p.add_argument("--smooth", type=int, default=5, help="moving-average window (master frames, odd)")
+    p.add_argument("--overwrite", action="store_true")
+    p.set_defaults(func=_cmd_process)
+    p = sub.add_parser("simulate", help="write a simulated recording (two simulated people) in the recording layout")
+    p.add_argument("--task", required=True)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True)
+    p.add_argument("--noise", default="default", choices=("default", "none"), help="simulated estimator noise")
+    p.add_argument("--seconds", type=float, default=None, help="cut the clip short")
+    p.add_argument("--image-size", type=int, default=224, help="head camera images (square)")
+    p.add_argument("--master-width", type=int, default=640)
+    p.add_argument("--master-height", type=int, default=480)
+    p.add_argument("--overwrite", action="store_true")
+    p.set_defaults(func=_cmd_simulate)
+    p = sub.add_parser("import-realsense", help="a recording's cameras from three RealSense .bag files")
+    p.add_argument("--master", required=True)
+    p.add_argument("--g1-head", required=True)
+    p.add_argument("--vega1-head", required=True)
+    p.add_argument("--task", required=True)
+    p.add_argument("--out", required=True)
+    p.add_argument("--overwrite", action="store_true")
+    p.set_defaults(func=_cmd_import_realsense)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

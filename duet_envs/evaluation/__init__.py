@@ -1,0 +1,1 @@
+"""Scoring policies: the evaluator, the leaderboard, the deployment protocol, the collection effort."""

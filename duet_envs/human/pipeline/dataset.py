@@ -1,0 +1,64 @@
+"""Human demonstrations in the robot datasets' format: modality "human", no joint block.
+
+Each episode holds obs/pose (T, 57) from `duet_envs.human.pipeline.pose.human_pose` at 10 Hz and the two
+people's egocentric images (obs/g1_rgb, obs/vega1_rgb: the head cameras of the people standing in
+for G1 and Vega1); the reader's windows then carry only the pose chunk (the paper: the qpos block
+is absent for human data).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from duet_envs.datasets.writer import DatasetWriter
+
+
+def human_meta(task: str, image_size: tuple[int, int], milestones: list[str] | None = None,
+               extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The metadata of a human dataset of `task` (canonical name) with (height, width) images."""
+    height, width = (int(v) for v in image_size)
+    meta = {"task": task, "fps": 10, "modality": "human", "source": "human-pipeline",
+            "image_size": [height, width],
+            "features": {"obs/g1_rgb": [height, width, 3], "obs/vega1_rgb": [height, width, 3], "obs/pose": [57]},
+            "milestones": list(milestones or [])}
+    meta.update(extra or {})
+    return meta
+
+
+def episode_arrays(ep: Mapping[str, np.ndarray], index: int = 0) -> dict[str, np.ndarray]:
+    """The dataset arrays of one human episode ({"pose", "g1_rgb", "vega1_rgb"}, optional
+    "milestones"), checked."""
+    pose = np.asarray(ep["pose"], np.float32)
+    if pose.ndim != 2 or pose.shape[1] != 57:
+        raise ValueError(f"episode {index}: pose has shape {pose.shape}, expected (T, 57)")
+    if not np.isfinite(pose).all():
+        raise ValueError(f"episode {index}: pose holds NaN or inf")
+    arrays = {"obs/pose": pose, "obs/g1_rgb": np.asarray(ep["g1_rgb"], np.uint8),
+              "obs/vega1_rgb": np.asarray(ep["vega1_rgb"], np.uint8)}
+    if "milestones" in ep:
+        arrays["milestones"] = np.asarray(ep["milestones"], bool)
+    return arrays
+
+
+def write_human_dataset(path: str | Path, task: str, episodes: Iterable[Mapping[str, np.ndarray]],
+                        meta: Mapping[str, Any] | None = None, overwrite: bool = False) -> int:
+    """Write human episodes ({"pose", "g1_rgb", "vega1_rgb"}, optional "milestones"); returns
+    how many were written."""
+    from duet_envs.registration import canonical_task_name
+
+    task = canonical_task_name(task)
+    episodes = list(episodes)
+    if not episodes:
+        raise ValueError("no human episodes to write")
+    height, width = episodes[0]["g1_rgb"].shape[1:3]
+    full_meta = human_meta(task, (height, width), list((meta or {}).get("milestones", [])), meta)
+    arrays = [episode_arrays(ep, i) for i, ep in enumerate(episodes)]
+    writer = DatasetWriter(path, full_meta, overwrite=overwrite)
+    for i, (ep, a) in enumerate(zip(episodes, arrays)):
+        writer.add_episode(a, {"task": task, "seed": int(ep.get("seed", i)), "success": True, "points": 1.0})
+    writer.finalize()
+    return len(episodes)

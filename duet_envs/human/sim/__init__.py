@@ -1,0 +1,1 @@
+"""Simulated human demonstrators: bodies, task plans, the human scene, the simulated estimator."""

@@ -1,0 +1,163 @@
+"""Recording human datasets from the simulated demonstrators, through the real pipeline.
+
+    duet demos record --task BoardTilting --source human --episodes 10 --out demos/board_human.hdf5
+
+Per attempt (seed S + i): the two people play the task's plan in the task's scene
+(duet_envs.human.sim.scene), scored by the task's own milestones; the master camera's RGB-D frames go
+through the simulated detector and body estimator (duet_envs.human.sim.estimator) into the paper's
+pipeline (duet_envs.human.pipeline.process), whose 10 Hz pose and the head cameras' images are the dataset
+episode (duet_envs.human.pipeline.dataset: modality "human", no joint block). As for robots, only
+successful attempts are kept by default, and the metadata holds attempts, successes and AT, the
+amortised time per success (total wall time / successes; here simulation, rendering and the
+pipeline, where the paper's human AT is the time to stage and film a clip).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from duet_envs.datasets.record import recording_summary
+from duet_envs.human.sim.estimator import EstimatorNoise, SimulatedBodyEstimator, detect
+from duet_envs.human.pipeline.process import ROLES, Recording, run_pipeline
+
+
+class FrameEstimates:
+    """The simulated detector and estimator, frame by frame: call it with (scene, person ids,
+    skeletons) after each master frame (HumanScene.run's on_frame) or feed it stored frames."""
+
+    def __init__(self, image_size: tuple[int, int], noise: EstimatorNoise | None, seed: int):
+        self.estimator = SimulatedBodyEstimator(image_size, noise, seed=seed)
+        self.detections, self.estimates = [], []
+        self.scales = {r: [] for r in ROLES}
+
+    def add(self, segmentation, keypoints: dict, vertices: dict, camera_pos, camera_rot, intrinsics) -> None:
+        from duet_envs.human.sim.estimator import TRACK_IDS
+
+        role_of = {v: k for k, v in TRACK_IDS.items()}
+        dets = detect(segmentation)
+        self.detections.append(dets)
+        frame, scale = {}, {r: np.nan for r in ROLES}
+        for tid, box in dets:
+            role = role_of[tid]
+            frame[tid], scale[role] = self.estimator.estimate(keypoints[role], vertices[role], box, camera_pos,
+                                                              camera_rot, intrinsics)
+        self.estimates.append(frame)
+        for r in ROLES:
+            self.scales[r].append(scale[r])
+
+    def __call__(self, scene, segmentation, skeletons) -> None:
+        pos, rot = scene.master_pose()
+        self.add(segmentation, {r: sk.keypoints for r, sk in skeletons.items()},
+                 {r: scene.mesh.vertices(sk).astype(np.float32) for r, sk in skeletons.items()}, pos, rot,
+                 scene.master_intrinsics)
+
+
+def simulated_recording(episode, noise: EstimatorNoise | None = None, seed: int = 0,
+                        frames: FrameEstimates | None = None):
+    """A Recording of a simulated Episode (detector and estimator simulated), and the truth the
+    benchmark compares against: {"scales": {role: (T,)}, "keypoints": {role: (T, 70, 3)} in the
+    master camera's world axes (x forward, y left, z up), "detected": {role: (T,) bool}}.
+    frames: estimates made while the episode ran (FrameEstimates as its on_frame); otherwise
+    they are made here from the episode's stored meshes."""
+    from duet_envs.human.pipeline.calibration import optical_to_world
+    from duet_envs.human.sim.estimator import world_to_optical
+
+    cam_pos, cam_rot = episode.master_pose
+    if frames is None:
+        if not episode.vertices["g1"]:
+            raise ValueError("the episode was run without keep_vertices; the estimator needs the body meshes")
+        frames = FrameEstimates(episode.master_depth.shape[1:], noise, seed)
+        for i in range(len(episode.times)):
+            frames.add(episode.segmentation[i], {r: episode.keypoints[r][i] for r in ROLES},
+                       {r: episode.vertices[r][i] for r in ROLES}, cam_pos, cam_rot, episode.master_intrinsics)
+    if len(frames.estimates) != len(episode.times):
+        raise ValueError(f"{len(frames.estimates)} estimated frames for {len(episode.times)} master frames")
+    truth = {r: optical_to_world(world_to_optical(episode.keypoints[r].reshape(-1, 3), cam_pos, cam_rot)).reshape(
+        -1, 70, 3) for r in ROLES}
+    rec = Recording(task=episode.task, master=episode.master_intrinsics, times=episode.times,
+                    depth=episode.master_depth, color=episode.master_rgb,
+                    heads={r: (episode.head_times[r], episode.head_rgb[r]) for r in ROLES},
+                    detections=frames.detections, estimates=frames.estimates)
+    scales = {r: np.asarray(frames.scales[r], float) for r in ROLES}
+    return rec, {"scales": scales, "keypoints": truth, "detected": {r: np.isfinite(scales[r]) for r in ROLES}}
+
+
+def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_size: int = 224,
+                 noise: str | EstimatorNoise = "default", keep_failures: bool = False,
+                 max_attempts: int | None = None, overwrite: bool = False, progress: bool = True,
+                 master_size: tuple[int, int] = (480, 640), recording_dir: str | Path | None = None,
+                 max_seconds: float | None = None) -> dict[str, Any]:
+    """Record `episodes` kept human episodes into `out`; returns the summary stored in the metadata.
+
+    noise: the simulated estimator's noise ("default", "none" or an EstimatorNoise).
+    recording_dir: also write each kept attempt's raw recording (duet_envs.human.pipeline.recording layout)
+        to recording_dir/episode_<i>, which `duet human process` reads.
+    max_seconds: cut each clip short (tests)."""
+    from duet_envs.datasets.writer import DatasetWriter
+    from duet_envs.human.pipeline.dataset import episode_arrays, human_meta
+    from duet_envs.human.sim.scene import HumanScene
+    from duet_envs.registration import canonical_task_name
+
+    task = canonical_task_name(task)
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1, got {episodes}")
+    noise = EstimatorNoise.named(noise) if isinstance(noise, str) else noise
+    scene = HumanScene(task, master_size=master_size, head_size=image_size)
+    names = [m.name for m in scene.task.milestones]
+    meta = human_meta(task, (image_size, image_size), names, {
+        "source": "simulated-humans", "clip_seconds": scene.clip_seconds,
+        "estimator_noise": {"keypoints_3d": noise.keypoints_3d, "keypoints_2d": noise.keypoints_2d,
+                            "vertices": noise.vertices, "cam_t": list(noise.cam_t),
+                            "scale_range": list(noise.scale_range)}})
+    writer = DatasetWriter(out, meta, overwrite=overwrite)
+    max_attempts = max_attempts or 3 * episodes
+    kept = attempts = successes = 0
+    start = time.perf_counter()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=episodes, desc=f"record {task} (humans)", unit="ep")
+    try:
+        while kept < episodes and attempts < max_attempts:
+            episode_seed = seed + attempts
+            attempts += 1
+            # The estimator runs as the frames come (the meshes of a whole clip are not kept).
+            frames = FrameEstimates(scene.master_size, noise, episode_seed)
+            ep = scene.run(episode_seed, max_seconds=max_seconds, master_rgb=recording_dir is not None,
+                           keep_vertices=False, on_frame=frames)
+            success = ep.success and not ep.info["physics_unstable"]
+            successes += success
+            if success or keep_failures:
+                rec, _ = simulated_recording(ep, noise, seed=episode_seed, frames=frames)
+                result = run_pipeline(rec)
+                arrays = episode_arrays(result.episode())
+                n = len(arrays["obs/pose"])
+                # The milestones latched at each 0.1 s step, aligned with the 10 Hz frames.
+                steps = ep.milestones
+                idx = np.clip(np.arange(n), 0, len(steps) - 1)
+                arrays["milestones"] = steps[idx] if len(steps) else np.zeros((n, len(names)), bool)
+                writer.add_episode(arrays, {"seed": episode_seed, "task": task, "success": bool(success),
+                                            "points": float(ep.info["points"])})
+                if recording_dir is not None:
+                    from duet_envs.human.pipeline.recording import write_recording
+
+                    write_recording(Path(recording_dir) / f"episode_{kept}", rec, clip_seconds=scene.clip_seconds,
+                                    ground_truth={r: ep.keypoints[r] for r in ROLES}, overwrite=overwrite)
+                kept += 1
+                if bar is not None:
+                    bar.update(1)
+            if bar is not None:
+                bar.set_postfix(attempts=attempts, successes=successes)
+    finally:
+        wall = time.perf_counter() - start
+        summary = recording_summary(attempts, successes, kept, wall)
+        writer.finalize(recording=summary)
+        if bar is not None:
+            bar.close()
+        scene.close()
+    return summary

@@ -1,2 +1,0 @@
-"""The paper's dual-head ACT: configuration, model, processing, `duet train`, and the policy that
-`duet eval --policy RUN` loads (policies.act.policy:make_policy). Needs the `act` extra."""

@@ -1,0 +1,348 @@
+"""The dual-head ACT (the paper's appendix "Architecture Detail"), and its checkpoints.
+
+Inputs (normalised, see processing.py):
+    images: (B, Ki, C, 3, S, S) float, the latest Ki = image_history steps (oldest first) of the
+            C cameras (config.cameras order: G1, Vega1), ImageNet-normalised.
+    pose:   (B, K, 57) the pose history t-K+1 .. t, z-scored per dimension.
+Outputs: the chunk of H steps: pose (B, H, 57) and joint block (B, H, joint_dim), z-scored.
+
+Layout (ACT, as lerobot writes it, with the paper's two changes: pose-only CVAE and two heads):
+- Per camera a torchvision ResNet-18 (layers 1-4, stride 32, 512 channels); one 1x1 conv mixes its
+  features to D; each feature cell is a token with a fixed 2-D sinusoidal position (DETR's).
+- The K x 57 pose history, flattened, projected to one token; the CVAE latent z (32) projected to
+  one token; a learned embedding over these two tokens.
+- A post-norm encoder (positions added to queries and keys at every layer, DETR style), a post-norm
+  decoder over H learned queries with a zero content input and a final LayerNorm, then two sibling
+  MLPs D -> hidden -> hidden -> d (ReLU), pose (57) and joint block.
+- The training-only CVAE encoder: [CLS, pose-history token, H pose-only action tokens] with fixed
+  1-D sinusoidal positions, the action padding masked, a post-norm encoder; CLS -> (mu, log var)
+  of a 32-d Gaussian. At inference (eval mode) it is bypassed and z = 0.
+
+Where the history steps and the cameras are told apart (the paper is silent; lerobot's ACT has no
+history, and it tells cameras apart only by their order in the token sequence, to which attention
+is blind): every image token also gets a learned embedding of its (history step, camera) pair,
+added with the 2-D sinusoidal position at every layer. Without it the tokens of the G1 camera at
+t-2 and of the Vega1 camera at t would be interchangeable to the encoder (the sinusoidal positions
+repeat per frame), so the policy could not tell which robot saw what, nor when. The backbones are
+per camera (each robot's camera has its own optics and viewpoint) and shared across the history
+steps (a frame is a frame; the step embedding says when).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+# Imported here, not lazily: torchvision.ops pulls in torch._dynamo and triton, whose native
+# library segfaults when first loaded after MuJoCo has opened an EGL context (seen with
+# torch 2.14 / triton 3.8); importing the model module first loads it safely.
+import torchvision.models
+import torchvision.ops  # noqa: F401
+from torch import nn
+
+from duet_envs.io import atomic_path
+from duet_policies.act.configuration import ACTConfig
+
+IMAGENET_NOTE_SHOWN = False
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that is missing, corrupt, or does not match what loads it."""
+
+
+# ---------------------------------------------------------------------------------- backbone
+def _imagenet_resnet18(norm_layer) -> nn.Module:
+    """torchvision's ResNet-18 with its ImageNet weights when they are in the torch hub cache;
+    otherwise (offline, never downloaded) one clear message and random init. Never downloads:
+    put resnet18-f37072fd.pth into the cache (or run torchvision once online) to use them."""
+    global IMAGENET_NOTE_SHOWN
+    from torchvision.models import ResNet18_Weights, resnet18
+
+    weights = ResNet18_Weights.IMAGENET1K_V1
+    cached = Path(torch.hub.get_dir()) / "checkpoints" / os.path.basename(weights.url)
+    if cached.is_file():
+        try:
+            return resnet18(weights=weights, norm_layer=norm_layer)
+        except Exception as err:  # noqa: BLE001 (a corrupt cache file, whatever torch raises: say so, random init)
+            reason = f"cannot load {cached}: {err}"
+    else:
+        reason = f"not in the torch hub cache ({cached})"
+    if not IMAGENET_NOTE_SHOWN:
+        print(f"ACT: ImageNet weights for ResNet-18 {reason}; the backbones start from random init. "
+              "To use them, run once online: python -c \"import torchvision; "
+              "torchvision.models.resnet18(weights='IMAGENET1K_V1')\"", file=sys.stderr)
+        IMAGENET_NOTE_SHOWN = True
+    return resnet18(weights=None, norm_layer=norm_layer)
+
+
+def make_backbone(config: ACTConfig, pretrained: bool) -> nn.Module:
+    """A ResNet-18 trunk (no pooling, no classifier): (N, 3, S, S) -> (N, 512, S/32, S/32)."""
+    from torchvision.models import resnet18
+    from torchvision.ops.misc import FrozenBatchNorm2d
+
+    norm = FrozenBatchNorm2d if config.backbone_norm == "frozen" else nn.BatchNorm2d
+    net = _imagenet_resnet18(norm) if pretrained else resnet18(weights=None, norm_layer=norm)
+    return nn.Sequential(net.conv1, net.bn1, net.relu, net.maxpool, net.layer1, net.layer2, net.layer3, net.layer4)
+
+
+# ---------------------------------------------------------------------------------- positions
+def sinusoidal_1d(length: int, dim: int) -> torch.Tensor:
+    """(length, dim) fixed sinusoidal positions (Vaswani et al.; ACT's CVAE encoder)."""
+    pos = torch.arange(length, dtype=torch.float64)[:, None]
+    rate = torch.pow(10000.0, -2 * (torch.arange(dim, dtype=torch.float64) // 2) / dim)
+    table = pos * rate
+    table[:, 0::2] = torch.sin(table[:, 0::2])
+    table[:, 1::2] = torch.cos(table[:, 1::2])
+    return table.float()
+
+
+def sinusoidal_2d(height: int, width: int, dim: int) -> torch.Tensor:
+    """(height * width, dim) DETR's fixed 2-D sine positions (normalised to 2 pi), row-major:
+    the first dim/2 channels encode the row, the rest the column."""
+    half = dim // 2
+    eps = 1e-6
+    ys = torch.arange(1, height + 1, dtype=torch.float64) / (height + eps) * 2 * math.pi
+    xs = torch.arange(1, width + 1, dtype=torch.float64) / (width + eps) * 2 * math.pi
+    rate = torch.pow(10000.0, 2 * (torch.arange(half, dtype=torch.float64) // 2) / half)
+
+    def enc(v):
+        t = v[:, None] / rate
+        return torch.stack([t[:, 0::2].sin(), t[:, 1::2].cos()], dim=2).flatten(1)
+
+    py, px = enc(ys), enc(xs)
+    grid = torch.cat([py[:, None, :].expand(height, width, half), px[None, :, :].expand(height, width, half)], dim=2)
+    return grid.reshape(height * width, dim).float()
+
+
+# ---------------------------------------------------------------------------------- layers
+class EncoderLayer(nn.Module):
+    """Post-norm transformer encoder layer; positions added to queries and keys (DETR)."""
+
+    def __init__(self, dim: int, heads: int, ffn: int, dropout: float):
+        super().__init__()
+        self.self_attn = nn.MultiheadAttention(dim, heads, dropout=dropout, batch_first=True)
+        self.linear1, self.linear2 = nn.Linear(dim, ffn), nn.Linear(ffn, dim)
+        self.norm1, self.norm2 = nn.LayerNorm(dim), nn.LayerNorm(dim)
+        self.drop, self.drop1, self.drop2 = nn.Dropout(dropout), nn.Dropout(dropout), nn.Dropout(dropout)
+
+    def forward(self, x, pos=None, key_padding_mask=None):
+        q = k = x if pos is None else x + pos
+        x = self.norm1(x + self.drop1(self.self_attn(q, k, x, key_padding_mask=key_padding_mask, need_weights=False)[0]))
+        return self.norm2(x + self.drop2(self.linear2(self.drop(F.relu(self.linear1(x))))))
+
+
+class DecoderLayer(nn.Module):
+    """Post-norm decoder layer: self-attention over the queries, cross-attention onto the memory, FFN."""
+
+    def __init__(self, dim: int, heads: int, ffn: int, dropout: float):
+        super().__init__()
+        self.self_attn = nn.MultiheadAttention(dim, heads, dropout=dropout, batch_first=True)
+        self.cross_attn = nn.MultiheadAttention(dim, heads, dropout=dropout, batch_first=True)
+        self.linear1, self.linear2 = nn.Linear(dim, ffn), nn.Linear(ffn, dim)
+        self.norm1, self.norm2, self.norm3 = nn.LayerNorm(dim), nn.LayerNorm(dim), nn.LayerNorm(dim)
+        self.drop, self.drop1, self.drop2, self.drop3 = (nn.Dropout(dropout) for _ in range(4))
+
+    def forward(self, x, memory, query_pos, memory_pos):
+        q = k = x + query_pos
+        x = self.norm1(x + self.drop1(self.self_attn(q, k, x, need_weights=False)[0]))
+        x = self.norm2(x + self.drop2(self.cross_attn(x + query_pos, memory + memory_pos, memory, need_weights=False)[0]))
+        return self.norm3(x + self.drop3(self.linear2(self.drop(F.relu(self.linear1(x))))))
+
+
+def mlp_head(dim: int, hidden: int, out: int) -> nn.Sequential:
+    """The paper's 3-layer head: dim -> hidden -> hidden -> out, ReLU between."""
+    return nn.Sequential(nn.Linear(dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, out))
+
+
+# ---------------------------------------------------------------------------------- model
+class DualHeadACT(nn.Module):
+    """The paper's ACT with a pose head and a joint head (see the module docstring)."""
+
+    def __init__(self, config: ACTConfig, pretrained: bool | None = None):
+        super().__init__()
+        self.config = config
+        c = config
+        pretrained = c.pretrained_backbone if pretrained is None else pretrained
+        d = c.dim_model
+        n_cams = len(c.cameras)
+        self.backbones = nn.ModuleList(make_backbone(c, pretrained) for _ in c.cameras)
+        self.input_proj = nn.Conv2d(512, d, kernel_size=1)
+        self.pose_proj = nn.Linear(c.history * c.pose_dim, d)
+        self.latent_proj = nn.Linear(c.latent_dim, d)
+        self.token_pos = nn.Embedding(2, d)  # latent token, pose token
+        self.view_embed = nn.Embedding(c.image_history * n_cams, d)  # (history step, camera)
+        self.encoder = nn.ModuleList(EncoderLayer(d, c.n_heads, c.dim_feedforward, c.dropout)
+                                     for _ in range(c.n_encoder_layers))
+        self.decoder = nn.ModuleList(DecoderLayer(d, c.n_heads, c.dim_feedforward, c.dropout)
+                                     for _ in range(c.n_decoder_layers))
+        self.decoder_norm = nn.LayerNorm(d)
+        self.query_pos = nn.Embedding(c.horizon, d)
+        self.pose_head = mlp_head(d, c.head_hidden, c.pose_dim)
+        self.joint_head = mlp_head(d, c.head_hidden, c.joint_dim)
+        # The training-only CVAE encoder.
+        self.vae_cls = nn.Embedding(1, d)
+        self.vae_pose_proj = nn.Linear(c.history * c.pose_dim, d)
+        self.vae_action_proj = nn.Linear(c.pose_dim, d)
+        self.vae_encoder = nn.ModuleList(EncoderLayer(d, c.n_heads, c.dim_feedforward, c.dropout)
+                                         for _ in range(c.n_vae_encoder_layers))
+        self.vae_out = nn.Linear(d, 2 * c.latent_dim)
+        self.register_buffer("vae_pos", sinusoidal_1d(c.horizon + 2, d), persistent=False)
+        feat = math.ceil(c.image_size / 32)
+        self.register_buffer("image_pos", sinusoidal_2d(feat, feat, d), persistent=False)
+        for module in (self.encoder, self.decoder, self.vae_encoder):  # as ACT: Xavier on the transformers
+            for p in module.parameters():
+                if p.dim() > 1:
+                    nn.init.xavier_uniform_(p)
+
+    def init_joint_head(self, seed: int) -> None:
+        """Re-initialise the joint head (stage 2's fresh head), reproducibly from `seed`."""
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            for layer in self.joint_head:
+                if isinstance(layer, nn.Linear):
+                    layer.reset_parameters()
+
+    def backbone_parameters(self):
+        return self.backbones.parameters()
+
+    def encode_latent(self, pose: torch.Tensor, action_pose: torch.Tensor, action_mask: torch.Tensor):
+        """The CVAE encoder on the pose history and the pose part of the chunk only: (mu, log var)."""
+        b = pose.shape[0]
+        tokens = torch.cat([self.vae_cls.weight[None].expand(b, -1, -1),
+                            self.vae_pose_proj(pose.flatten(1))[:, None],
+                            self.vae_action_proj(action_pose)], dim=1) + self.vae_pos[None]
+        padding = torch.cat([torch.zeros(b, 2, dtype=torch.bool, device=pose.device), ~action_mask.bool()], dim=1)
+        for layer in self.vae_encoder:
+            tokens = layer(tokens, key_padding_mask=padding)
+        stats = self.vae_out(tokens[:, 0])
+        return stats[:, :self.config.latent_dim], stats[:, self.config.latent_dim:]
+
+    def image_tokens(self, images: torch.Tensor):
+        """(B, Ki, C, 3, S, S) -> tokens (B, Ki*C*cells, D) and their positions (1, same, D)."""
+        b, ki, n_cams = images.shape[:3]
+        tokens, positions = [], []
+        for cam, backbone in enumerate(self.backbones):
+            feat = self.input_proj(backbone(images[:, :, cam].flatten(0, 1)))  # (B*Ki, D, h, w)
+            cells = feat.shape[2] * feat.shape[3]
+            if cells != self.image_pos.shape[0]:
+                raise ValueError(f"images give {feat.shape[2]}x{feat.shape[3]} feature cells, the model was built "
+                                 f"for {self.config.image_size} px images")
+            tokens.append(feat.flatten(2).transpose(1, 2).reshape(b, ki, cells, -1))
+            view = self.view_embed.weight.view(ki, n_cams, -1)[:, cam]  # (Ki, D)
+            positions.append((self.image_pos[None] + view[:, None]).expand(ki, cells, -1))
+        tokens = torch.stack(tokens, dim=2).flatten(1, 3)  # (B, Ki*C*cells, D), step-major then camera
+        positions = torch.stack(positions, dim=1).flatten(0, 2)[None]
+        return tokens, positions
+
+    def forward(self, images: torch.Tensor, pose: torch.Tensor, action_pose: torch.Tensor | None = None,
+                action_mask: torch.Tensor | None = None, heads: tuple[str, ...] = ("pose", "joints"),
+                z: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """The chunk. In training mode with the chunk's pose given, z is sampled from the CVAE
+        (mu and log_var returned for the KL); otherwise (eval mode: inference) z = 0, or the z
+        passed. `heads` names the heads to run: a human batch runs only "pose", so that no
+        gradient reaches the joint head."""
+        c = self.config
+        b = pose.shape[0]
+        expected = (c.image_history, len(c.cameras), 3, c.image_size, c.image_size)
+        if tuple(images.shape[1:]) != expected or images.shape[0] != b:
+            raise ValueError(f"images have shape {tuple(images.shape)}, expected (B={b}, {', '.join(map(str, expected))})")
+        if tuple(pose.shape[1:]) != (c.history, c.pose_dim):
+            raise ValueError(f"pose has shape {tuple(pose.shape)}, expected (B, {c.history}, {c.pose_dim})")
+        out: dict[str, torch.Tensor] = {}
+        if z is None:
+            if self.training and action_pose is not None:
+                if action_mask is None:
+                    action_mask = torch.ones(action_pose.shape[:2], dtype=torch.bool, device=pose.device)
+                mu, log_var = self.encode_latent(pose, action_pose, action_mask)
+                z = mu + torch.exp(0.5 * log_var) * torch.randn_like(mu)
+                out["mu"], out["log_var"] = mu, log_var
+            else:
+                z = torch.zeros(b, c.latent_dim, dtype=pose.dtype, device=pose.device)
+        img_tokens, img_pos = self.image_tokens(images)
+        tokens = torch.cat([self.latent_proj(z)[:, None], self.pose_proj(pose.flatten(1))[:, None], img_tokens], dim=1)
+        pos = torch.cat([self.token_pos.weight[None], img_pos], dim=1)
+        for layer in self.encoder:
+            tokens = layer(tokens, pos=pos)
+        x = torch.zeros(b, c.horizon, c.dim_model, dtype=tokens.dtype, device=tokens.device)
+        query_pos = self.query_pos.weight[None]
+        for layer in self.decoder:
+            x = layer(x, tokens, query_pos, pos)
+        x = self.decoder_norm(x)
+        unknown = set(heads) - {"pose", "joints"}
+        if unknown:
+            raise ValueError(f"unknown heads {sorted(unknown)}; expected 'pose' and/or 'joints'")
+        if "pose" in heads:
+            out["pose"] = self.pose_head(x)
+        if "joints" in heads:
+            out["joints"] = self.joint_head(x)
+        return out
+
+
+def kl_divergence(mu: torch.Tensor, log_var: torch.Tensor) -> torch.Tensor:
+    """KL(N(mu, sigma) || N(0, 1)), summed over the latent and averaged over the batch (ACT's)."""
+    return (-0.5 * (1 + log_var - mu.pow(2) - log_var.exp())).sum(-1).mean()
+
+
+# ---------------------------------------------------------------------------------- checkpoints
+def _stats_tensors(stats: dict[str, dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:
+    return {f"stats/{modality}/{key}": torch.as_tensor(np.asarray(value, np.float32))
+            for modality, entries in stats.items() for key, value in entries.items()}
+
+
+def save_model(path: str | Path, model: DualHeadACT, stats: dict[str, dict[str, np.ndarray]],
+               meta: dict[str, Any] | None = None) -> Path:
+    """Weights, config, normalisation stats (and `meta`) in one safetensors file, written atomically."""
+    from safetensors.torch import save_file
+
+    path = Path(path)
+    tensors = {f"model/{k}": v.detach().contiguous().cpu() for k, v in model.state_dict().items()}
+    tensors.update(_stats_tensors(stats))
+    metadata = {"format": "duet-act", "format_version": "1", "config": json.dumps(model.config.to_dict()),
+                "meta": json.dumps(meta or {})}
+    with atomic_path(path) as tmp:
+        save_file(tensors, str(tmp), metadata=metadata)
+    return path
+
+
+def read_checkpoint(path: str | Path) -> tuple[ACTConfig, dict[str, torch.Tensor], dict[str, dict[str, np.ndarray]], dict]:
+    """(config, model state dict, stats, meta) of a model file; CheckpointError if it is not one."""
+    from safetensors import safe_open
+
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such checkpoint file")
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            metadata = f.metadata() or {}
+            tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 (safe_open is no dict)
+    except Exception as err:  # noqa: BLE001 (safetensors' own error type, OSError, ...)
+        raise CheckpointError(f"{path}: not a readable safetensors file (corrupt or truncated?): {err}") from None
+    if metadata.get("format") != "duet-act":
+        raise CheckpointError(f"{path}: not a dual-head ACT checkpoint (format {metadata.get('format')!r})")
+    config = ACTConfig.from_dict(json.loads(metadata["config"]))
+    state = {k[len("model/"):]: v for k, v in tensors.items() if k.startswith("model/")}
+    stats: dict[str, dict[str, np.ndarray]] = {}
+    for k, v in tensors.items():
+        if k.startswith("stats/"):
+            _, modality, key = k.split("/", 2)
+            stats.setdefault(modality, {})[key] = v.numpy()
+    return config, state, stats, json.loads(metadata.get("meta", "{}"))
+
+
+def load_model(path: str | Path) -> tuple[DualHeadACT, dict[str, dict[str, np.ndarray]], dict]:
+    """The model of a checkpoint file (eval mode), its stats and meta."""
+    config, state, stats, meta = read_checkpoint(path)
+    model = DualHeadACT(config, pretrained=False)
+    try:
+        model.load_state_dict(state, strict=True)
+    except RuntimeError as err:
+        raise CheckpointError(f"{path}: weights do not fit the config stored with them: {err}") from None
+    return model.eval(), stats, meta

@@ -1,0 +1,135 @@
+"""A trained dual-head ACT run as a duet_envs policy (`duet eval --policy RUN`).
+
+At 10 Hz it keeps the last K poses and images, predicts a chunk of H steps and executes it with
+ACT's options: temporal ensembling (a chunk every step; the predictions made for the current step
+averaged with weights exp(-coeff * i), i = 0 for the oldest, as ACT), or chunk stepping (a chunk
+every n_action_steps steps, its first n_action_steps actions executed in turn). The joint block of
+the action (joint targets and grasp commands) comes from the joint head; Vega1's base velocity
+command from the pose head's base-velocity pseudo-joint (pose[54:57]), as the paper drives it.
+
+The run's config says the execution; a RUN/policy.json with "n_action_steps" and/or
+"temporal_ensemble_coeff" overrides it (to compare executions of one trained model).
+"""
+
+from __future__ import annotations
+
+import json
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from duet_policies.act.configuration import BASE_SLICE
+from duet_policies.act.modeling import CheckpointError, load_model
+from duet_policies.act.processing import Normalizer, images_to_tensor
+
+EXECUTION_KEYS = ("n_action_steps", "temporal_ensemble_coeff")
+
+
+class ACTPolicy:
+    """The policy of one checkpoint; see the module docstring. threads: torch CPU threads used at
+    inference (1 by default: the evaluator runs one policy per worker process)."""
+
+    def __init__(self, task: str, path: str | Path, threads: int | None = 1, **execution):
+        from duet_envs.registration import canonical_task_name
+        from duet_policies.act.train import run_model_path
+
+        if threads:
+            torch.set_num_threads(threads)
+        self.task = canonical_task_name(task)
+        self.path = run_model_path(path)
+        self.model, self.stats, self.meta = load_model(self.path)
+        self.config = self.model.config
+        if self.config.task != self.task:
+            raise ValueError(f"{path} was trained for {self.config.task}, not {self.task}")
+        if "robot" not in self.stats:
+            raise CheckpointError(f"{path}: a stage-1 (human-only) run has no trained joint head and no robot stats; "
+                                  "finetune it on robot data (--stage finetune --init RUN) before acting with it")
+        overrides = {}
+        run_dir = Path(path)
+        if run_dir.is_dir() and (run_dir / "policy.json").is_file():
+            overrides = json.loads((run_dir / "policy.json").read_text())
+        overrides.update(execution)
+        unknown = sorted(set(overrides) - set(EXECUTION_KEYS))
+        if unknown:
+            raise ValueError(f"unknown execution options {unknown}; expected {list(EXECUTION_KEYS)}")
+        self.n_action_steps = int(overrides.get("n_action_steps", self.config.n_action_steps))
+        self.ensemble_coeff = overrides.get("temporal_ensemble_coeff", self.config.temporal_ensemble_coeff)
+        if "n_action_steps" in overrides and "temporal_ensemble_coeff" not in overrides:
+            self.ensemble_coeff = None  # asking for chunk stepping turns ensembling off
+        if self.ensemble_coeff is None and not 1 <= self.n_action_steps <= self.config.horizon:
+            raise ValueError(f"n_action_steps {self.n_action_steps} must be in 1..{self.config.horizon}")
+        self.normalizer = Normalizer(self.stats, "robot")
+        self.env_kwargs = {"obs_mode": "rgb", "image_size": self.config.image_size}
+
+    # ------------------------------------------------------------------ protocol
+    def reset(self, *, env, seed: int | None) -> None:
+        from duet_envs.datasets.record import joint_block_indices
+
+        layout = env.layout
+        self.joint_idx = joint_block_indices(layout)
+        if len(self.joint_idx) != self.config.joint_dim:
+            raise ValueError(f"{self.path}: the model's joint head predicts {self.config.joint_dim} numbers, the env's "
+                             f"joint block has {len(self.joint_idx)} (a checkpoint for another control mode or robot?)")
+        base = [s for s in layout.segments if s.kind == "base"]
+        if len(base) != 1 or base[0].stop - base[0].start != 3:
+            raise ValueError("the env's action has no 3-number base velocity command for the pose head's base velocity")
+        self.base_idx = np.arange(base[0].start, base[0].stop)
+        self.action_size = env.action_space.shape[0]
+        self.hold = np.asarray(env.hold_action(), float)
+        self.poses: deque = deque(maxlen=self.config.history)
+        self.frames: deque = deque(maxlen=self.config.image_history)
+        self.chunks: deque = deque(maxlen=self.config.horizon)  # (step predicted at, (H, A) actions)
+        self.queue: deque = deque()
+        self.t = 0
+
+    def _check(self, obs) -> None:
+        size = (self.config.image_size, self.config.image_size, 3)
+        for cam in self.config.cameras:
+            if cam not in obs:
+                raise ValueError(f"the observation has no {cam!r}: the ACT policy needs obs_mode='rgb'")
+            if tuple(obs[cam].shape) != size:
+                raise ValueError(f"{cam} is {tuple(obs[cam].shape)}, the model was trained on {size} "
+                                 f"(build the env with image_size={self.config.image_size})")
+        pose = np.asarray(obs["pose"])
+        if pose.shape != (self.config.pose_dim,) or not np.isfinite(pose).all():
+            raise ValueError(f"the pose must be {self.config.pose_dim} finite numbers, got shape {pose.shape}")
+
+    @torch.no_grad()
+    def predict_chunk(self) -> np.ndarray:
+        """(H, action size) actions from the current history; steps before the episode's start
+        repeat its first observation (as the training windows pad)."""
+        k, ki = self.config.history, self.config.image_history
+        poses = [self.poses[0]] * (k - len(self.poses)) + list(self.poses)
+        frames = [self.frames[0]] * (ki - len(self.frames)) + list(self.frames)
+        pose = torch.from_numpy(self.normalizer.pose(np.stack(poses).astype(np.float32)))[None]
+        images = images_to_tensor(np.stack(frames)[None], self.config.image_size)
+        out = self.model(images, pose, heads=("pose", "joints"))
+        pose_chunk = self.normalizer.unpose(out["pose"][0].numpy())
+        joint_chunk = self.normalizer.unjoints(out["joints"][0].numpy())
+        actions = np.tile(self.hold, (self.config.horizon, 1))
+        actions[:, self.joint_idx] = joint_chunk
+        actions[:, self.base_idx] = pose_chunk[:, BASE_SLICE]
+        return actions
+
+    def __call__(self, obs) -> np.ndarray:
+        self._check(obs)
+        self.poses.append(np.asarray(obs["pose"], np.float32))
+        self.frames.append(np.stack([obs[cam] for cam in self.config.cameras]))
+        if self.ensemble_coeff is not None:
+            self.chunks.append((self.t, self.predict_chunk()))
+            preds = np.stack([chunk[self.t - start] for start, chunk in self.chunks])  # oldest first
+            weights = np.exp(-self.ensemble_coeff * np.arange(len(preds)))
+            action = (weights[:, None] * preds).sum(0) / weights.sum()
+        else:
+            if not self.queue:
+                self.queue.extend(self.predict_chunk()[:self.n_action_steps])
+            action = self.queue.popleft()
+        self.t += 1
+        return action
+
+
+def make_policy(task: str, path: str | Path, **kwargs) -> ACTPolicy:
+    """The loader `duet eval --policy RUN_DIR` calls (duet_envs.policy.ACT_RUN_LOADER)."""
+    return ACTPolicy(task, path, **kwargs)

@@ -1,0 +1,102 @@
+"""Inputs and targets of the dual-head ACT: per-modality normalisation, images, batches.
+
+Normalisation (the paper's per-modality statistics): the pose and the joint block are z-scored
+per dimension with the mean and standard deviation of the training data, kept apart for human and
+robot data (a person's keypoints and a robot's differ in scale and offset); the stats are stored
+with the checkpoint. A dimension that never varies (e.g. Vega1's base command in a task in which
+it stands still, or the repeated torso keypoint) has its std floored at config.std_floor, so that
+it normalises to 0 instead of dividing by zero. Images: [0, 1] then ImageNet mean and std (as the
+ResNet's pretraining), resized to config.image_size when the dataset's differ.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from duet_envs.datasets.reader import IMAGENET_MEAN, IMAGENET_STD, DemoDataset
+from duet_policies.act.configuration import ACTConfig
+
+Stats = dict[str, dict[str, np.ndarray]]
+
+
+def compute_stats(datasets: Sequence[DemoDataset], std_floor: float) -> Stats:
+    """Per-modality mean and std of the pose ("pose_*") and, for robot data, the joint block
+    ("joints_*"), over every frame of the given datasets (the training split)."""
+    out: Stats = {}
+    for modality in sorted({ds.modality for ds in datasets}):
+        mine = [ds for ds in datasets if ds.modality == modality]
+        keys = [("pose", "obs/pose")] + ([("joints", "action/joints")] if modality == "robot" else [])
+        entry = {}
+        for name, key in keys:
+            values = np.concatenate([ds.episode(i)[key] for ds in mine for i in range(len(ds))]).astype(np.float64)
+            if not np.isfinite(values).all():
+                raise ValueError(f"{key} of the {modality} data holds NaN or inf; cannot normalise")
+            entry[f"{name}_mean"] = values.mean(0).astype(np.float32)
+            entry[f"{name}_std"] = np.maximum(values.std(0), std_floor).astype(np.float32)
+        out[modality] = entry
+    return out
+
+
+class Normalizer:
+    """z-scoring with one modality's stats (numpy in, numpy out; or torch in, torch out)."""
+
+    def __init__(self, stats: Stats, modality: str):
+        if modality not in stats:
+            raise ValueError(f"no normalisation stats for {modality} data (the checkpoint has {sorted(stats)})")
+        self.modality = modality
+        self.stats = stats[modality]
+
+    def _get(self, key, like):
+        v = self.stats[key]
+        return torch.as_tensor(v, dtype=like.dtype, device=like.device) if isinstance(like, torch.Tensor) else v
+
+    def pose(self, x):
+        return (x - self._get("pose_mean", x)) / self._get("pose_std", x)
+
+    def unpose(self, x):
+        return x * self._get("pose_std", x) + self._get("pose_mean", x)
+
+    def joints(self, x):
+        return (x - self._get("joints_mean", x)) / self._get("joints_std", x)
+
+    def unjoints(self, x):
+        return x * self._get("joints_std", x) + self._get("joints_mean", x)
+
+
+def images_to_tensor(images: np.ndarray, size: int) -> torch.Tensor:
+    """uint8 (..., H, W, 3) -> float (..., 3, size, size), ImageNet-normalised."""
+    images = np.asarray(images)
+    if images.dtype != np.uint8 or images.shape[-1] != 3:
+        raise ValueError(f"images must be uint8 (..., H, W, 3), got {images.dtype} {images.shape}")
+    lead = images.shape[:-3]
+    x = torch.from_numpy(np.ascontiguousarray(images)).reshape(-1, *images.shape[-3:]).permute(0, 3, 1, 2).float() / 255.0
+    if x.shape[-2:] != (size, size):
+        x = F.interpolate(x, size=(size, size), mode="bilinear", antialias=True, align_corners=False)
+    mean = torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1)
+    std = torch.tensor(IMAGENET_STD).view(1, 3, 1, 1)
+    return ((x - mean) / std).reshape(*lead, 3, size, size)
+
+
+def collate(windows: Sequence[dict[str, np.ndarray]], config: ACTConfig, normalizer: Normalizer) -> dict[str, torch.Tensor]:
+    """Reader windows (DemoDataset.window) of one modality -> the model's normalised batch."""
+    images = np.stack([w["images"][-config.image_history:] for w in windows])  # latest Ki steps
+    batch = {
+        "images": images_to_tensor(images, config.image_size),
+        "pose": torch.from_numpy(normalizer.pose(np.stack([w["pose"] for w in windows]).astype(np.float32))),
+        "action_pose": torch.from_numpy(normalizer.pose(np.stack([w["action_pose"] for w in windows]).astype(np.float32))),
+        "action_mask": torch.from_numpy(np.stack([w["action_mask"] for w in windows])),
+    }
+    if normalizer.modality == "robot":
+        batch["action_joints"] = torch.from_numpy(
+            normalizer.joints(np.stack([w["action_joints"] for w in windows]).astype(np.float32)))
+    return batch
+
+
+def masked_l1(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean |pred - target| over the chunk steps that exist (mask (B, H) True), all dimensions."""
+    m = mask.to(pred.dtype)[..., None]
+    return ((pred - target).abs() * m).sum() / (m.sum() * pred.shape[-1]).clamp(min=1.0)

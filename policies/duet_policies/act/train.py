@@ -1,0 +1,391 @@
+"""`duet train`: the dual-head ACT's two-stage training (the paper's "Collective Training").
+
+    duet train --stage pretrain   --data HUMAN.hdf5 --config cpu --out RUN1
+    duet train --stage finetune   --data ROBOT.hdf5 --config cpu --init RUN1 --out RUN2
+    duet train --stage robot-only --data ROBOT.hdf5 --config cpu --out RUN3
+    duet train ... --out RUN --resume            # continue an interrupted run from its last checkpoint
+
+Stage 1 (pretrain) trains every weight on (human) data; stage 2 (finetune) warm-starts every
+weight from RUN1's last checkpoint except the joint head, which starts fresh; robot-only is stage
+2 from scratch. A batch is of one modality: human batches train the pose head only (the joint
+head is not run, so it gets no gradient), robot batches both heads. With datasets of both
+modalities, batches alternate between them.
+
+Loss: masked L1 on the pose chunk, plus (robot batches) masked L1 on the joint-block chunk, plus
+kl_weight x KL (ACT's 10). Both L1 terms are means over their own dimensions, so the pose and the
+joint block weigh the same whatever their sizes.
+
+The run directory: run.json (the arguments and config), log.csv (one row per log_every steps:
+step, modality, loss, l1_pose, l1_joints, kl, lr, samples_per_s, wall_s: the run's training
+time so far, over resumes), checkpoints/NNNNNNN/
+{model.safetensors (weights, config, normalisation stats), train_state.pt (optimizer, schedule,
+RNG states)} and checkpoints/last.json. Checkpoints are written atomically (a directory renamed
+into place); SIGINT / SIGTERM finish the current step, write a checkpoint and stop, and
+--time-limit does the same after that many minutes; --resume continues bit for bit where the
+checkpoint left off (same seed, same batches, same weights as an uninterrupted run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import shutil
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from duet_envs.datasets.reader import DatasetError, DemoDataset
+from duet_envs.io import write_json_atomic, write_text_atomic
+from duet_policies.act.configuration import ACTConfig, architecture_mismatch, named_config
+from duet_policies.act.modeling import (
+    CheckpointError,
+    DualHeadACT,
+    kl_divergence,
+    read_checkpoint,
+    save_model,
+)
+from duet_policies.act.processing import Normalizer, collate, compute_stats, masked_l1
+
+STAGES = ("pretrain", "finetune", "robot-only")
+LOG_FIELDS = ("step", "modality", "loss", "l1_pose", "l1_joints", "kl", "lr", "samples_per_s", "wall_s")
+KEEP_CHECKPOINTS = 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="duet train", description="Train the dual-head ACT (policies/act).")
+    p.add_argument("--stage", required=True, choices=STAGES)
+    p.add_argument("--data", required=True, action="append", help="a dataset (HDF5); repeat for several")
+    p.add_argument("--config", default="paper", help="paper (a GPU's), cpu, or a JSON file of ACTConfig fields (default: paper)")
+    p.add_argument("--steps", type=int, help="training steps (default: the config's)")
+    p.add_argument("--init", help="finetune: the stage-1 run directory (or model.safetensors) to warm-start from")
+    p.add_argument("--out", required=True, help="the run directory")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--batch-size", type=int)
+    p.add_argument("--lr", type=float, help="learning rate of every weight (default: the config's)")
+    p.add_argument("--checkpoint-every", type=int)
+    p.add_argument("--time-limit", type=float, help="minutes: checkpoint and stop after this wall time")
+    p.add_argument("--n-action-steps", type=int,
+                   help="execution: steps of each chunk executed before predicting anew (no temporal ensembling)")
+    p.add_argument("--temporal-ensemble", type=float, help="execution: temporal ensembling with this coefficient")
+    p.add_argument("--horizon", type=int, help="chunk length H (default: the config's)")
+    p.add_argument("--no-pretrained", action="store_true", help="random-init the ResNets (no ImageNet weights)")
+    p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+# ---------------------------------------------------------------------------------- helpers
+def run_model_path(run: str | Path) -> Path:
+    """The model file of a run directory's last checkpoint (or `run` itself if it is a file)."""
+    run = Path(run)
+    if run.is_file():
+        return run
+    last = run / "checkpoints" / "last.json"
+    if not last.is_file():
+        raise CheckpointError(f"{run}: no checkpoint (no checkpoints/last.json); is it a `duet train --out` directory?")
+    try:
+        name = json.loads(last.read_text())["dir"]
+    except (ValueError, KeyError) as err:
+        raise CheckpointError(f"{last}: unreadable ({err})") from None
+    return run / "checkpoints" / name / "model.safetensors"
+
+
+def open_datasets(paths: Sequence[str]) -> list[DemoDataset]:
+    datasets = [DemoDataset(p) for p in paths]
+    tasks = {ds.meta.get("task") for ds in datasets}
+    if len(tasks) != 1:
+        raise DatasetError(f"the datasets hold different tasks {sorted(map(str, tasks))}; train one task per run")
+    for ds in datasets:
+        if len(ds) == 0:
+            raise DatasetError(f"{ds.path}: holds no complete episode")
+    return datasets
+
+
+def _config_for(args, task: str, joint_dim: int | None, init_config: ACTConfig | None) -> ACTConfig:
+    cfg = named_config(args.config, task)
+    changes = {"task": task}
+    for arg, name in (("steps", "steps"), ("batch_size", "batch_size"), ("checkpoint_every", "checkpoint_every"),
+                      ("horizon", "horizon")):
+        if getattr(args, arg) is not None:
+            changes[name] = getattr(args, arg)
+    if args.lr is not None:
+        changes.update(lr=args.lr, lr_backbone=args.lr)
+    if args.n_action_steps is not None:
+        changes.update(n_action_steps=args.n_action_steps, temporal_ensemble_coeff=None)
+    if args.temporal_ensemble is not None:
+        changes.update(temporal_ensemble_coeff=args.temporal_ensemble)
+    if args.no_pretrained:
+        changes["pretrained_backbone"] = False
+    if joint_dim is not None:
+        changes["joint_dim"] = joint_dim
+    elif init_config is not None:
+        changes["joint_dim"] = init_config.joint_dim
+    cfg = cfg.replace(**changes)
+    if init_config is not None:
+        mismatch = architecture_mismatch(cfg, init_config)
+        if mismatch:
+            raise ValueError(f"--config {args.config} does not match the --init run's architecture: " + "; ".join(mismatch))
+    return cfg
+
+
+class _Stopper:
+    """SIGINT / SIGTERM ask the loop to stop after the current step (a second one aborts)."""
+
+    def __init__(self):
+        self.requested = False
+        self._old = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread: no signal handling
+                pass
+        return self
+
+    def _handle(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __exit__(self, *exc):
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+# ---------------------------------------------------------------------------------- training
+class Trainer:
+    def __init__(self, args):
+        self.args = args
+        self.out = Path(args.out)
+        if args.stage == "finetune" and not args.init:
+            raise ValueError("--stage finetune needs --init RUN (the stage-1 run); --stage robot-only trains from scratch")
+        if args.stage != "finetune" and args.init:
+            raise ValueError(f"--init is for --stage finetune only, not {args.stage}")
+        self.datasets = open_datasets(args.data)
+        self.task = self.datasets[0].meta["task"]
+        if args.stage != "pretrain":
+            human = [str(ds.path) for ds in self.datasets if ds.modality != "robot"]
+            if human:
+                raise DatasetError(f"--stage {args.stage} trains on robot data; {human} hold {self.datasets[0].modality} "
+                                   "data (pretrain on it with --stage pretrain)")
+        robot = [ds for ds in self.datasets if ds.modality == "robot"]
+        joint_dims = {ds.episode(0)["action/joints"].shape[1] for ds in robot}
+        if len(joint_dims) > 1:
+            raise DatasetError(f"the robot datasets have joint blocks of different sizes {sorted(joint_dims)}")
+        joint_dim = joint_dims.pop() if joint_dims else None
+        init_config = init_state = None
+        init_stats: dict = {}
+        if args.init:
+            init_path = run_model_path(args.init)
+            init_config, init_state, init_stats, _ = read_checkpoint(init_path)
+            if init_config.task != self.task:
+                print(f"note: --init run was trained on {init_config.task}, this run trains on {self.task}", file=sys.stderr)
+            self.init_path = str(init_path)
+        self.config = _config_for(args, self.task, joint_dim, init_config)
+        # Stats of this run's data per modality; a stage-1 run's other modalities are carried along.
+        self.stats = {**init_stats, **compute_stats(self.datasets, self.config.std_floor)}
+        self.by_modality = {m: [ds for ds in self.datasets if ds.modality == m] for m in sorted({ds.modality for ds in self.datasets})}
+        self.normalizers = {m: Normalizer(self.stats, m) for m in self.by_modality}
+        self.order = list(self.by_modality)
+
+        torch.manual_seed(args.seed)
+        self.rng = np.random.default_rng(args.seed)
+        pretrained = self.config.pretrained_backbone and init_state is None
+        self.model = DualHeadACT(self.config, pretrained=pretrained)
+        if init_state is not None:
+            fresh = {k for k in self.model.state_dict() if k.startswith("joint_head.")}
+            warm = {k: v for k, v in init_state.items() if k not in fresh}
+            missing, unexpected = self.model.load_state_dict(warm, strict=False)
+            if set(missing) != fresh or unexpected:
+                raise CheckpointError(f"{self.init_path}: does not fit this model (missing {sorted(set(missing) - fresh)}, "
+                                      f"unexpected {sorted(unexpected)})")
+            self.model.init_joint_head(args.seed)
+        backbone = {id(p) for p in self.model.backbone_parameters()}
+        groups = [{"params": [p for p in self.model.parameters() if id(p) not in backbone], "lr": self.config.lr},
+                  {"params": list(self.model.backbone_parameters()), "lr": self.config.lr_backbone}]
+        self.optimizer = torch.optim.AdamW(groups, lr=self.config.lr, weight_decay=self.config.weight_decay)
+        warmup = max(self.config.warmup_steps, 0)
+        self.schedule = torch.optim.lr_scheduler.LambdaLR(
+            self.optimizer, lambda step: min(1.0, (step + 1) / warmup) if warmup else 1.0)
+        self.step = 0
+        self.wall_before = 0.0  # training wall time of earlier commands of this run (set on --resume)
+        self.run_record = {"stage": args.stage, "data": [str(Path(p).resolve()) for p in args.data],
+                           "config_name": args.config, "seed": args.seed,
+                           "init": getattr(self, "init_path", None), "task": self.task,
+                           "config": self.config.to_dict()}
+
+    # ------------------------------------------------------------------ run directory
+    def prepare_run_dir(self) -> None:
+        last = self.out / "checkpoints" / "last.json"
+        if self.args.resume:
+            if not last.is_file():
+                raise CheckpointError(f"--resume: {self.out} has no checkpoint to resume from")
+            self._resume()
+        else:
+            if last.is_file() or (self.out / "run.json").is_file():
+                raise FileExistsError(f"{self.out} already holds a run; pass --resume to continue it, or choose another --out")
+            self.out.mkdir(parents=True, exist_ok=True)
+            write_json_atomic(self.out / "run.json", self.run_record)
+            write_text_atomic(self.out / "log.csv", ",".join(LOG_FIELDS) + "\n")
+
+    def _resume(self) -> None:
+        recorded = json.loads((self.out / "run.json").read_text())
+        for key in ("stage", "data", "config_name", "seed", "init", "task", "config"):
+            want = recorded.get(key)
+            got = self.run_record[key]
+            if key == "config":  # the step budget may grow on resume; nothing else may change
+                want = {k: v for k, v in want.items() if k != "steps"}
+                got = {k: v for k, v in got.items() if k != "steps"}
+            if want != got:
+                raise ValueError(f"--resume: {self.out} was started with {key} = {want!r}, this command gives {got!r}")
+        path = run_model_path(self.out)
+        _, state, stats, _ = read_checkpoint(path)
+        self.model.load_state_dict(state, strict=True)
+        self.stats = stats
+        self.normalizers = {m: Normalizer(self.stats, m) for m in self.by_modality}
+        train_state = torch.load(path.parent / "train_state.pt", weights_only=True)
+        self.optimizer.load_state_dict(train_state["optimizer"])
+        self.schedule.load_state_dict(train_state["schedule"])
+        torch.set_rng_state(train_state["torch_rng"])
+        self.rng.bit_generator.state = json.loads(train_state["numpy_rng"])
+        self.step = int(train_state["step"])
+        # Log rows past the checkpoint were of steps that are now redone.
+        log = self.out / "log.csv"
+        rows = list(csv.DictReader(log.open())) if log.is_file() else []
+        kept = [r for r in rows if int(r["step"]) <= self.step]
+        lines = [",".join(LOG_FIELDS)] + [",".join(r[f] for f in LOG_FIELDS) for r in kept]
+        write_text_atomic(log, "\n".join(lines) + "\n")
+        # The log's wall_s is the run's training time over all its commands: this one adds to it.
+        self.wall_before = float(kept[-1]["wall_s"]) if kept else 0.0
+
+    def save_checkpoint(self) -> Path:
+        root = self.out / "checkpoints"
+        root.mkdir(parents=True, exist_ok=True)
+        name = f"{self.step:07d}"
+        tmp = root / f".tmp-{name}-{os.getpid()}"
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        tmp.mkdir()
+        meta = {"stage": self.args.stage, "step": self.step, "task": self.task, "seed": self.args.seed,
+                "data": self.run_record["data"], "init": self.run_record["init"]}
+        save_model(tmp / "model.safetensors", self.model, self.stats, meta)
+        torch.save({"optimizer": self.optimizer.state_dict(), "schedule": self.schedule.state_dict(),
+                    "torch_rng": torch.get_rng_state(), "numpy_rng": json.dumps(self.rng.bit_generator.state),
+                    "step": self.step}, tmp / "train_state.pt")
+        final = root / name
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(tmp, final)
+        write_json_atomic(root / "last.json", {"step": self.step, "dir": name})
+        kept = sorted(p for p in root.iterdir() if p.is_dir() and p.name.isdigit())
+        for old in kept[:-KEEP_CHECKPOINTS]:
+            shutil.rmtree(old)
+        return final
+
+    # ------------------------------------------------------------------ steps
+    def sample(self, modality: str) -> dict[str, torch.Tensor]:
+        datasets = self.by_modality[modality]
+        frames = np.array([ds.lengths.sum() for ds in datasets], float)
+        picks = self.rng.choice(len(datasets), size=self.config.batch_size, p=frames / frames.sum())
+        windows = [datasets[i].sample_window(self.rng, self.config.history, self.config.horizon) for i in picks]
+        return collate(windows, self.config, self.normalizers[modality])
+
+    def train_step(self, modality: str) -> dict[str, float]:
+        batch = self.sample(modality)
+        robot = modality == "robot"
+        out = self.model(batch["images"], batch["pose"], batch["action_pose"], batch["action_mask"],
+                         heads=("pose", "joints") if robot else ("pose",))
+        l1_pose = masked_l1(out["pose"], batch["action_pose"], batch["action_mask"])
+        l1_joints = masked_l1(out["joints"], batch["action_joints"], batch["action_mask"]) if robot else torch.zeros(())
+        kl = kl_divergence(out["mu"], out["log_var"])
+        loss = l1_pose + l1_joints + self.config.kl_weight * kl
+        if not torch.isfinite(loss):
+            raise FloatingPointError(f"step {self.step}: the loss is {loss.item()} (diverged); lower --lr")
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.config.grad_clip:
+            torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.config.grad_clip)
+        self.optimizer.step()
+        self.schedule.step()
+        return {"loss": loss.item(), "l1_pose": l1_pose.item(), "l1_joints": l1_joints.item(), "kl": kl.item()}
+
+    def run(self, progress: bool = True) -> dict:
+        cfg = self.config
+        total = cfg.steps
+        start_wall = time.perf_counter()
+        limit = None if self.args.time_limit is None else self.args.time_limit * 60.0
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, initial=self.step, desc=f"train {self.args.stage}", unit="step", dynamic_ncols=True)
+        window: list[dict[str, float]] = []
+        window_start = time.perf_counter()
+        reason = "done"
+        self.model.train()
+        log = (self.out / "log.csv").open("a", newline="")
+        writer = csv.writer(log)
+        try:
+            with _Stopper() as stopper:
+                while self.step < total:
+                    modality = self.order[self.step % len(self.order)]
+                    window.append({**self.train_step(modality), "modality": modality})
+                    self.step += 1
+                    if bar is not None:
+                        bar.update(1)
+                    if self.step % cfg.log_every == 0 or self.step == total:
+                        now = time.perf_counter()
+                        means = {k: float(np.mean([w[k] for w in window])) for k in ("loss", "l1_pose", "l1_joints", "kl")}
+                        rate = len(window) * cfg.batch_size / max(now - window_start, 1e-9)
+                        writer.writerow([self.step, "+".join(sorted({w["modality"] for w in window})),
+                                         *(f"{means[k]:.6g}" for k in ("loss", "l1_pose", "l1_joints", "kl")),
+                                         f"{self.schedule.get_last_lr()[0]:.3g}", f"{rate:.2f}",
+                                         f"{self.wall_before + now - start_wall:.1f}"])
+                        log.flush()
+                        if bar is not None:
+                            bar.set_postfix(loss=f"{means['loss']:.4f}", kl=f"{means['kl']:.3f}")
+                        window, window_start = [], now
+                    if self.step % cfg.checkpoint_every == 0 and self.step < total:
+                        self.save_checkpoint()
+                    if stopper.requested:
+                        reason = "interrupted"
+                        break
+                    if limit is not None and time.perf_counter() - start_wall > limit:
+                        reason = "time limit"
+                        break
+            self.save_checkpoint()
+        finally:
+            log.close()
+            if bar is not None:
+                bar.close()
+        wall = time.perf_counter() - start_wall
+        return {"step": self.step, "steps": total, "stopped": reason, "wall_s": round(wall, 1), "out": str(self.out)}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    try:
+        trainer = Trainer(args)
+        trainer.prepare_run_dir()
+    except (ValueError, FileExistsError, OSError) as err:
+        print(f"duet train: {err}", file=sys.stderr)
+        return 2
+    summary = trainer.run(progress=not args.quiet)
+    print(f"{summary['stopped']}: step {summary['step']} of {summary['steps']} in {summary['wall_s']} s; "
+          f"checkpoint in {summary['out']}/checkpoints" + ("; continue with --resume" if summary["step"] < summary["steps"] else ""))
+    return 0 if summary["stopped"] != "interrupted" else 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
