@@ -8,7 +8,7 @@ batch size, after one warm-up step; samples/s = batch x steps / time (data loadi
 reader's windows/s are in benchmarks/datasets.py). Inference is one eval-mode chunk prediction of
 batch 1, which is what the policy runs every 10 Hz step under temporal ensembling; ms/step.
 One torch thread by default: on cores shared with other processes, two OpenMP threads spin
-against each other and run many times slower (16 s against 1.4 s per cpu-config step, measured).
+against each other and run many times slower (benchmarks/RESULTS.md).
 """
 
 from __future__ import annotations

@@ -5,9 +5,10 @@
 Writing: the images of one real expert episode of Board Tilting (both 224 x 224 cameras,
 rendered), written as `--episodes` episodes through `DatasetWriter.add_episode`; reported as
 frames per second, a frame being one time step with both camera images (the unit of the
-LeRobotDataset figure it is compared with: about 46 frames/s on this machine through its video
-path). Reading: `DemoDataset.sample_window` at uniformly drawn steps with K = 3 history steps and
-an H = 40 chunk, both cameras, one process.
+LeRobotDataset figure it is compared with, `LEROBOT_VIDEO_FRAMES_PER_S`: a reference rate of its
+video path, see benchmarks/RESULTS.md). Reading: `DemoDataset.sample_window` at uniformly drawn
+steps with K = 3 history steps and an H = 40 chunk, both cameras, one process.
+Floors: writing >= 460 frames/s (10x the reference), reading >= 500 windows/s.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import duet_envs
 from duet_envs.datasets import DatasetWriter, DemoDataset
 from duet_envs.policy import resolve_policy
 
-LEROBOT_VIDEO_FRAMES_PER_S = 46.0  # measured on this machine (issue 5)
+LEROBOT_VIDEO_FRAMES_PER_S = 46.0  # reference rate, see benchmarks/RESULTS.md
 
 
 def one_episode(task: str = "BoardTilting", seed: int = 0) -> dict[str, np.ndarray]:

@@ -10,7 +10,7 @@ axes. Reported:
 - MPJPE: mean per-joint position error of the nine joints (mm), per frame as calibrated, and after
   the pipeline's smoothing; "pose space": the same neck-recentred (what the 57-number pose holds);
 - the plans' success (the task's own milestones) over --plan-seeds seeds, without rendering.
-Floors (issue 6): noise-free MPJPE < 5 mm, default noise < 40 mm.
+Floors: noise-free MPJPE < 5 mm, default noise < 40 mm.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The leaderboard over every task: `python benchmarks/leaderboard.py --entry expert --entry random`.
 
-Same as `duet leaderboard`; see duet_envs/leaderboard.py for what it writes."""
+Same as `duet leaderboard`; see duet_envs/evaluation/leaderboard.py for what it writes."""
 
 from duet_envs.cli import main
 

@@ -9,8 +9,8 @@ beside it, with the expert computing each action between the steps ("in the loop
 `steps_per_second_with_expert`). Reported per task and obs mode: env steps per second (median
 of `repeats` timed windows; with the expert, of `repeats` episodes on seeds 0, 1, ...),
 simulated seconds per wall second, and reset time (median over resets with fresh seeds).
-Floors of issue 2: >= 300 steps/s with state obs, reset < 10 ms without recompiling; of issue
-4: >= 80 simulated s per wall s with state obs, >= 100 steps/s with two cameras, reset < 2 ms.
+Floors: >= 300 steps/s and >= 80 simulated s per wall s with state obs, >= 100 steps/s with two
+cameras, reset < 2 ms without recompiling.
 """
 
 from __future__ import annotations
@@ -68,9 +68,9 @@ def steps_per_second_with_expert(task: str, seed: int = 0) -> tuple[float, float
     contacts of real manipulation (grasps, sliding, falling objects), timing the env's step only:
     (closed loop: the expert computes each action between the steps, as in a rollout;
      replayed: the same actions again from the same reset, with nothing between the steps).
-    The expert's IK between steps evicts the env's data from the caches (the step 14-16 % longer
-    on Board Tilting), a cost that belongs to whatever runs beside the env; the replay is the
-    env's own rate and reproduces the episode bit for bit (checked)."""
+    The expert's IK between steps evicts the env's data from the caches, which lengthens the
+    step (benchmarks/RESULTS.md): a cost that belongs to whatever runs beside the env; the replay
+    is the env's own rate and reproduces the episode bit for bit (checked)."""
     env = duet_envs.make(task)
     actions, spent = expert_episode(env, task, seed)
     final = env.unwrapped.state()

@@ -66,49 +66,19 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from duet_envs.tasks import milestones as ms
+from duet_envs.errors import DuetValueError
 from duet_envs.action import ActionLayout
 from duet_envs.constants import CONTROL_HZ, CONTROL_MODES, OBS_MODES
 from duet_envs.robots.ik import ArmIK
 from duet_envs.pose import POSE_SIZE, pose_vector
 from duet_envs.registration import make_task
 from duet_envs.robots import ROBOTS
-from duet_envs.robots.g1 import PELVIS_HEIGHT
-from duet_envs.robots.vega1 import BASE_JOINTS
+from duet_envs.robots.handles import RobotHandles
 from duet_envs.scene import build_scene
-from duet_envs.tasks.base import RootPose, Task
+from duet_envs.tasks.base import Physics, RootPose, Task
+from duet_envs.tasks.milestones import MilestoneLatch
 
 RENDER_SIZE = (480, 640)  # (height, width) of the third-person view
-
-
-class RobotHandles:
-    """Indices of one robot's joints, actuators, sites and camera in the compiled scene."""
-
-    def __init__(self, model: mujoco.MjModel, name: str):
-        robot = ROBOTS[name]
-        self.robot = robot
-        p = f"{name}/"
-        self.joint_qpos = np.array([model.jnt_qposadr[model.joint(p + j).id] for j in robot.joints])
-        self.joint_dof = np.array([model.jnt_dofadr[model.joint(p + j).id] for j in robot.joints])
-        self.joint_act = np.array([model.actuator(p + j).id for j in robot.joints])
-        self.finger_qpos = np.array([[model.jnt_qposadr[model.joint(p + f).id] for f in pair]
-                                     for pair in robot.finger_joints])
-        self.finger_act = np.array([[model.actuator(p + f).id for f in pair] for pair in robot.finger_joints])
-        # The pad geom of each finger (the finger body's only geom), per hand: (hand, 2).
-        self.finger_pads = np.array([[int(model.body(p + f).geomadr[0]) for f in pair]
-                                     for pair in robot.finger_joints])
-        self.keypoint_sites = np.array([model.site(p + k).id for k in robot.keypoints])
-        self.grasp_sites = np.array([model.site(p + s).id for s in robot.grasp_sites])
-        self.root_body = model.body(p + robot.root_body).id
-        self.camera = model.camera(p + robot.camera).id
-        self.mocap = int(model.body_mocapid[self.root_body])
-        if robot.base_velocity_limits is not None:
-            self.base_qpos = np.array([model.jnt_qposadr[model.joint(p + j).id] for j in BASE_JOINTS])
-            self.base_dof = np.array([model.jnt_dofadr[model.joint(p + j).id] for j in BASE_JOINTS])
-            self.base_act = np.array([model.actuator(p + a).id for a in ("base_vx", "base_vy", "base_wz")])
-        # Actuators with filter dynamics (Vega1's EMA) carry an activation state.
-        acts = list(self.joint_act) + (list(self.base_act) if robot.base_velocity_limits else [])
-        self.filtered_act = np.array([a for a in acts if model.actuator_dyntype[a] != 0], dtype=int)
 
 
 class DuetEnv(gym.Env):
@@ -130,16 +100,16 @@ class DuetEnv(gym.Env):
                  render_mode: str | None = None, image_size: int | tuple[int, int] = 224,
                  control_mode: str = "joint", terminate_on_success: bool = False):
         if obs_mode not in OBS_MODES:
-            raise ValueError(f"unknown obs_mode {obs_mode!r}; expected one of {OBS_MODES}")
+            raise DuetValueError(f"unknown obs_mode {obs_mode!r}; expected one of {OBS_MODES}")
         if control_mode not in CONTROL_MODES:
-            raise ValueError(f"unknown control_mode {control_mode!r}; expected one of {CONTROL_MODES}")
+            raise DuetValueError(f"unknown control_mode {control_mode!r}; expected one of {CONTROL_MODES}")
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"unknown render_mode {render_mode!r}; expected None or 'rgb_array'")
+            raise DuetValueError(f"unknown render_mode {render_mode!r}; expected None or 'rgb_array'")
         if isinstance(image_size, (int, np.integer)):
             image_size = (int(image_size), int(image_size))
         image_size = tuple(int(v) for v in image_size)
         if len(image_size) != 2 or min(image_size) < 8:
-            raise ValueError(f"image_size must be an int or (height, width) of at least 8, got {image_size}")
+            raise DuetValueError(f"image_size must be an int or (height, width) of at least 8, got {image_size}")
         self.obs_mode = obs_mode
         self.render_mode = render_mode
         self.image_size = image_size
@@ -159,6 +129,8 @@ class DuetEnv(gym.Env):
         self.max_episode_steps = self.task.max_episode_steps
 
         self.robots = {name: RobotHandles(self.model, name) for name in ROBOTS}
+        self.physics = Physics(self.model, self.data, self.robots)
+        self._latch = MilestoneLatch(self.task.milestones)
         self.layout = ActionLayout.from_robots(ROBOTS.values(), control_mode)
         # End-effector mode: one IK per robot on the arms; waist, torso and head hold still.
         self._ik = ({name: ArmIK(r, frozen=tuple(j for j in r.joints if j not in r.arm_joints))
@@ -171,8 +143,6 @@ class DuetEnv(gym.Env):
         self._ego_renderer: mujoco.Renderer | None = None
         self._view_renderer: mujoco.Renderer | None = None
         self._base_command = np.zeros(3)
-        self._achieved: dict[str, bool] = {}
-        self._points, self._success = 0.0, False
         self._steps = 0
         self._unstable = False
 
@@ -199,37 +169,16 @@ class DuetEnv(gym.Env):
     # ------------------------------------------------------------------ placement helpers
     def place_robot(self, name: str, pose: RootPose) -> None:
         """Put a robot's root at `pose` (world). G1 stands with its pelvis at PELVIS_HEIGHT."""
-        h = self.robots[name]
-        if h.mocap >= 0:
-            self.data.mocap_pos[h.mocap] = [pose.x, pose.y, PELVIS_HEIGHT]
-            self.data.mocap_quat[h.mocap] = [np.cos(pose.yaw / 2), 0.0, 0.0, np.sin(pose.yaw / 2)]
-        else:
-            self.data.qpos[h.base_qpos] = [pose.x, pose.y, pose.yaw]
-            self.data.qvel[h.base_dof] = 0.0
+        self.robots[name].place(self.data, pose)
 
     def set_robot_joints(self, name: str, qpos: np.ndarray, grasp: np.ndarray | None = None) -> None:
         """Set a robot's joint positions (rad, action order), and hold them: the joint targets
         (and the EMA filter state) start equal to them, so nothing moves at reset."""
-        h = self.robots[name]
-        qpos = np.clip(np.asarray(qpos, float), h.robot.joint_limits[:, 0], h.robot.joint_limits[:, 1])
-        self.data.qpos[h.joint_qpos] = qpos
-        self.data.qvel[h.joint_dof] = 0.0
-        self.data.ctrl[h.joint_act] = qpos
-        grasp = np.zeros(h.robot.n_grasp) if grasp is None else np.asarray(grasp, float)
-        q_finger = h.robot.gripper.joint_target(grasp)
-        for hand in range(h.robot.n_grasp):
-            self.data.qpos[h.finger_qpos[hand]] = q_finger[hand]
-            self.data.ctrl[h.finger_act[hand]] = q_finger[hand]
-        self._sync_filter_state(h)
-
-    def _sync_filter_state(self, h: RobotHandles) -> None:
-        for a in h.filtered_act:
-            self.data.act[self.model.actuator_actadr[a]] = self.data.ctrl[a]
+        self.robots[name].set_joints(self.data, qpos, grasp)
 
     def root_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """World position (m) and rotation matrix of a robot's root frame."""
-        h = self.robots[name]
-        return self.data.xpos[h.root_body].copy(), self.data.xmat[h.root_body].reshape(3, 3).copy()
+        return self.robots[name].root_pose(self.data)
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -238,15 +187,15 @@ class DuetEnv(gym.Env):
         for name, h in self.robots.items():
             self.set_robot_joints(name, h.robot.home_qpos())
         self._base_command[:] = 0.0
-        self.task.initialize_episode(self, self.np_random)
+        self.task.initialize_episode(self.physics, self.np_random)
         mujoco.mj_forward(self.model, self.data)
         for name, ik in self._ik.items():
             ik.reset(self.data.qpos[self.robots[name].joint_qpos])
         self._steps = 0
         self._unstable = False
         self.task.update(self.data)
-        self._achieved = {m.name: False for m in self.task.milestones}
-        self._latch_milestones()
+        self._latch.reset()
+        self._latch.update(self.task, self.data)
         return self._observation(), self._info()
 
     def step(self, action):
@@ -257,7 +206,7 @@ class DuetEnv(gym.Env):
         self._steps += 1
         unstable = self._bad_warnings() > before or not (
             np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())
-        points_before = self._points
+        points_before = self._latch.points
         if unstable:
             self._unstable = True
             # MuJoCo may already have reset the state; leave a finite state behind for rendering.
@@ -266,9 +215,9 @@ class DuetEnv(gym.Env):
                 mujoco.mj_forward(self.model, self.data)
         else:
             self.task.update(self.data)
-            self._latch_milestones()
-        reward = self._points - points_before
-        success = self._success
+            self._latch.update(self.task, self.data)
+        reward = self._latch.points - points_before
+        success = self._latch.success
         terminated = bool(self.terminate_on_success and success and not unstable)
         truncated = bool(unstable or self._steps >= self.max_episode_steps)
         return self._observation(), float(reward), terminated, truncated, self._info()
@@ -350,15 +299,6 @@ class DuetEnv(gym.Env):
         qacc, qpos, qvel = self._BAD_WARNINGS
         return int(count[qacc] + count[qpos] + count[qvel])
 
-    def _latch_milestones(self) -> None:
-        # A milestone stays achieved once reached, so only the pending ones are evaluated.
-        for milestone in self.task.milestones:
-            if not self._achieved[milestone.name] and milestone.predicate(self.task, self.data):
-                self._achieved[milestone.name] = True
-        # Scored once per step here; step's reward and _info read them.
-        self._points = ms.points(self.task.milestones, self._achieved)
-        self._success = ms.is_success(self.task.milestones, self._achieved)
-
     # ------------------------------------------------------------------ observation
     def proprioception(self, name: str) -> dict[str, np.ndarray]:
         h = self.robots[name]
@@ -408,13 +348,9 @@ class DuetEnv(gym.Env):
         return np.concatenate([d.qpos, d.qvel, d.act, d.mocap_pos.ravel(), d.mocap_quat.ravel()])
 
     def _info(self) -> dict[str, Any]:
-        info: dict[str, Any] = {
-            "milestones": dict(self._achieved),
-            "points": self._points,
-            "is_success": self._success,
-            "physics_unstable": self._unstable,
-            "steps": self._steps,
-        }
+        info: dict[str, Any] = self._latch.info()
+        info["physics_unstable"] = self._unstable
+        info["steps"] = self._steps
         info.update(self.task.diagnostics(self.data))
         return info
 

@@ -7,33 +7,45 @@ A policy maps the centralised observation to the centralised action:
 
 `reset` receives the unwrapped `DuetEnv` so that scripted experts can read privileged state (as
 ACT's scripted policies read the physics); learned policies ignore it. Policies are named by an
-import string resolved at run time, so this package never imports `policies` (or torch):
+import string resolved at run time, so this package never imports `duet_policies` (or torch).
+`resolve_policy` tries these, in this order:
 
-- "expert": the task's scripted expert, `duet_policies.experts:make_expert`.
-- "zero": hold the reset posture (a baseline that scores what doing nothing scores).
-- "random": uniform actions over the action space, seeded by the episode's seed.
-- "package.module:factory": any callable `factory(task=NAME) -> policy`.
-- a directory: a trained dual-head ACT run (`duet train --out RUN`), loaded by
-  `duet_policies.act.policy:make_policy(task=NAME, path=RUN)`.
+- a built-in name (`BUILTIN_POLICIES`), never shadowed by a file or directory of that name:
+  "expert": the task's scripted expert, `duet_policies.experts:make_expert`;
+  "zero": hold the reset posture (a baseline that scores what doing nothing scores);
+  "random": uniform actions over the action space, seeded by the episode's seed.
+- "g1=SPEC,vega1=SPEC": decentralised, one policy per robot (`DecentralisedPolicy`). Each SPEC
+  is a built-in name, standing for that robot's part of the centralised policy ("expert"), or
+  "package.module:factory" called as `factory(task=NAME, agent=AGENT)` returning an agent
+  policy: `reset(env=, seed=, agent=)` and `__call__(agent_observation) -> agent_action`, where
+  the agent observation is what the PettingZoo env gives that agent.
 - "lerobot:PATH": a checkpoint trained with lerobot's own trainer on an exported dataset, loaded
   by `duet_policies.lerobot_policy:make_policy(task=NAME, path=PATH)` (in the lerobot environment).
+- a directory: a trained dual-head ACT run (`duet train --out RUN`), loaded by
+  `duet_policies.act.policy:make_policy(task=NAME, path=RUN)`. A run directory named like a
+  built-in is given with a path: `./expert`.
+- "package.module:factory": any callable `factory(task=NAME) -> policy`. The current working
+  directory is put at the front of sys.path (unless sys.path has it), so `my_policy:Clap` finds
+  `./my_policy.py` whichever way Python was started.
 
 A policy may carry `env_kwargs` (a dict, e.g. `{"obs_mode": "rgb", "image_size": 96}`): the
 evaluator builds the env with them, since a learned policy can act only on what it was trained on.
-- "g1=SPEC,vega1=SPEC": decentralised, one policy per robot (`DecentralisedPolicy`). Each SPEC
-  is "zero", "random", a centralised policy name whose part for that robot is used ("expert"),
-  or "package.module:factory" called as `factory(task=NAME, agent=AGENT)` returning an agent
-  policy: `reset(env=, seed=, agent=)` and `__call__(agent_observation) -> agent_action`, where
-  the agent observation is what the PettingZoo env gives that agent.
+
+A name that stands for nothing, an import string whose module or attribute does not exist, and a
+policy without `reset` and `__call__` raise `DuetError`s (one line on the command line); an
+exception raised inside a user's module or factory propagates with its traceback.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
+import sys
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from duet_envs.errors import DuetError, DuetImportError, DuetTypeError, DuetValueError
 from duet_envs.registration import canonical_task_name, load
 
 BUILTIN_POLICIES = {
@@ -106,7 +118,8 @@ class DecentralisedPolicy:
         from duet_envs.parallel import AGENTS
 
         if sorted(agents) != sorted(AGENTS):
-            raise ValueError(f"a decentralised policy needs one policy per agent {list(AGENTS)}, got {sorted(agents)}")
+            raise DuetValueError(f"a decentralised policy needs one policy per agent {list(AGENTS)}, "
+                                 f"got {sorted(agents)}")
         self.task = task
         self.agents = {agent: _resolve_agent_policy(spec, task, agent) for agent, spec in agents.items()}
 
@@ -127,15 +140,39 @@ class DecentralisedPolicy:
         return action
 
 
-def _load_factory(entry: str, label: str):
-    """The factory an import string names; `label` says which policy in the errors."""
+def _cwd_on_path() -> None:
+    """Put the working directory at the front of sys.path unless it is there: the `duet` script's
+    own sys.path holds only its install, and `--policy my_policy:Clap` means ./my_policy.py."""
+    cwd = os.getcwd()
+    if cwd not in sys.path:
+        sys.path.insert(0, cwd)
+        importlib.invalidate_caches()
+
+
+def _load_factory(entry: str, label: str, *, ours: bool = False):
+    """The factory an import string names; `label` says which policy in the errors.
+
+    ours: `entry` is one of this project's loaders (a built-in, the ACT or lerobot loader), whose
+    ImportError can only mean a missing extra; a user's import string is looked up from the
+    working directory first, and an ImportError inside the user's module keeps its traceback."""
     if ":" not in entry:
-        raise ValueError(f"unknown policy {label}: use one of {sorted(BUILTIN_POLICIES)} "
-                         "or an import string 'package.module:factory'")
+        raise DuetValueError(f"unknown policy {label}: not one of {sorted(BUILTIN_POLICIES)}, a directory "
+                             "(a `duet train` run), 'lerobot:PATH', or an import string 'package.module:factory'")
+    if not ours:
+        _cwd_on_path()
     try:
         return load(entry)
+    except DuetError as err:
+        where = ""
+        if not ours and isinstance(err.__cause__, ImportError):
+            where = f" (looked in {os.getcwd()} and on sys.path)"
+        # load's message starts with the import string: said once where it is the policy's name.
+        text = f"policy {err}" if label == repr(entry) else f"policy {label}: {err}"
+        raise DuetValueError(text + where) from err
     except ImportError as err:
-        raise ValueError(f"policy {label}: cannot import {entry!r} ({err})") from err
+        if not ours:
+            raise
+        raise DuetValueError(f"policy {label}: {err}") from err
 
 
 def _resolve_agent_policy(spec: str, task: str, agent: str):
@@ -144,19 +181,38 @@ def _resolve_agent_policy(spec: str, task: str, agent: str):
     return _load_factory(spec, f"{spec!r} for agent {agent!r}")(task=task, agent=agent)
 
 
+def _decentralised_specs(name: str) -> dict[str, str]:
+    parts = [part.split("=", 1) for part in name.split(",")]
+    if any(len(part) != 2 for part in parts):
+        raise DuetValueError(f"decentralised policy {name!r}: give AGENT=SPEC for each robot, separated by commas")
+    return {agent.strip(): spec.strip() for agent, spec in parts}
+
+
 def resolve_policy(name: str, task: str) -> Policy:
-    """Build the policy that `name` stands for, for `task`."""
+    """Build the policy that `name` stands for, for `task` (the forms and their order are in the
+    module's docstring)."""
     task = canonical_task_name(task)
-    if "=" in name:
-        agents = dict(part.split("=", 1) for part in name.split(","))
-        return DecentralisedPolicy(task, {a.strip(): s.strip() for a, s in agents.items()})
-    if name.startswith("lerobot:"):
+    ours = True
+    if name in BUILTIN_POLICIES:
+        entry, kwargs = BUILTIN_POLICIES[name], {}
+    elif "=" in name:
+        return DecentralisedPolicy(task, _decentralised_specs(name))
+    elif name.startswith("lerobot:"):
         entry, kwargs = LEROBOT_LOADER, {"path": name[len("lerobot:"):]}
     elif os.path.isdir(name):
         entry, kwargs = ACT_RUN_LOADER, {"path": name}
     else:
-        entry, kwargs = BUILTIN_POLICIES.get(name, name), {}
-    policy = _load_factory(entry, repr(name))(task=task, **kwargs)
+        entry, kwargs, ours = name, {}, False
+    factory = _load_factory(entry, repr(name), ours=ours)
+    if not ours:
+        policy = factory(task=task, **kwargs)
+    else:
+        try:
+            policy = factory(task=task, **kwargs)
+        except ImportError as err:
+            # Our loaders import their extra (torch, lerobot) when called: a missing extra.
+            raise DuetImportError(f"policy {name!r}: {err}") from err
     if not isinstance(policy, Policy):
-        raise TypeError(f"policy {name!r} ({entry}) has no reset(env=, seed=) and __call__(obs)")
+        made_by = "" if entry == name else f" (made by {entry})"
+        raise DuetTypeError(f"policy {name!r}{made_by} has no reset(env=, seed=) and __call__(obs)")
     return policy

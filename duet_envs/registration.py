@@ -1,4 +1,6 @@
-"""Explicit registration: every task by name, with a string entry point imported on first use."""
+"""Explicit registration: every task by name. A new task is its task file (duet_envs/tasks/, its
+facts as class variables), its scene, and one line here; its expert and human plan are named by
+import strings in the task file. A test over this registry checks that every task has them."""
 
 from __future__ import annotations
 
@@ -6,7 +8,9 @@ import importlib
 
 import gymnasium as gym
 
-# name -> entry point "module:Class". Add a task here and nowhere else.
+from duet_envs.errors import DuetValueError
+
+# name -> entry point "module:Class".
 TASKS: dict[str, str] = {
     "BoardTilting": "duet_envs.tasks.board_tilting:BoardTilting",
     "BoardTilting-OOD": "duet_envs.tasks.board_tilting:BoardTiltingOOD",
@@ -15,21 +19,31 @@ TASKS: dict[str, str] = {
     "BoxOrganization-OOD": "duet_envs.tasks.box_organization:BoxOrganizationOOD",
     "DollPassing": "duet_envs.tasks.doll_passing:DollPassing",
 }
-# The paper's robot clip lengths (s), kept here so that registration imports no task module; a test
-# checks them against each task's `episode_seconds`.
-CLIP_SECONDS: dict[str, float] = {
-    "BoardTilting": 20.0, "BoardTilting-OOD": 20.0, "TrashCollection": 30.0,
-    "BoxOrganization": 60.0, "BoxOrganization-OOD": 60.0, "DollPassing": 30.0,
-}
 ENV_IDS = {name: f"Duet/{name}-v0" for name in TASKS}
 
 
 def load(entry_point: str):
-    """Import `module:attr` and return the attribute."""
+    """Import `module:attr` and return the attribute.
+
+    Raises `DuetValueError` when the string is not of that form, when the module itself is not
+    found, or when it has no such attribute. An exception raised while the module runs, an
+    ImportError of one of its own imports included, propagates unchanged: that is the module's
+    bug or missing dependency, and its traceback says where."""
     module, _, attr = entry_point.partition(":")
     if not module or not attr:
-        raise ValueError(f"entry point {entry_point!r} must look like 'package.module:Name'")
-    return getattr(importlib.import_module(module), attr)
+        raise DuetValueError(f"entry point {entry_point!r} must look like 'package.module:Name'")
+    try:
+        imported = importlib.import_module(module)
+    except ModuleNotFoundError as err:
+        if err.name is None or not (module == err.name or module.startswith(err.name + ".")):
+            raise
+        raise DuetValueError(f"{entry_point!r}: no module named {err.name!r}") from err
+    try:
+        return getattr(imported, attr)
+    except AttributeError:
+        where = getattr(imported, "__file__", None)
+        raise DuetValueError(f"{entry_point!r}: module {module!r}{f' ({where})' if where else ''} "
+                             f"has no attribute {attr!r}") from None
 
 
 def canonical_task_name(task: str) -> str:
@@ -40,7 +54,7 @@ def canonical_task_name(task: str) -> str:
         if task == env_id or task.replace("_", "").lower() == name.lower().replace("-", ""):
             return name
     known = ", ".join(f"{n} ({ENV_IDS[n]})" for n in TASKS)
-    raise ValueError(f"unknown task {task!r}; known tasks: {known}")
+    raise DuetValueError(f"unknown task {task!r}; known tasks: {known}")
 
 
 def make_task(task: str):
@@ -53,4 +67,4 @@ def register_envs() -> None:
             continue
         gym.register(id=env_id, entry_point="duet_envs.env:DuetEnv", kwargs={"task": name},
                      vector_entry_point="duet_envs.vector:make_vector_env",
-                     max_episode_steps=int(round(CLIP_SECONDS[name] * 10)))
+                     max_episode_steps=make_task(name).clip_steps())

@@ -156,8 +156,9 @@ def test_info_reports_latched_milestones_and_points(fresh):
     obs, reward, terminated, truncated, info = fresh.step(hold_action(fresh))
     assert info["milestones"] == {"clear_and_secure": False, "in_bound_placement": True}
     assert info["points"] == 0.5 and reward == 0.5 and info["is_success"] is False
-    # Latched: knocking the box out again keeps the milestone and earns nothing twice.
-    set_free_body(fresh.model, fresh.data, "box", np.array([0.0, -0.9, bo.BOX_HALF[2]]), LEVEL)
+    # Latched: knocking the box out again (onto the floor beyond the table's +y side, clear of
+    # everything) keeps the milestone and earns nothing twice.
+    set_free_body(fresh.model, fresh.data, "box", np.array([0.0, 0.9, bo.BOX_HALF[2]]), LEVEL)
     obs, reward, *_, info = fresh.step(hold_action(fresh))
     assert info["milestones"]["in_bound_placement"] and reward == 0.0 and not info["box_inside_region"]
 

@@ -46,6 +46,19 @@ def _quat(rot):
     return q
 
 
+def _gap(env, geoms_a, geoms_b, distmax=0.1):
+    """Signed distance (m) between the nearest geoms of two sets (`distmax` where farther apart):
+    the states below assert their geometric premises with it, so that no contact test turns on a
+    rounding error."""
+    return min(mujoco.mj_geomDistance(env.model, env.data, int(a), int(b), distmax, None)
+               for a in geoms_a for b in geoms_b)
+
+
+def _pad_gaps(env, robot: str, hand: int = 0):
+    """Signed distance (m) from each pad of `robot`'s `hand` to the doll."""
+    return [_gap(env, {pad}, env.task.doll_geoms) for pad in env.task.finger_pads[robot][hand]]
+
+
 def test_doll_on_its_stand_scores_nothing(env):
     assert _score(env) == NOTHING
     assert env.data.body("doll").xpos[2] == pytest.approx(dp.DOLL_REST_Z, abs=1e-9)
@@ -53,30 +66,42 @@ def test_doll_on_its_stand_scores_nothing(env):
 
 def test_doll_held_by_vega1_off_the_stand_is_the_initial_grasp(env):
     _put_in_hand(env, "vega1")
+    assert max(_pad_gaps(env, "vega1")) < -0.0003  # both pads 0.5 mm into the torso
+    assert _gap(env, env.task.doll_geoms, env.task.stand_geoms) > 0.01  # well clear of the stool
     assert _score(env) == {"initial_grasp": True, "successful_handover": False}
 
 
 def test_one_pad_touching_is_no_grasp(env):
     _put_in_hand(env, "vega1", pads=1)
+    closed, open_ = _pad_gaps(env, "vega1")
+    assert closed < -0.0003 and open_ > 0.005  # one pad 0.5 mm into the torso, the other 15 mm off it
     assert _score(env) == NOTHING
 
 
 def test_doll_held_by_g1_with_vega1_away_is_the_handover(env):
     _put_in_hand(env, "g1")
+    assert max(_pad_gaps(env, "g1")) < -0.0003  # both pads 0.5 mm into the torso
+    # Clear of Vega1 and of the stool and the floor by centimetres.
+    assert _gap(env, env.task.doll_geoms, env.task.robot_geoms["vega1"] | env.task.support_geoms) > 0.01
     assert env.data.body("doll").xpos[2] > dp.HELD_MIN_Z
     assert _score(env) == {"initial_grasp": False, "successful_handover": True}
 
 
 def test_doll_on_the_floor_scores_no_handover(env):
-    set_free_body(env.model, env.data, "doll", np.array([0.3, 0.6, dp.TORSO_HALF[0]]),
-                  np.array([np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]))  # lying on its back
+    torso, floor = {env.model.geom("doll_torso").id}, {env.model.geom("floor").id}
+    # Lying on its back (belly up, limbs in the air), the torso 0.5 mm into the floor.
+    set_free_body(env.model, env.data, "doll", np.array([0.3, 0.6, dp.TORSO_HALF[0] - 5e-4]),
+                  np.array([np.sqrt(0.5), 0.0, -np.sqrt(0.5), 0.0]))
     mujoco.mj_forward(env.model, env.data)
+    assert _gap(env, torso, floor) < -0.0003
     assert _score(env) == NOTHING
     # Held by G1 but pressed down onto the floor (G1's pelvis lowered): still no handover.
     g1 = env.robots["g1"]
     env.data.mocap_pos[g1.mocap, 2] -= env.data.site(g1.grasp_sites[0]).xpos[2] - 0.035
     mujoco.mj_forward(env.model, env.data)
     _put_in_hand(env, "g1")
+    assert max(_pad_gaps(env, "g1")) < -0.0003  # held: both pads 0.5 mm into the torso
+    assert _gap(env, torso, floor) < -0.005      # and the torso pressed into the floor (by 16 mm)
     assert env.task.predicates(env.data)["successful_handover"] is False
 
 

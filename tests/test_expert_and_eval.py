@@ -11,7 +11,6 @@ from duet_envs.action import action_doc
 from duet_envs.cli import main
 from duet_envs.evaluation.evaluator import wilson_interval
 from duet_envs.policy import resolve_policy
-from duet_envs.registration import CLIP_SECONDS, TASKS, make_task
 from duet_envs.robots import ROBOTS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,11 +61,6 @@ def test_wilson_interval():
 def test_action_doc_is_up_to_date():
     text = (ROOT / "docs" / "action.md").read_text()
     assert text == action_doc(ROBOTS.values()), "run `duet action-table --write docs/action.md`"
-
-
-@pytest.mark.parametrize("task", list(TASKS))
-def test_registry_clip_lengths_match_the_tasks(task):
-    assert CLIP_SECONDS[task] == make_task(task).episode_seconds
 
 
 def test_env_suite_does_not_import_torch_or_policies():

@@ -90,14 +90,15 @@ def test_board_tilting_by_two_people_scored_by_the_task(scene):
 
 
 def test_doll_passing_by_two_people_hands_over_by_friction():
-    from duet_envs.human.sim.scene import HUMAN_CLIP_SECONDS, HumanScene
+    from duet_envs.human.sim.scene import HumanScene
+    from duet_envs.registration import make_task
 
     s = HumanScene("DollPassing", **SMALL)
     ep = s.run(seed=1, render=False, keep_vertices=False)
     assert ep.info["milestones"] == {"initial_grasp": True, "successful_handover": True}
     # The doll was first held by Vega1's person alone, later by G1's alone (the handover).
     first = np.argmax(ep.milestones[:, 0])
-    assert 0 < first < np.argmax(ep.milestones[:, 1]) and len(ep.milestones) == 10 * HUMAN_CLIP_SECONDS["DollPassing"]
+    assert 0 < first < np.argmax(ep.milestones[:, 1]) and len(ep.milestones) == 10 * make_task("DollPassing").human_episode_seconds
     assert ep.info["g1_holds_doll"] and not ep.info["vega1_holds_doll"]
 
 

@@ -9,14 +9,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import duet_envs
-from duet_envs.vector import (
-    DuetVectorEnv,
-    _InfoLayout,
-    concatenate_infos,
-    merge_infos,
-    parallel_to_gym,
-    supersuit_vector_env,
-)
+from duet_envs.vector import DuetVectorEnv, concatenate_infos, merge_infos, parallel_to_gym, supersuit_vector_env
+from duet_envs.vector.ipc import _InfoLayout
 
 
 def test_parallel_to_gym_is_a_valid_gymnasium_env():

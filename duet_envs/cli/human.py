@@ -13,10 +13,25 @@ fills the camera part of a real one (detections and SAM 3D Body outputs come nex
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
+
+from duet_envs.cli.args import (
+    add_parser,
+    check_overwrite,
+    existing_file,
+    non_negative_int,
+    output_dir,
+    output_file,
+    positive_float,
+    positive_int,
+    positive_odd_int,
+    require_module,
+    standalone_main,
+    task_name,
+)
+from duet_envs.errors import DuetValueError
 
 
 def _recording_dirs(root: Path) -> list[Path]:
@@ -35,8 +50,11 @@ def _cmd_process(args) -> int:
     from duet_envs.human.pipeline.process import run_pipeline
     from duet_envs.human.pipeline.recording import read_recording, track_people_yolo
 
-    if args.detector == "yolo" and not args.weights:
-        raise ValueError("--detector yolo needs --weights FILE (a local YOLO .pt)")
+    if args.detector == "yolo":
+        if not args.weights:
+            raise DuetValueError("--detector yolo needs --weights FILE (a local YOLO .pt)")
+        require_module("ultralytics", "yolo", "--detector yolo")
+    check_overwrite(args.out, args.overwrite)
     episodes = []
     for i, d in enumerate(_recording_dirs(Path(args.recording))):
         detections = None
@@ -61,6 +79,7 @@ def _cmd_simulate(args) -> int:
     from duet_envs.human.pipeline.recording import write_recording
     from duet_envs.human.sim.scene import HumanScene
 
+    check_overwrite(args.out, args.overwrite)
     scene = HumanScene(args.task, master_size=(args.master_height, args.master_width), head_size=args.image_size)
     frames = FrameEstimates(scene.master_size, EstimatorNoise.named(args.noise), args.seed)
     ep = scene.run(args.seed, max_seconds=args.seconds, keep_vertices=False, on_frame=frames)
@@ -84,9 +103,9 @@ def _cmd_import_realsense(args) -> int:
     )
     from duet_envs.registration import canonical_task_name
 
+    require_module("pyrealsense2", "realsense", "duet human import-realsense")
+    check_overwrite(args.out, args.overwrite)
     out = Path(args.out)
-    if out.exists() and not args.overwrite:
-        raise FileExistsError(f"{out} exists; pass --overwrite to replace it")
     master = read_realsense_bag(args.master)
     heads = {"g1": read_realsense_bag(args.g1_head), "vega1": read_realsense_bag(args.vega1_head)}
     out.mkdir(parents=True, exist_ok=True)
@@ -105,44 +124,47 @@ def _cmd_import_realsense(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="duet human", description="the human-demonstration pipeline")
-    sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("process", help="run the pose pipeline on a recording directory into a human dataset")
+def register(subparsers) -> None:
+    parser = add_parser(subparsers, "human", "human-human demonstrations: run the pose pipeline on recordings",
+                        description=__doc__)
+    sub = parser.add_subparsers(dest="human_command", required=True, metavar="COMMAND")
+    p = add_parser(sub, "process", "run the pose pipeline on a recording directory into a human dataset")
     p.add_argument("recording", help="a recording directory (or a directory of them)")
-    p.add_argument("--task", required=True)
-    p.add_argument("--out", required=True, help="the human dataset (.hdf5) to write")
+    p.add_argument("--task", required=True, type=task_name, help="the task the recordings show")
+    p.add_argument("--out", required=True, type=output_file, help="the human dataset (.hdf5) to write")
     p.add_argument("--detector", choices=("recorded", "yolo"), default="recorded",
                    help="the recording's detections.npz, or ultralytics YOLO + ByteTrack on its colour frames")
-    p.add_argument("--weights", default=None, help="local YOLO weights file for --detector yolo")
-    p.add_argument("--smooth", type=int, default=5, help="moving-average window (master frames, odd)")
-    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("--weights", type=existing_file, default=None,
+                   help="local YOLO weights file for --detector yolo (default: none)")
+    p.add_argument("--smooth", type=positive_odd_int, default=5, help="moving-average window (master frames, odd)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
     p.set_defaults(func=_cmd_process)
-    p = sub.add_parser("simulate", help="write a simulated recording (two simulated people) in the recording layout")
-    p.add_argument("--task", required=True)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True)
+
+    p = add_parser(sub, "simulate", "write a simulated recording (two simulated people) in the recording layout")
+    p.add_argument("--task", required=True, type=task_name, help="the task the simulated people do")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="the scene's and the estimator noise's seed")
+    p.add_argument("--out", required=True, type=output_dir, help="the recording directory to write")
     p.add_argument("--noise", default="default", choices=("default", "none"), help="simulated estimator noise")
-    p.add_argument("--seconds", type=float, default=None, help="cut the clip short")
-    p.add_argument("--image-size", type=int, default=224, help="head camera images (square)")
-    p.add_argument("--master-width", type=int, default=640)
-    p.add_argument("--master-height", type=int, default=480)
-    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("--seconds", type=positive_float, default=None, help="cut the clip short (default: the whole clip)")
+    p.add_argument("--image-size", type=positive_int, default=224, help="head camera images, square (pixels)")
+    p.add_argument("--master-width", type=positive_int, default=640, help="the master camera's width (pixels)")
+    p.add_argument("--master-height", type=positive_int, default=480, help="the master camera's height (pixels)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
     p.set_defaults(func=_cmd_simulate)
-    p = sub.add_parser("import-realsense", help="a recording's cameras from three RealSense .bag files")
-    p.add_argument("--master", required=True)
-    p.add_argument("--g1-head", required=True)
-    p.add_argument("--vega1-head", required=True)
-    p.add_argument("--task", required=True)
-    p.add_argument("--out", required=True)
-    p.add_argument("--overwrite", action="store_true")
+
+    p = add_parser(sub, "import-realsense", "a recording's cameras from three RealSense .bag files")
+    p.add_argument("--master", required=True, help="the master camera's .bag (colour and depth)")
+    p.add_argument("--g1-head", required=True, help="the head camera .bag of the person standing in for G1")
+    p.add_argument("--vega1-head", required=True, help="the head camera .bag of the person standing in for Vega1")
+    p.add_argument("--task", required=True, type=task_name, help="the task the recording shows")
+    p.add_argument("--out", required=True, type=output_dir, help="the recording directory to write")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
     p.set_defaults(func=_cmd_import_realsense)
-    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return int(args.func(args) or 0)
+    """`duet human ARGV...`, with the `duet` command's error handling."""
+    return standalone_main(register, "human", argv)
 
 
 if __name__ == "__main__":

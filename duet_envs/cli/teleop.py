@@ -12,13 +12,25 @@ mapping is in docs/teleop.md and duet_envs.teleop.mapping. Quit with Esc or by c
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-from duet_envs.env import CONTROL_HZ
+from duet_envs.cli.args import (
+    add_parser,
+    check_overwrite,
+    existing_file,
+    non_negative_int,
+    output_file,
+    positive_float,
+    positive_int,
+    require_module,
+    standalone_main,
+    task_name,
+)
+from duet_envs.constants import CONTROL_HZ
+from duet_envs.errors import DuetValueError
 
 DEVICES = ("gamepads", "keyboard", "log", "pose-stream")
 
@@ -43,10 +55,10 @@ def run_live(task: str, out: str | Path, *, device: str = "gamepads", view: str 
     from duet_envs.teleop.session import TeleopSession
 
     if device not in ("gamepads", "keyboard", "pose-stream"):
-        raise ValueError(f"live device must be gamepads, keyboard or pose-stream, not {device!r}")
+        raise DuetValueError(f"live device must be gamepads, keyboard or pose-stream, not {device!r}")
     pygame = None if (device == "pose-stream" and headless) else dev.require_pygame()
     if device == "pose-stream" and stream is None:
-        raise ValueError("--device pose-stream needs --stream FILE.npz (keypoints per tick for g1 and vega1)")
+        raise DuetValueError("--device pose-stream needs --stream FILE.npz (keypoints per tick for g1 and vega1)")
     if pygame is not None:
         pygame.display.init()
     inputs = {}
@@ -119,34 +131,39 @@ def run_live(task: str, out: str | Path, *, device: str = "gamepads", view: str 
     return summary
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="duet teleop", description=__doc__.split("\n\n")[0],
-                                epilog="Controller mapping: docs/teleop.md", formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--task", help="task name (from the log's header when replaying)")
-    p.add_argument("--out", required=True, help="the robot dataset to write (HDF5)")
-    p.add_argument("--input", metavar="LOG", help="replay this input log headless (implies --device log)")
+def register(subparsers) -> None:
+    p = add_parser(subparsers, "teleop", "two operators drive the two robots; records robot demos",
+                   description=__doc__, epilog="Controller mapping: docs/teleop.md")
+    p.add_argument("--task", type=task_name, default=None,
+                   help="task name (default: the log's, when replaying; required live)")
+    p.add_argument("--out", required=True, type=output_file, help="the robot dataset to write (HDF5)")
+    p.add_argument("--input", metavar="LOG", type=existing_file, default=None,
+                   help="replay this input log headless (implies --device log; default: a live session)")
     p.add_argument("--device", choices=DEVICES, default=None, help="default: gamepads, or log with --input")
     p.add_argument("--view", choices=("ego", "third"), default="ego",
                    help="ego: each operator's egocentric view; third: a third-person view beside them")
-    p.add_argument("--seed", type=int, default=0, help="the k-th scene of the session uses seed + k")
-    p.add_argument("--image-size", type=int, default=224, help="the dataset's egocentric images (pixels)")
-    p.add_argument("--save-log", default=None, help="where the live session's input log goes "
+    p.add_argument("--seed", type=non_negative_int, default=0, help="the k-th scene of the session uses seed + k")
+    p.add_argument("--image-size", type=positive_int, default=224, help="the dataset's egocentric images (pixels)")
+    p.add_argument("--save-log", type=output_file, default=None, help="where the live session's input log goes "
                    "(default: OUT with suffix .teleop.jsonl)")
-    p.add_argument("--stream", default=None, help="pose stream (.npz with g1 and vega1 keypoints) for --device pose-stream")
-    p.add_argument("--gamepad-layout", default=None, help="JSON file with another gamepad's numbering")
-    p.add_argument("--max-seconds", type=float, default=None, help="end the live session after this long")
+    p.add_argument("--stream", type=existing_file, default=None,
+                   help="pose stream (.npz with g1 and vega1 keypoints) for --device pose-stream (default: none)")
+    p.add_argument("--gamepad-layout", type=existing_file, default=None,
+                   help="JSON file with another gamepad's numbering (default: the built-in layout)")
+    p.add_argument("--max-seconds", type=positive_float, default=None,
+                   help="end the live session after this long (default: when the operators quit)")
     p.add_argument("--headless", action="store_true", help="no window (pose streams)")
-    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
     p.add_argument("--quiet", action="store_true", help="do not print the session's events")
-    return p
+    p.set_defaults(func=_cmd_teleop)
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
+def _cmd_teleop(args) -> int:
     device = args.device or ("log" if args.input else "gamepads")
+    check_overwrite(args.out, args.overwrite)
     if device == "log":
         if not args.input:
-            raise ValueError("--device log needs --input LOG")
+            raise DuetValueError("--device log needs --input LOG")
         from duet_envs.teleop.session import replay_log
 
         summary = replay_log(args.input, args.out, overwrite=args.overwrite, task=args.task)
@@ -155,13 +172,15 @@ def main(argv: list[str] | None = None) -> int:
                 print(e)
     else:
         if args.input:
-            raise ValueError(f"--input replays a log; it does not go with --device {device}")
+            raise DuetValueError(f"--input replays a log; it does not go with --device {device}")
         if not args.task:
-            raise ValueError("--task is required for a live session")
+            raise DuetValueError("--task is required for a live session")
+        if not (device == "pose-stream" and args.headless):
+            require_module("pygame", "teleop", "live teleoperation (gamepads, keyboard, windows)")
         stream = None
         if device == "pose-stream":
             if not args.stream:
-                raise ValueError("--device pose-stream needs --stream FILE.npz")
+                raise DuetValueError("--device pose-stream needs --stream FILE.npz")
             from duet_envs.teleop.devices import PoseStream
 
             stream = PoseStream.load(args.stream)
@@ -176,6 +195,11 @@ def main(argv: list[str] | None = None) -> int:
           f"AT {fmt(summary['amortised_time_per_success_s'])} per success")
     print(f"wrote {args.out}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`duet teleop ARGV...`, with the `duet` command's error handling."""
+    return standalone_main(register, "teleop", argv)
 
 
 if __name__ == "__main__":

@@ -18,9 +18,10 @@ Layout (format version 1):
     /stats/<name>/mean, std  per-dimension statistics of obs/pose and action/joints over the
                              dataset (the ACT trainer standardises with them; images use ImageNet's)
 
-`meta` holds: task, fps, modality ("robot"), image_size, feature names and shapes, the action
-layout (names), milestone names, source (the policy), versions (duet-envs, mujoco), and the
-recording's attempts, successes and amortised time per success (the paper's AT, seconds).
+`meta` holds: task, fps (Hz), modality ("robot" or "human"), source, image_size (px), milestone
+names, the action layout's and the joint block's names, feature shapes, package versions, the
+writer's own keys, and the recording's attempts, successes and amortised time per success (the
+paper's AT, s); `duet_envs.datasets.meta` builds it and documents each key.
 The paper's prediction target is pose (57) + joint block; here the joint block is 37 joints + 4
 grasp commands = 41, the paper's size by coincidence (its 23 + 18).
 """

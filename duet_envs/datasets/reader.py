@@ -13,6 +13,7 @@ import h5py
 import numpy as np
 
 from duet_envs.datasets.writer import FORMAT, FORMAT_VERSION, IMAGE_KEYS, _complete_episodes
+from duet_envs.errors import DuetError
 
 REQUIRED = {"robot": ("obs/pose", "action/joints", "action/base_velocity", "milestones"),
             "human": ("obs/pose",)}
@@ -20,7 +21,7 @@ IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
-class DatasetError(ValueError):
+class DatasetError(DuetError, ValueError):
     """A dataset file that is missing, corrupt, of another format, or does not match."""
 
 

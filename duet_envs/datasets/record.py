@@ -3,34 +3,83 @@
 Episode i is attempted with seed S + i. By default only successful episodes are kept, as in the
 paper ("successfully acquired trajectories"); the recording's attempts, successes and amortised
 time per success (AT = total wall time / successes, the paper's measure) go into the metadata.
+`record_attempts` is that attempt loop, shared with the simulated human demonstrators
+(`duet_envs.human.sim.record`).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from duet_envs.datasets.meta import action_arrays, joint_block_indices, recording_summary, robot_meta
 from duet_envs.datasets.reader import DemoDataset
 from duet_envs.datasets.writer import DatasetWriter
 
-
-def joint_block_indices(layout) -> np.ndarray:
-    """Indices of the joint block (joint targets and grasp commands, action order) in the action."""
-    idx = [np.arange(s.start, s.stop) for s in layout.segments if s.kind in ("joints", "grasp")]
-    return np.concatenate(idx)
+# joint_block_indices and recording_summary are re-exported: they lived here before meta.py.
+__all__ = ["Attempt", "joint_block_indices", "record", "record_attempts", "recording_summary", "replay"]
 
 
-def _versions() -> dict[str, str]:
-    import h5py
-    import mujoco
+class Attempt(NamedTuple):
+    """One attempt's outcome, as `record_attempts`'s per-attempt callable returns it.
 
-    import duet_envs
+    success: whether the attempt reached every milestone (as the recorder judges it).
+    points:  the task's score at the attempt's end (0.5 per milestone).
+    episode: builds the episode's dataset arrays (keyed by path, e.g. "obs/pose") for a kept
+             attempt, given the index the episode gets in the dataset; never called for an
+             attempt that is dropped, so an expensive conversion runs only for kept ones.
+    """
 
-    return {"duet_envs": duet_envs.__version__, "mujoco": mujoco.__version__, "h5py": h5py.__version__,
-            "numpy": np.__version__}
+    success: bool
+    points: float
+    episode: Callable[[int], Mapping[str, np.ndarray]]
+
+
+def record_attempts(writer: DatasetWriter, attempt: Callable[[int], Attempt], *, task: str, episodes: int,
+                    seed: int, max_attempts: int | None = None, keep_failures: bool = False,
+                    progress: bool = True, desc: str | None = None) -> dict[str, Any]:
+    """The recorders' attempt loop: attempt i (from 0) runs `attempt(seed + i)`; successful
+    attempts (all of them with keep_failures) are written to `writer` in attempt order, with the
+    episode attrs seed, task, success and points, until `episodes` are kept or `max_attempts`
+    (default 3 x episodes) have run. The writer is finalised with the `recording_summary` even
+    when an attempt raises; the summary is returned.
+
+    progress: a tqdm bar (`desc`, default "record <task>") over the kept episodes, with the
+    attempts and successes so far."""
+    max_attempts = max_attempts or 3 * episodes
+    kept = attempts = successes = 0
+    start = time.perf_counter()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=episodes, desc=desc or f"record {task}", unit="ep")
+    try:
+        while kept < episodes and attempts < max_attempts:
+            episode_seed = seed + attempts
+            attempts += 1
+            result = attempt(episode_seed)
+            success = bool(result.success)
+            successes += success
+            if success or keep_failures:
+                writer.add_episode(result.episode(kept), {"seed": episode_seed, "task": task, "success": success,
+                                                          "points": float(result.points)})
+                kept += 1
+                if bar is not None:
+                    bar.update(1)
+            if bar is not None:
+                bar.set_postfix(attempts=attempts, successes=successes)
+    finally:
+        wall = time.perf_counter() - start
+        summary = recording_summary(attempts, successes, kept, wall)
+        writer.finalize(recording=summary)
+        if bar is not None:
+            bar.close()
+    return summary
 
 
 def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str = "expert",
@@ -45,7 +94,7 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
         noise of this standard deviation (rad, and grasp units), while the dataset records the
         policy's own, corrected action.
     """
-    from duet_envs.env import CONTROL_HZ, DuetEnv
+    from duet_envs.env import DuetEnv
     from duet_envs.policy import resolve_policy
     from duet_envs.registration import canonical_task_name
 
@@ -59,87 +108,53 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
 
         agent = load("duet_policies.experts.variation:VariedExpert")(agent, vary_tempo, vary_waypoints)
     joints = joint_block_indices(env.layout)
+    # One noise stream for the whole recording, drawn in attempt order.
     noise_rng = np.random.default_rng([0xDA27, seed])
     milestone_names = [m.name for m in env.task.milestones]
-    meta = {
-        "task": task, "fps": CONTROL_HZ, "modality": "robot", "source": f"policy:{policy}",
-        "image_size": list(env.image_size), "milestones": milestone_names,
-        "action_names": env.layout.names, "joint_block_names": [env.layout.names[i] for i in joints],
-        "features": {"obs/g1_rgb": [*env.image_size, 3], "obs/vega1_rgb": [*env.image_size, 3],
-                     "obs/pose": [57], "action/joints": [len(joints)], "action/base_velocity": [3],
-                     "action/full": [env.action_space.shape[0]], "milestones": [len(milestone_names)]},
-        "versions": _versions(),
-        "diversity": {"vary_tempo": vary_tempo, "vary_waypoints": vary_waypoints, "perturb": perturb},
-    }
+    meta = robot_meta(task, f"policy:{policy}", env.image_size, milestone_names, env.layout, extra={
+        "diversity": {"vary_tempo": vary_tempo, "vary_waypoints": vary_waypoints, "perturb": perturb}})
     writer = DatasetWriter(out, meta, overwrite=overwrite)
-    max_attempts = max_attempts or 3 * episodes
-    kept = attempts = successes = 0
-    start = time.perf_counter()
-    bar = None
-    if progress:
-        from tqdm import tqdm
 
-        bar = tqdm(total=episodes, desc=f"record {task}", unit="ep")
+    def attempt(episode_seed: int) -> Attempt:
+        buffers: dict[str, list] = {k: [] for k in ("g1_rgb", "vega1_rgb", "pose", "action", "executed",
+                                                    "milestones")}
+        obs, info = env.reset(seed=episode_seed)
+        agent.reset(env=env, seed=episode_seed)
+        while True:
+            action = np.asarray(agent(obs), dtype=np.float64)
+            buffers["g1_rgb"].append(obs["g1_rgb"])
+            buffers["vega1_rgb"].append(obs["vega1_rgb"])
+            buffers["pose"].append(obs["pose"])
+            # Recorded: the policy's action as the env applies it (clipped). Executed: the same,
+            # or with DART's noise on the joint block.
+            buffers["action"].append(env.validate_action(action))
+            executed = action
+            if perturb > 0:
+                executed = action.copy()
+                executed[joints] += noise_rng.normal(0.0, perturb, size=len(joints))
+                buffers["executed"].append(env.validate_action(executed))
+            obs, _, terminated, truncated, info = env.step(executed)
+            buffers["milestones"].append([info["milestones"][n] for n in milestone_names])
+            if terminated or truncated:
+                break
+
+        def episode(index: int) -> dict[str, np.ndarray]:
+            arrays = {"obs/g1_rgb": np.asarray(buffers["g1_rgb"]), "obs/vega1_rgb": np.asarray(buffers["vega1_rgb"]),
+                      "obs/pose": np.asarray(buffers["pose"], dtype=np.float32),
+                      **action_arrays(buffers["action"], env.layout),
+                      "milestones": np.asarray(buffers["milestones"], dtype=bool)}
+            if perturb > 0:
+                # With DART's noise, what the robots actually executed (replay needs it).
+                arrays["action/executed"] = np.asarray(buffers["executed"], dtype=np.float64)
+            return arrays
+
+        return Attempt(bool(info["is_success"]), float(info["points"]), episode)
+
     try:
-        while kept < episodes and attempts < max_attempts:
-            episode_seed = seed + attempts
-            attempts += 1
-            buffers: dict[str, list] = {k: [] for k in ("g1_rgb", "vega1_rgb", "pose", "action", "executed",
-                                                        "milestones")}
-            obs, info = env.reset(seed=episode_seed)
-            agent.reset(env=env, seed=episode_seed)
-            while True:
-                action = np.asarray(agent(obs), dtype=np.float64)
-                buffers["g1_rgb"].append(obs["g1_rgb"])
-                buffers["vega1_rgb"].append(obs["vega1_rgb"])
-                buffers["pose"].append(obs["pose"])
-                # Recorded: the policy's action as the env applies it (clipped). Executed: the same,
-                # or with DART's noise on the joint block.
-                buffers["action"].append(env.validate_action(action))
-                executed = action
-                if perturb > 0:
-                    executed = action.copy()
-                    executed[joints] += noise_rng.normal(0.0, perturb, size=len(joints))
-                    buffers["executed"].append(env.validate_action(executed))
-                obs, _, terminated, truncated, info = env.step(executed)
-                buffers["milestones"].append([info["milestones"][n] for n in milestone_names])
-                if terminated or truncated:
-                    break
-            successes += bool(info["is_success"])
-            if info["is_success"] or keep_failures:
-                # The full action in float64, so that a replay is bit for bit; the training views
-                # in float32.
-                full = np.asarray(buffers["action"], dtype=np.float64)
-                writer.add_episode({
-                    "obs/g1_rgb": np.asarray(buffers["g1_rgb"]), "obs/vega1_rgb": np.asarray(buffers["vega1_rgb"]),
-                    "obs/pose": np.asarray(buffers["pose"], dtype=np.float32),
-                    "action/full": full, "action/joints": full[:, joints].astype(np.float32),
-                    "action/base_velocity": full[:, -3:].astype(np.float32),
-                    "milestones": np.asarray(buffers["milestones"], dtype=bool),
-                    # With DART's noise, what the robots actually executed (replay needs it).
-                    **({"action/executed": np.asarray(buffers["executed"], dtype=np.float64)} if perturb > 0 else {}),
-                }, {"seed": episode_seed, "task": task, "success": bool(info["is_success"]),
-                    "points": float(info["points"])})
-                kept += 1
-                if bar is not None:
-                    bar.update(1)
-            if bar is not None:
-                bar.set_postfix(attempts=attempts, successes=successes)
+        return record_attempts(writer, attempt, task=task, episodes=episodes, seed=seed,
+                               max_attempts=max_attempts, keep_failures=keep_failures, progress=progress)
     finally:
-        wall = time.perf_counter() - start
-        summary = recording_summary(attempts, successes, kept, wall)
-        writer.finalize(recording=summary)
-        if bar is not None:
-            bar.close()
         env.close()
-    return summary
-
-
-def recording_summary(attempts: int, successes: int, kept: int, wall_s: float) -> dict[str, Any]:
-    """What a recorder stores about its collection: attempts, successes, episodes kept, wall time,
-    and the paper's AT, the amortised wall time per success (`duet effort --robot` reads it)."""
-    return {"attempts": attempts, "successes": successes, "episodes_kept": kept, "wall_time_s": wall_s,
-            "amortised_time_per_success_s": wall_s / successes if successes else None}
 
 
 def replay(path: str | Path, episode: int) -> dict[str, Any]:

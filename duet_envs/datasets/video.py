@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from duet_envs.constants import CONTROL_HZ
 from duet_envs.datasets.reader import DemoDataset
 
 
@@ -36,11 +37,12 @@ def write_mp4(frames: np.ndarray, out: str | Path, fps: int) -> Path:
 
 
 def episode_video(path: str | Path, episode: int, out: str | Path, fps: int | None = None) -> Path:
-    """Write episode `episode` of dataset `path` to `out` (H.264, G1's camera left, Vega1's right)."""
+    """Write episode `episode` of dataset `path` to `out` (H.264, G1's camera left, Vega1's right),
+    at `fps` frames per second (default the dataset's recording rate)."""
     with DemoDataset(path) as ds:
         if not 0 <= episode < len(ds):
             raise IndexError(f"episode {episode} not in {path} ({len(ds)} episodes)")
-        fps = fps or int(ds.meta.get("fps", 10))
+        fps = fps or int(ds.meta.get("fps", CONTROL_HZ))
         left = ds.images(episode, "g1_rgb", slice(None))
         right = ds.images(episode, "vega1_rgb", slice(None))
     return write_mp4(np.concatenate([left, right], axis=2), out, fps)  # (T, H, 2W, 3)

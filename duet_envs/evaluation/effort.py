@@ -1,17 +1,24 @@
 """Collection effort (paper, "DUET Performance"): E = N_H * AT_H + N_R * AT_R.
 
-AT is the amortised collection time: total elapsed collection time / successful trajectories.
-The paper's AT (seconds, "Data Collection Efficiency Comparison"): teleoperation 322.1, 284.2,
-167.9, 139.2 and human demonstration 39.9, 64.4, 27.7, 36.6 for T1-T4; its effort table (minutes)
-compares DUET (60 human + 30 robot demonstrations) with robot-only policies on 50 and 30.
+AT is the amortised collection time: total elapsed collection time / successful trajectories (s).
+The paper's AT per task ("Data Collection Efficiency Comparison": teleoperation and human
+demonstration) is each task class's `paper_amortised_seconds`; PAPER_AT_ROBOT_S and
+PAPER_AT_HUMAN_S gather them over the four base tasks. The paper's effort table (minutes), which
+compares DUET (60 human + 30 robot demonstrations) with robot-only policies on 50 and 30, is kept
+here as published, to check the formula against.
 """
 
 from __future__ import annotations
 
 from typing import Mapping
 
-PAPER_AT_ROBOT_S = {"TrashCollection": 322.1, "BoxOrganization": 284.2, "BoardTilting": 167.9, "DollPassing": 139.2}
-PAPER_AT_HUMAN_S = {"TrashCollection": 39.9, "BoxOrganization": 64.4, "BoardTilting": 27.7, "DollPassing": 36.6}
+from duet_envs.registration import make_task
+
+# The paper's tasks T1-T4, in its order.
+PAPER_TASKS = ("TrashCollection", "BoxOrganization", "BoardTilting", "DollPassing")
+# Amortised time per successful demonstration (s), per task: teleoperation, human demonstration.
+PAPER_AT_ROBOT_S = {task: make_task(task).paper_amortised_seconds[0] for task in PAPER_TASKS}
+PAPER_AT_HUMAN_S = {task: make_task(task).paper_amortised_seconds[1] for task in PAPER_TASKS}
 # The paper's table "Data Collection Effort in Minutes", for the check.
 PAPER_EFFORT_MIN = {
     "DUET (60 human + 30 robot)": {"TrashCollection": 200.95, "BoxOrganization": 206.5, "BoardTilting": 111.65,

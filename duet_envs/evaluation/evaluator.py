@@ -15,6 +15,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from duet_envs.constants import CONTROL_HZ
 from duet_envs.io import write_json_atomic, write_text_atomic
 from duet_envs.registration import canonical_task_name, make_task
 
@@ -64,7 +65,7 @@ def run_episodes(task: str, policy: str, seeds: Sequence[int], obs_mode: str = "
         if filming:
             from duet_envs.datasets.video import write_mp4
 
-            write_mp4(np.asarray(frames), Path(video_dir) / f"{task}_seed{seed}.mp4", fps=10)
+            write_mp4(np.asarray(frames), Path(video_dir) / f"{task}_seed{seed}.mp4", fps=CONTROL_HZ)
         records.append({"seed": int(seed), "points": info["points"], "success": bool(info["is_success"]),
                         "milestones": dict(info["milestones"]), "steps": steps,
                         "physics_unstable": bool(info["physics_unstable"])})
@@ -100,7 +101,7 @@ def evaluate_task(task: str, policy: str, episodes: int, seed: int, workers: int
                   ray_address: str | None = None) -> dict[str, Any]:
     """Evaluate `policy` on `task`; returns the task's block of results.json.
 
-    backend: "local" (worker processes on this machine) or "ray" (one Ray task per chunk of
+    backend: "local" (local worker processes) or "ray" (one Ray task per chunk of
     seeds, on the cluster at `ray_address`, a local one by default). Results do not depend on
     the backend or the number of workers: episode i always runs with seed + i."""
     if backend not in ("local", "ray"):

@@ -1,7 +1,8 @@
 """Shared pieces of the robot models: a kinematic link table, capsule links, parallel grippers.
 
 Both robots are built with `mujoco.MjSpec` from tables of joint origins, axes, limits and masses
-(../shared/robots.md). The right side of each robot is the left side mirrored through the robot's
+taken from their public descriptions (see `duet_envs.robots.g1` and `duet_envs.robots.vega1` for
+the sources). The right side of each robot is the left side mirrored through the robot's
 x-z plane, computed here rather than copied, so the two sides cannot drift apart.
 
 Frames: every position is in metres in the parent body's frame; quaternions are (w, x, y, z).
@@ -182,8 +183,8 @@ def add_parallel_gripper(body: mujoco.MjsBody, prefix: str, gripper: GripperSpec
         pad.contype, pad.conaffinity = CONTACT_BIT, CONTACT_BIT
         # Sliding friction only (condim 3): a box pad on a flat face makes a patch of up to four
         # contacts, whose spread resists twisting in the grip; the torsional term (condim 4)
-        # added a constraint row per contact (4-5 % of Board Tilting's physics time) and changed
-        # no expert's result (50/50 on every task and variant either way).
+        # adds a constraint row per contact, costs physics time and changes no expert's result
+        # (benchmarks/RESULTS.md).
         pad.condim = 3
         pad.friction = [gripper.friction, 0.01, 0.001]
         pad.priority = 1

@@ -1,7 +1,7 @@
 """Unitree G1 humanoid (29-DoF revision), upper body acting, standing in place.
 
 The model is built from primitive geoms on the real joint origins, axes, limits and link masses
-(../shared/robots.md, from Unitree's description as published in MuJoCo Menagerie).
+of Unitree's G1 description as published in MuJoCo Menagerie.
 
 Simulation choices (and why):
 - The pelvis is a mocap body: G1 stands in place. On the real robot the paper's learned
@@ -14,8 +14,8 @@ Simulation choices (and why):
   g in [0, 1], q = (1 - g) q_open + g q_close, as the paper drives Vega1's hand; 20 N per finger.
 - Links other than the hands are visual only (no collisions): see `duet_envs.robots.base`.
 - No joint friction loss (Menagerie's G1 has 0.3 / 0.1 N m): every friction-loss joint adds a
-  constraint row to every physics step (17 here, 15-28 % of the step's cost), and the position
-  servos hold the joints without it.
+  constraint row to every physics step (17 rows here, a sizeable share of the step's cost; see
+  benchmarks/RESULTS.md), and the position servos hold the joints without it.
 
 Frames: the root frame is the pelvis body (x forward, y left, z up), at PELVIS_HEIGHT above the
 floor when standing.

@@ -1,7 +1,7 @@
 """Differential IK for one robot's hands with mink, in the robot's root frame.
 
-Used by the env's end-effector control mode and by the scripted experts (policies/experts): one
-implementation for both.
+Used by the env's end-effector control mode and by the scripted experts (`duet_policies.experts`):
+one implementation for both.
 
 Each robot gets its own IK model, the robot alone with its root fixed at the origin (G1 pelvis,
 Vega1 base), so targets are expressed in the root frame and the task objects never enter the

@@ -2,7 +2,7 @@
 arms, grippers.
 
 Built from primitive geoms on the real joint origins, axes, limits and link masses of Dexmate's
-description (`dexmate-urdf` 0.8.4, as tabled in ../shared/robots.md).
+description as published in `dexmate-urdf` 0.8.4.
 
 Simulation choices (and why):
 - Base: the real robot steers two drive wheels and a caster; the paper commands it as a planar

@@ -1,20 +1,29 @@
-"""What a task supplies to the env: its scene, clip length, reset distribution and milestones.
+"""What a task supplies: its scene, its facts, its reset distribution and its milestones.
 
-A task is a small set of hooks (in dm_control's manner): `initialize_episode` draws the episode's
-start from the env's seeded generator and writes it into the physics, `update` follows whatever
-the milestones need across steps, `predicates` evaluates the named milestone predicates on the
-current state, `object_observation` gives the object states of the `state` observation mode.
+A task is a small set of hooks that take the physics, not the env (in dm_control's manner):
+`initialize_episode(physics, rng)` draws the episode's start from a seeded generator and writes it
+into the physics, `update(data)` follows whatever the milestones need across steps, `predicates`
+evaluates the named milestone predicates on the current state, `object_observation` gives the
+object states of the `state` observation mode. `Physics` is what the hooks receive: the model,
+the data and one `RobotSlot` per robot (the env passes the robots' handles; the simulated human
+scene passes slots for its people). Nothing here imports the env.
+
+Each task's file is the one home of its facts, as class variables: clip lengths (robot and
+human), a one-sentence description, the paper's training-table and amortised-time numbers, the
+human role rotation, the simulated master camera, and the import strings of its scripted expert
+and its simulated human plan (this package names policies only by import strings).
 """
 
 from __future__ import annotations
 
 import abc
 import dataclasses
-from typing import ClassVar
+from typing import ClassVar, Mapping, Protocol
 
 import mujoco
 import numpy as np
 
+from duet_envs.constants import CONTROL_HZ
 from duet_envs.tasks.milestones import Milestone
 
 
@@ -38,14 +47,78 @@ class UniformBox:
         return rng.uniform(np.asarray(self.low, float), np.asarray(self.high, float))
 
 
+class RobotSlot(Protocol):
+    """One robot's place in a scene, as a task's `initialize_episode` writes into it.
+
+    robot:        the robot's description (`duet_envs.robots.Robot`): joints, limits, home.
+    finger_qpos:  (hands, 2) qpos addresses of each hand's finger joints.
+    grasp_sites:  (hands,) site ids of the grasp sites (between each hand's pads).
+    place(data, pose): put the root at `pose` (RootPose, world), at rest.
+    set_joints(data, qpos, grasp=None): set and hold the joint positions (rad, action order) and
+        the hands' grasp commands (0 open .. 1 closed).
+    """
+
+    robot: object
+    finger_qpos: np.ndarray
+    grasp_sites: np.ndarray
+
+    def place(self, data: mujoco.MjData, pose: "RootPose") -> None: ...
+
+    def set_joints(self, data: mujoco.MjData, qpos: np.ndarray, grasp: np.ndarray | None = None) -> None: ...
+
+
+@dataclasses.dataclass(frozen=True)
+class Physics:
+    """What a task's hooks receive: the compiled model, its data, and a slot per robot by agent
+    name ("g1", "vega1")."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    robots: Mapping[str, RobotSlot]
+
+    def place_robot(self, name: str, pose: "RootPose") -> None:
+        self.robots[name].place(self.data, pose)
+
+    def set_robot_joints(self, name: str, qpos: np.ndarray, grasp: np.ndarray | None = None) -> None:
+        self.robots[name].set_joints(self.data, qpos, grasp)
+
+
 class Task(abc.ABC):
-    """Base class of the four tasks. Subclasses set the class variables and the hooks."""
+    """Base class of the four tasks. Subclasses set the class variables and the hooks.
+
+    Class variables (the task's facts):
+        name:                 the registered name ("BoardTilting"; variants "BoardTilting-OOD").
+        scene_file:           the MJCF scene, relative to assets/.
+        description:          one sentence: what the two robots do (a dataset's task text).
+        episode_seconds:      the paper's robot clip length (s); the episode's step limit.
+        human_episode_seconds: the paper's human clip length (s): the robots' divided by 1.5.
+        milestones:           the ordered milestones (0.5 points each).
+        object_names:         bodies whose poses the `state` observation carries, in order.
+        paper_act:            (B, K, H) of the paper's training table: batch size, pose history
+                              and chunk length (10 Hz steps).
+        paper_amortised_seconds: (robot, human) amortised time per successful demonstration (s),
+                              the paper's collection-effort table.
+        role_rotation_deg:    the paper's R_role per person (G1's, Vega1's): intrinsic XYZ Euler
+                              angles (deg) that map a person filmed by the paper's master camera
+                              into the robot's frame.
+        master_camera:        the simulated master camera: (position, look-at point), world, m.
+        expert:               import string of the scripted expert ("module:Class").
+        human_plan:           import string of the simulated people's plan, or None.
+    """
 
     name: ClassVar[str]
     scene_file: ClassVar[str]
+    description: ClassVar[str]
     episode_seconds: ClassVar[float]
+    human_episode_seconds: ClassVar[float]
     milestones: ClassVar[tuple[Milestone, ...]]
     object_names: ClassVar[tuple[str, ...]] = ()
+    paper_act: ClassVar[tuple[int, int, int]]
+    paper_amortised_seconds: ClassVar[tuple[float, float]]
+    role_rotation_deg: ClassVar[tuple[tuple[float, float, float], tuple[float, float, float]]]
+    master_camera: ClassVar[tuple[tuple[float, float, float], tuple[float, float, float]]]
+    expert: ClassVar[str]
+    human_plan: ClassVar[str | None] = None
 
     def __init__(self, model: mujoco.MjModel):
         self.model = model
@@ -57,8 +130,8 @@ class Task(abc.ABC):
         """Change the scene before it compiles (variants: colours, masses, frictions)."""
 
     @abc.abstractmethod
-    def initialize_episode(self, env, rng: np.random.Generator) -> None:
-        """Draw the episode's start from `rng` and write it into `env.data` (before mj_forward)."""
+    def initialize_episode(self, physics: Physics, rng: np.random.Generator) -> None:
+        """Draw the episode's start from `rng` and write it into `physics` (before mj_forward)."""
 
     def update(self, data: mujoco.MjData) -> None:
         """Called after every env step (and after reset) to follow state across steps."""
@@ -81,11 +154,14 @@ class Task(abc.ABC):
     def object_observation_size(self) -> int:
         return 7 * len(self.object_names)
 
+    @classmethod
+    def clip_steps(cls) -> int:
+        """The robot clip length in env steps (10 Hz)."""
+        return int(round(cls.episode_seconds * CONTROL_HZ))
+
     @property
     def max_episode_steps(self) -> int:
-        from duet_envs.env import CONTROL_HZ
-
-        return int(round(self.episode_seconds * CONTROL_HZ))
+        return self.clip_steps()
 
 
 def free_dof(model: mujoco.MjModel, body: str) -> int:

@@ -31,6 +31,7 @@ import math
 import numpy as np
 
 from duet_envs.tasks.milestones import Milestone
+from duet_envs.tasks.motion import axis_angle, rot_z
 from duet_envs.tasks.base import (RootPose, Task, UniformBox, free_dof, home_with_arm_noise, perturbed,
                                   set_free_body, yaw_quat)
 
@@ -44,7 +45,7 @@ ITEMS = ("item_eraser", "item_notepad", "item_block")
 ITEM_HALF_HEIGHT = {"item_eraser": 0.015, "item_notepad": 0.01, "item_block": 0.025}
 
 # Nominal poses (world, m and rad) and the reset distributions around them. All draws come from
-# the env's seeded generator.
+# the seeded generator `initialize_episode` receives.
 # The board's -y edge overhangs the table's -y edge by 2-4 cm: the board pivots on the table's edge.
 # (An edge that coincides with the table's is a degenerate box-box contact in MuJoCo: the board
 # would jump.)
@@ -60,6 +61,14 @@ G1_NOMINAL = RootPose(-0.93, 0.0, 0.0)
 G1_OFFSET = UniformBox((-0.02, -0.03, -0.05), (0.02, 0.03, 0.05))
 # Vega1 starts a little back from its working spot at the +x end and drives in.
 VEGA1_WORK = RootPose(1.16, -0.13, np.pi)
+
+# The two-handed tilt, shared by the scripted expert and the simulated people: each pinches one
+# far (+y) corner of the board (G1 with its left hand at the -x end, Vega1 with its right at the
+# +x end), and both lift the far edge along the same arc about the table's -y edge.
+TILT_DEG = 32.0        # deg: how far the far edge turns up about the hinge
+GRASP_INSET = 0.05     # m: grasp points inside the board's far edge
+PREGRASP_BACK = 0.10   # m: how far outside the board's end a hand waits before sliding in
+GRASP_HAND = {"g1": "left", "vega1": "right"}
 VEGA1_START_OFFSET = UniformBox((0.05, -0.10, -0.15), (0.30, 0.10, 0.15))
 JOINT_NOISE = 0.05  # rad, uniform, on each arm joint around the home posture
 
@@ -96,7 +105,17 @@ def full_containment(task: "BoardTilting", data) -> bool:
 class BoardTilting(Task):
     name = "BoardTilting"
     scene_file = "scenes/board_tilting.xml"
+    description = "G1 and Vega1 tilt the whiteboard together so that the three items slide into the bin."
     episode_seconds = 20.0
+    human_episode_seconds = 13.0  # the paper's human clip: the robots' divided by 1.5
+    paper_act = (32, 3, 40)  # (B, K, H), the paper's training table
+    paper_amortised_seconds = (167.9, 27.7)  # (robot, human) AT, the paper's effort table
+    # The paper's R_role (intrinsic XYZ, deg) for (G1's person, Vega1's person).
+    role_rotation_deg = ((0, 0, -90), (0, 0, 90))
+    # The simulated master camera: both people in view, the G1 person left of the Vega1 person.
+    master_camera = ((0.0, -3.5, 1.4), (0.0, 0.0, 0.95))
+    expert = "duet_policies.experts.board_tilting:BoardTiltingExpert"
+    human_plan = "duet_envs.human.sim.plans:BoardTiltingHumans"
     milestones = (
         Milestone("partial_containment", partial_containment, 0.5,
                   "board on the table and at least one item in the bin"),
@@ -113,8 +132,8 @@ class BoardTilting(Task):
         self.bin_mocap = int(model.body_mocapid[model.body("container").id])
         self.board_stayed_on_table = True
 
-    def initialize_episode(self, env, rng: np.random.Generator) -> None:
-        model, data = env.model, env.data
+    def initialize_episode(self, physics, rng: np.random.Generator) -> None:
+        model, data = physics.model, physics.data
         dx, dy, dyaw = BOARD_OFFSET.sample(rng)
         board_xy = np.array(BOARD_NOMINAL_XY) + (dx, dy)
         set_free_body(model, data, "board", np.array([*board_xy, TABLE_TOP_Z + BOARD_HALF[2]]), yaw_quat(dyaw))
@@ -132,10 +151,10 @@ class BoardTilting(Task):
         bx, by = BIN_OFFSET.sample(rng)
         data.mocap_pos[self.bin_mocap] = [BIN_NOMINAL_XY[0] + bx, BIN_NOMINAL_XY[1] + by, 0.0]
 
-        env.place_robot("g1", perturbed(G1_NOMINAL, G1_OFFSET, rng))
-        env.place_robot("vega1", perturbed(VEGA1_WORK, VEGA1_START_OFFSET, rng))
-        for name, handles in env.robots.items():
-            env.set_robot_joints(name, home_with_arm_noise(handles.robot, rng, JOINT_NOISE))
+        physics.place_robot("g1", perturbed(G1_NOMINAL, G1_OFFSET, rng))
+        physics.place_robot("vega1", perturbed(VEGA1_WORK, VEGA1_START_OFFSET, rng))
+        for name, handles in physics.robots.items():
+            physics.set_robot_joints(name, home_with_arm_noise(handles.robot, rng, JOINT_NOISE))
         self.board_stayed_on_table = True
 
     def update(self, data) -> None:
@@ -159,3 +178,29 @@ class BoardTiltingOOD(BoardTilting):
     @classmethod
     def edit_scene(cls, spec) -> None:
         spec.material("whiteboard").rgba = [0.04, 0.04, 0.045, 1.0]
+
+
+def corner_grasps(board_pos: np.ndarray, board_rot: np.ndarray, depth: float,
+                  inset: float = GRASP_INSET) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per role ("g1", "vega1"), the world grasp-site pose (position (3,) m, rotation (3, 3)) that
+    pinches the board's far corner: `depth` m inside the board's end, `inset` m inside its far
+    edge, for the board at `board_pos`, `board_rot` (world). Grasp-site axes: approach along the
+    board toward its middle, closing vertical (a finger above and one below the board's end)."""
+    hx = BOARD_HALF[0] - depth
+    hy = BOARD_HALF[1] - inset
+    yaw = np.arctan2(board_rot[1, 0], board_rot[0, 0])
+    return {"g1": (board_pos + board_rot @ np.array([-hx, hy, 0.0]), rot_z(yaw)),
+            "vega1": (board_pos + board_rot @ np.array([hx, hy, 0.0]), rot_z(yaw) @ np.diag([-1.0, 1.0, -1.0]))}
+
+
+def tilt_hinge(board_pos: np.ndarray, board_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(pivot (3,), axis (3,)) of the tilt, world: the table's -y edge under the board's centre,
+    along the board's long axis."""
+    return np.array([board_pos[0], -TABLE_HALF_XY[1], TABLE_TOP_Z]), board_rot[:, 0]
+
+
+def tilted(pivot: np.ndarray, axis: np.ndarray, angle: float, pos: np.ndarray,
+           rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A pose (position, rotation; world) turned by `angle` rad about the hinge (pivot, axis)."""
+    turn = axis_angle(axis, angle)
+    return pivot + turn @ (pos - pivot), turn @ rot

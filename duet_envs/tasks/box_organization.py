@@ -69,7 +69,7 @@ SETTLED_SPEED = 0.05  # m/s: the box counts as placed once it rests, not while i
 LIFT_CLEARANCE = 0.02  # m: the box's lowest point above the stand's top when lifted off it
 
 # Nominal poses (world, m and rad) and the reset distributions around them. All draws come from
-# the env's generator.
+# the seeded generator `initialize_episode` receives.
 # The stand sits off the table's -y side, close enough for Vega1 to carry the box over in a few
 # seconds, far enough (20 cm) that the box on it clears the table.
 STAND_NOMINAL_XY = (0.10, -0.78)
@@ -141,7 +141,18 @@ def in_bound_placement(task: "BoxOrganization", data) -> bool:
 class BoxOrganization(Task):
     name = "BoxOrganization"
     scene_file = "scenes/box_organization.xml"
+    description = "G1 clears the workspace, Vega1 places the box on the table, G1 nudges it inside the line."
     episode_seconds = 60.0
+    human_episode_seconds = 40.0  # the paper's human clip: the robots' divided by 1.5
+    paper_act = (32, 3, 40)  # (B, K, H), the paper's training table
+    paper_amortised_seconds = (284.2, 64.4)  # (robot, human) AT, the paper's effort table
+    # The paper's R_role (intrinsic XYZ, deg) for (G1's person, Vega1's person).
+    role_rotation_deg = ((0, 0, 90), (0, 0, 180))
+    # The simulated master camera: the table between the two people (G1's at -x, Vega1's at +x),
+    # the stand on the -y side.
+    master_camera = ((0.05, -3.0, 1.5), (0.05, -0.4, 0.9))
+    expert = "duet_policies.experts.box_organization:BoxOrganizationExpert"
+    human_plan = "duet_envs.human.sim.plans:BoxOrganizationHumans"
     milestones = (
         Milestone("clear_and_secure", clear_and_secure, 0.5,
                   "G1's object out of the workspace region and the box held up by Vega1"),
@@ -165,8 +176,8 @@ class BoxOrganization(Task):
         self.vega1_geoms = robot_geoms(model, "vega1")
         self.vega1_pads = finger_pad_geoms(model, "vega1")
 
-    def initialize_episode(self, env, rng: np.random.Generator) -> None:
-        model, data = env.model, env.data
+    def initialize_episode(self, physics, rng: np.random.Generator) -> None:
+        model, data = physics.model, physics.data
         stand_xy = np.array(STAND_NOMINAL_XY) + STAND_OFFSET.sample(rng)
         data.mocap_pos[self.stand_mocap] = [*stand_xy, 0.0]
         dx, dy, dyaw = BOX_ON_STAND_OFFSET.sample(rng)
@@ -175,10 +186,10 @@ class BoxOrganization(Task):
         ox, oy, oyaw = OBJECT_POSE.sample(rng)
         set_free_body(model, data, "object", np.array([ox, oy, TABLE_TOP_Z + OBJECT_HALF[2]]), yaw_quat(oyaw))
 
-        env.place_robot("g1", perturbed(G1_NOMINAL, G1_OFFSET, rng))
-        env.place_robot("vega1", perturbed(RootPose(*stand_xy, 0.0), VEGA1_START_FROM_STAND, rng))
-        for name, handles in env.robots.items():
-            env.set_robot_joints(name, home_with_arm_noise(handles.robot, rng, JOINT_NOISE))
+        physics.place_robot("g1", perturbed(G1_NOMINAL, G1_OFFSET, rng))
+        physics.place_robot("vega1", perturbed(RootPose(*stand_xy, 0.0), VEGA1_START_FROM_STAND, rng))
+        for name, handles in physics.robots.items():
+            physics.set_robot_joints(name, home_with_arm_noise(handles.robot, rng, JOINT_NOISE))
 
     def diagnostics(self, data) -> dict:
         lowest_x = _corners_of(self, data, self.box_geoms)[:, 0].min()

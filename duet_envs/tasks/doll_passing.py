@@ -49,7 +49,7 @@ HELD_MIN_Z = 0.5     # m: the torso height above which a held doll is clearly in
 DOLL_PARTS = ("doll", "doll_arm_left", "doll_arm_right", "doll_leg_left", "doll_leg_right")
 
 # Nominal poses (world, m and rad) and the reset distributions around them. All draws come from
-# the env's seeded generator.
+# the seeded generator `initialize_episode` receives.
 STAND_NOMINAL_XY = (0.0, -0.5)
 STAND_OFFSET = UniformBox((-0.03, -0.03), (0.03, 0.03))  # dx, dy (m)
 # The doll sits 4 cm behind the seat's centre (its legs reach 11 cm forward, toward -y), facing -y
@@ -87,7 +87,18 @@ def successful_handover(task: "DollPassing", data) -> bool:
 class DollPassing(Task):
     name = "DollPassing"
     scene_file = "scenes/doll_passing.xml"
+    description = "Vega1 grasps the doll and hands it to G1."
     episode_seconds = 30.0
+    human_episode_seconds = 20.0  # the paper's human clip: the robots' divided by 1.5
+    paper_act = (32, 5, 400)  # (B, K, H), the paper's training table
+    paper_amortised_seconds = (139.2, 36.6)  # (robot, human) AT, the paper's effort table
+    # The paper's R_role (intrinsic XYZ, deg) for (G1's person, Vega1's person).
+    role_rotation_deg = ((0, 0, 90), (0, 0, 180))
+    # The simulated master camera: G1's person at x = -0.42 facing +x, the stool at (0, -0.5),
+    # Vega1's person on the +x side.
+    master_camera = ((0.15, -3.1, 1.4), (0.15, -0.2, 0.95))
+    expert = "duet_policies.experts.doll_passing:DollPassingExpert"
+    human_plan = "duet_envs.human.sim.plans:DollPassingHumans"
     milestones = (
         Milestone("initial_grasp", initial_grasp, 0.5, "Vega1 holds the doll, lifted off the stool"),
         Milestone("successful_handover", successful_handover, 0.5,
@@ -105,8 +116,8 @@ class DollPassing(Task):
         self.finger_pads = {name: finger_pad_geoms(model, name) for name in ROBOTS}
         self.robot_geoms = {name: robot_geoms(model, name) for name in ROBOTS}
 
-    def initialize_episode(self, env, rng: np.random.Generator) -> None:
-        model, data = env.model, env.data
+    def initialize_episode(self, physics, rng: np.random.Generator) -> None:
+        model, data = physics.model, physics.data
         stand_xy = np.array(STAND_NOMINAL_XY) + STAND_OFFSET.sample(rng)
         data.mocap_pos[self.stand_mocap] = [*stand_xy, 0.0]
         dx, dy, dyaw = DOLL_OFFSET.sample(rng)
@@ -115,10 +126,10 @@ class DollPassing(Task):
         # has put them there, at rest.
         set_free_body(model, data, "doll", np.array([*doll_xy, DOLL_REST_Z]), yaw_quat(DOLL_NOMINAL_YAW + dyaw))
 
-        env.place_robot("g1", perturbed(G1_NOMINAL, G1_OFFSET, rng))
-        env.place_robot("vega1", perturbed(VEGA1_START, VEGA1_START_OFFSET, rng))
-        for name, handles in env.robots.items():
-            env.set_robot_joints(name, home_with_arm_noise(handles.robot, rng, JOINT_NOISE))
+        physics.place_robot("g1", perturbed(G1_NOMINAL, G1_OFFSET, rng))
+        physics.place_robot("vega1", perturbed(VEGA1_START, VEGA1_START_OFFSET, rng))
+        for name, handles in physics.robots.items():
+            physics.set_robot_joints(name, home_with_arm_noise(handles.robot, rng, JOINT_NOISE))
 
     def diagnostics(self, data) -> dict:
         return {"doll_height": float(data.xpos[self.doll_id][2]),

@@ -29,3 +29,31 @@ def points(milestones: Sequence[Milestone], achieved: Mapping[str, bool]) -> flo
 
 def is_success(milestones: Sequence[Milestone], achieved: Mapping[str, bool]) -> bool:
     return all(achieved.get(m.name, False) for m in milestones)
+
+
+class MilestoneLatch:
+    """One episode's milestones: each achieved the first time its predicate holds, then latched.
+
+    `reset()` at the episode's start; `update(task, data)` after every physics step (only the
+    pending predicates are evaluated); `points` and `success` are the score so far, `info()` the
+    part of an env's `info` that reports it.
+    """
+
+    def __init__(self, milestones: Sequence[Milestone]):
+        self.milestones = tuple(milestones)
+        self.reset()
+
+    def reset(self) -> None:
+        self.achieved = {m.name: False for m in self.milestones}
+        self.points, self.success = 0.0, False
+
+    def update(self, task, data) -> None:
+        for milestone in self.milestones:
+            if not self.achieved[milestone.name] and milestone.predicate(task, data):
+                self.achieved[milestone.name] = True
+        self.points = points(self.milestones, self.achieved)
+        self.success = is_success(self.milestones, self.achieved)
+
+    def info(self) -> dict:
+        """{"milestones": name -> achieved (a copy), "points": float, "is_success": bool}."""
+        return {"milestones": dict(self.achieved), "points": self.points, "is_success": self.success}

@@ -1,6 +1,6 @@
-"""Small motion primitives shared by the scripted experts (policies/experts) and the simulated
-human demonstrators (duet_envs/human): minimum-jerk phases and rotation matrices about one axis.
-Angles in radians, times in seconds; rotations act on column vectors."""
+"""Small motion primitives shared by the scripted experts (`duet_policies.experts`) and the
+simulated human demonstrators (`duet_envs.human.sim.plans`): minimum-jerk phases and rotation
+matrices about one axis. Angles in radians, times in seconds; rotations act on column vectors."""
 
 from __future__ import annotations
 
@@ -33,3 +33,10 @@ def rot_y(angle: float) -> np.ndarray:
 def rot_z(angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation matrix of `angle` rad about `axis` (any non-zero length; Rodrigues)."""
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)

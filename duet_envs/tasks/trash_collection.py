@@ -29,7 +29,6 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from duet_envs.robots.ik import ArmIK
 from duet_envs.tasks.milestones import Milestone
 from duet_envs.robots.vega1 import VEGA1
 from duet_envs.tasks.base import (RootPose, Task, UniformBox, free_dof, home_with_arm_noise, perturbed,
@@ -54,8 +53,8 @@ HOLD_SITE_BEHIND_TAB = 0.01
 
 # Where the bin goes: under the table's -y edge, its far wall 3 cm under the table top.
 BIN_GOAL_XY = (-0.53, -0.455)
-# Nominal poses (world, m and rad) and the reset distributions. All draws come from the env's
-# seeded generator.
+# Nominal poses (world, m and rad) and the reset distributions. All draws come from the seeded
+# generator `initialize_episode` receives.
 # G1 stands off-centre toward the -y edge: its right hand's sweep (0.13 m left of the pelvis to
 # 0.14 m right of it, fingers down) then ends past the edge. G1's arms are short (0.38 m from
 # shoulder to wrist): a longer sweep at table height leaves the arm's reach.
@@ -104,7 +103,18 @@ def both_items(task: "TrashCollection", data) -> bool:
 class TrashCollection(Task):
     name = "TrashCollection"
     scene_file = "scenes/trash_collection.xml"
+    description = "Vega1 holds the bin at the table's edge while G1 sweeps two pieces of trash into it."
     episode_seconds = 30.0
+    human_episode_seconds = 20.0  # the paper's human clip: the robots' divided by 1.5
+    paper_act = (32, 5, 400)  # (B, K, H), the paper's training table
+    paper_amortised_seconds = (322.1, 39.9)  # (robot, human) AT, the paper's effort table
+    # The paper's R_role (intrinsic XYZ, deg) for (G1's person, Vega1's person).
+    role_rotation_deg = ((0, 0, 180), (0, 0, -90))
+    # The simulated master camera: from behind G1's person (at the -x end), Vega1's person walking in
+    # from the -y side on the right.
+    master_camera = ((-4.2, -2.2, 1.7), (-0.5, -1.3, 0.8))
+    expert = "duet_policies.experts.trash_collection:TrashCollectionExpert"
+    human_plan = "duet_envs.human.sim.plans:TrashCollectionHumans"
     milestones = (
         Milestone("single_item", single_item, 0.5, "one piece of trash in the bin"),
         Milestone("both_items", both_items, 0.5, "both pieces of trash in the bin"),
@@ -117,7 +127,10 @@ class TrashCollection(Task):
         self.bin_dof = free_dof(model, "bin")
         self.trash_ids = [model.body(n).id for n in TRASH]
         self.trash_dofs = [free_dof(model, n) for n in TRASH]
-        # Vega1's holding posture, solved once: both grasp sites on the tabs, fingers level.
+        # Vega1's holding posture, solved once: both grasp sites on the tabs, fingers level. (mink
+        # is imported here, not at module level: registering the ids imports every task module.)
+        from duet_envs.robots.ik import ArmIK
+
         ik = ArmIK(VEGA1, frozen=tuple(j for j in VEGA1.joints if j not in VEGA1.arm_joints))
         ik.reset(VEGA1.home_qpos())
         x, y, z = VEGA1_HOLD_SITE
@@ -128,15 +141,15 @@ class TrashCollection(Task):
             q = ik.solve(0.1, iterations=2)
         self.vega1_hold_qpos = q
 
-    def initialize_episode(self, env, rng: np.random.Generator) -> None:
-        model, data = env.model, env.data
-        env.place_robot("g1", perturbed(G1_NOMINAL, G1_OFFSET, rng))
-        env.set_robot_joints("g1", home_with_arm_noise(env.robots["g1"].robot, rng, JOINT_NOISE))
+    def initialize_episode(self, physics, rng: np.random.Generator) -> None:
+        model, data = physics.model, physics.data
+        physics.place_robot("g1", perturbed(G1_NOMINAL, G1_OFFSET, rng))
+        physics.set_robot_joints("g1", home_with_arm_noise(physics.robots["g1"].robot, rng, JOINT_NOISE))
 
         start = perturbed(VEGA1_WORK, VEGA1_START_OFFSET, rng)
-        env.place_robot("vega1", start)
-        env.set_robot_joints("vega1", self.vega1_hold_qpos, grasp=np.ones(2))
-        h = env.robots["vega1"]
+        physics.place_robot("vega1", start)
+        physics.set_robot_joints("vega1", self.vega1_hold_qpos, grasp=np.ones(2))
+        h = physics.robots["vega1"]
         # Fingers resting on the tab faces; the closed command then squeezes at the force limit.
         data.qpos[h.finger_qpos.ravel()] = BIN_TAB_HALF_THICKNESS
         mujoco.mj_kinematics(model, data)

@@ -28,9 +28,10 @@ Dataset (the robot format of `duet_envs.datasets`, source "teleop"): per kept ta
 images, the pose, `action/full` in the joint control mode (44: the joint targets the env's IK sent
 to the robots, the grasp commands, the base command; what `duet demos replay` re-simulates),
 `action/joints`, `action/base_velocity`, milestones, and with the end-effector devices
-`action/ee` (the operators' 35-number end-effector action). Metadata `recording`: takes, kept,
-successes (kept takes with every milestone), session time, the amortised collection time per
-kept episode and per success (the paper's AT: the time per successfully acquired trajectory).
+`action/ee` (the operators' 35-number end-effector action). Metadata: `duet_envs.datasets.meta`'s
+robot metadata with `teleop` (device, control, seed, ee_action_names) and `recording`: takes,
+kept, successes (kept takes with every milestone), session time (s), the amortised collection time
+per kept episode and per success (s; the paper's AT: the time per successfully acquired trajectory).
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from duet_envs.datasets.record import recording_summary
+from duet_envs.datasets.meta import action_arrays, recording_summary
 from duet_envs.teleop import mapping
 from duet_envs.teleop.devices import NEUTRAL, ControllerState
 
@@ -80,10 +81,12 @@ class TeleopSession:
 
     def __init__(self, task: str, out: str | Path, *, control: str = "ee", seed: int = 0, image_size: int = 224,
                  overwrite: bool = False, device: str = "log"):
-        from duet_envs.datasets.record import _versions
+        from duet_envs.action import ActionLayout
+        from duet_envs.datasets.meta import robot_meta
         from duet_envs.datasets.writer import DatasetWriter
-        from duet_envs.env import CONTROL_HZ, DuetEnv
+        from duet_envs.env import DuetEnv
         from duet_envs.registration import canonical_task_name
+        from duet_envs.robots import ROBOTS
 
         if control not in CONTROLS:
             raise ValueError(f"unknown control {control!r}; expected one of {CONTROLS}")
@@ -92,27 +95,16 @@ class TeleopSession:
         self.seed = int(seed)
         self.env = DuetEnv(task=self.task, obs_mode="rgb", image_size=image_size,
                            control_mode="ee" if control == "ee" else "joint")
-        from duet_envs.action import ActionLayout
-        from duet_envs.robots import ROBOTS
-
         self.robots = ROBOTS
+        # The dataset's action/full is always the joint-mode action (what a replay re-simulates),
+        # whatever the devices command.
         self.joint_layout = ActionLayout(ROBOTS.values(), "joint")
         self.milestone_names = [m.name for m in self.env.task.milestones]
-        joint_block = [i for s in self.joint_layout.segments if s.kind in ("joints", "grasp")
-                       for i in range(s.start, s.stop)]
-        self._joint_block = np.array(joint_block)
-        features = {"obs/g1_rgb": [*self.env.image_size, 3], "obs/vega1_rgb": [*self.env.image_size, 3],
-                    "obs/pose": [57], "action/joints": [len(joint_block)], "action/base_velocity": [3],
-                    "action/full": [self.joint_layout.size], "milestones": [len(self.milestone_names)]}
-        if control == "ee":
-            features["action/ee"] = [self.env.action_space.shape[0]]
-        meta = {"task": self.task, "fps": CONTROL_HZ, "modality": "robot", "source": "teleop",
-                "image_size": list(self.env.image_size), "milestones": self.milestone_names,
-                "action_names": self.joint_layout.names,
-                "joint_block_names": [self.joint_layout.names[i] for i in joint_block],
-                "features": features, "versions": _versions(),
-                "teleop": {"device": device, "control": control, "seed": self.seed,
-                           "ee_action_names": self.env.layout.names if control == "ee" else None}}
+        ee = control == "ee"
+        meta = robot_meta(self.task, "teleop", self.env.image_size, self.milestone_names, self.joint_layout,
+                          ee_size=self.env.action_space.shape[0] if ee else None, extra={
+                              "teleop": {"device": device, "control": control, "seed": self.seed,
+                                         "ee_action_names": self.env.layout.names if ee else None}})
         self.writer = DatasetWriter(out, meta, overwrite=overwrite)
         self.operators = {name: Operator(name) for name in OPERATORS}
         self.retargeters: dict[str, Any] = {}
@@ -181,11 +173,9 @@ class TeleopSession:
             self._event("nothing to keep")
             return
         p, b = self.pending, self.pending["buffers"]
-        full = np.asarray(b["full"], dtype=np.float64)
         arrays = {"obs/g1_rgb": np.asarray(b["g1_rgb"]), "obs/vega1_rgb": np.asarray(b["vega1_rgb"]),
-                  "obs/pose": np.asarray(b["pose"], dtype=np.float32), "action/full": full,
-                  "action/joints": full[:, self._joint_block].astype(np.float32),
-                  "action/base_velocity": full[:, -3:].astype(np.float32),
+                  "obs/pose": np.asarray(b["pose"], dtype=np.float32),
+                  **action_arrays(b["full"], self.joint_layout),
                   "milestones": np.asarray(b["milestones"], dtype=bool)}
         if self.control == "ee":
             arrays["action/ee"] = np.asarray(b["ee"], dtype=np.float64)

@@ -1,3 +1,4 @@
-"""Policies for duet-envs: scripted experts (numpy + mink), and later the dual-head ACT (torch).
+"""Policies for duet-envs: scripted experts (`duet_policies.experts`, numpy + mink) and the
+dual-head ACT (`duet_policies.act`, torch).
 
 The env suite reaches this package only through import strings (`duet_envs.policy`)."""

@@ -6,7 +6,7 @@ lerobot (and with it torch) is an optional extra, `duet-envs[lerobot]`; lerobot 
 Python 3.11 and pins torch < 2.11, so it usually lives in an environment of its own. duet_envs
 reaches this module through an import string only, so the env suite never imports torch.
 
-Features written, per frame (10 Hz):
+Features written, per frame (at the dataset's fps, the env's 10 Hz):
 - observation.images.g1, observation.images.vega1: the egocentric cameras (video, or images
   with `use_videos=False`), (H, W, 3);
 - observation.state: the paper's 57-number pose;
@@ -21,16 +21,30 @@ from pathlib import Path
 
 import numpy as np
 
+from duet_envs.constants import POSE_SIZE
 from duet_envs.datasets import DemoDataset
+from duet_envs.registration import TASKS, make_task
 
-TASK_TEXT = {
-    "TrashCollection": "Vega1 holds the bin at the table's edge while G1 sweeps two pieces of trash into it.",
-    "BoxOrganization": "G1 clears the workspace, Vega1 places the box on the table, G1 nudges it inside the line.",
-    "BoxOrganization-OOD": "G1 clears the workspace, Vega1 places the box on the table, G1 nudges it inside the line.",
-    "BoardTilting": "G1 and Vega1 tilt the whiteboard together so that the three items slide into the bin.",
-    "BoardTilting-OOD": "G1 and Vega1 tilt the whiteboard together so that the three items slide into the bin.",
-    "DollPassing": "Vega1 grasps the doll and hands it to G1.",
-}
+
+def task_text(task: str) -> str:
+    """The text an exported dataset's frames carry as their `task`: the task class's one-sentence
+    `description` (a variant has its base task's); an unregistered name is its own text."""
+    return make_task(task).description if task in TASKS else task
+
+
+#: Every registered task's text, by task name (derived from the registry; see `task_text`).
+TASK_TEXT = {name: task_text(name) for name in TASKS}
+
+
+def text_tasks() -> dict[str, str]:
+    """The inverse of `task_text` over the registry: each description, to the task whose class
+    states it (a variant inherits its base task's sentence, so the text names the base task)."""
+    out = {}
+    for name in TASKS:
+        task_class = make_task(name)
+        if "description" in vars(task_class):
+            out[task_class.description] = name
+    return out
 
 
 def export_lerobot(dataset: str | Path, out: str | Path, *, repo_id: str | None = None,
@@ -54,13 +68,14 @@ def export_lerobot(dataset: str | Path, out: str | Path, *, repo_id: str | None 
                                       "names": ["height", "width", "channels"]},
             "observation.images.vega1": {"dtype": image_kind, "shape": (height, width, 3),
                                          "names": ["height", "width", "channels"]},
-            "observation.state": {"dtype": "float32", "shape": (57,), "names": [f"pose_{i}" for i in range(57)]},
+            "observation.state": {"dtype": "float32", "shape": (POSE_SIZE,),
+                                  "names": [f"pose_{i}" for i in range(POSE_SIZE)]},
             "action": {"dtype": "float32", "shape": (len(meta["action_names"]),), "names": meta["action_names"]},
         }
         lerobot_ds = LeRobotDataset.create(repo_id=repo_id or f"duet/{task.lower()}", fps=int(meta["fps"]),
                                            features=features, root=out, robot_type="g1_vega1",
                                            use_videos=use_videos, vcodec=vcodec)
-        text = TASK_TEXT.get(task, task)
+        text = task_text(task)
         for episode in range(len(ds)):
             arrays = ds.episode(episode)
             group = ds._file["data"][ds.episode_names[episode]]

@@ -32,7 +32,7 @@ or its `pretrained_model` directory.
 | `observation.images.g1` | (1, 3, H, W) float32 in [0, 1] | `g1_rgb` (H, W, 3) uint8, / 255, channels first |
 | `observation.images.vega1` | (1, 3, H, W) float32 in [0, 1] | `vega1_rgb` (H, W, 3) uint8, / 255, channels first |
 | `observation.state` | (1, 57) float32 | `pose`, the paper's 57-number pose (float64 in the env) |
-| `task` | one string | the task's description (duet_policies.lerobot_export.TASK_TEXT) |
+| `task` | one string | the task's description (duet_policies.lerobot_export.task_text) |
 | `action` (output) | (1, 44) float32 | the env's action (docs/action.md), float64 (44,) |
 
 This is exactly what lerobot's dataset loader gives the trainer for an exported frame: the
@@ -59,13 +59,13 @@ from typing import Any
 
 import numpy as np
 
+from duet_envs.constants import POSE_SIZE
 from duet_envs.registration import canonical_task_name
 
 #: The dataset keys the exporter writes, and where they come from in the env's observation.
 IMAGE_KEYS = {"observation.images.g1": "g1_rgb", "observation.images.vega1": "vega1_rgb"}
 STATE_KEY = "observation.state"
 ACTION_KEY = "action"
-POSE_SIZE = 57
 
 
 def _import_lerobot():
@@ -164,10 +164,10 @@ class LeRobotPolicy:
     def __init__(self, task: str, path: str | Path, device: str | None = None, threads: int | None = None):
         (self._torch, PreTrainedConfig, FeatureType, self._preprocess_observation, get_policy_class,
          make_pre_post_processors) = _import_lerobot()
-        from duet_policies.lerobot_export import TASK_TEXT
+        from duet_policies.lerobot_export import task_text
 
         self.task = canonical_task_name(task)
-        self.task_text = TASK_TEXT.get(self.task, self.task)
+        self.task_text = task_text(self.task)
         self.path = find_pretrained_dir(path)
         cfg = PreTrainedConfig.from_pretrained(self.path)
         if getattr(cfg, "use_peft", False):
@@ -179,9 +179,9 @@ class LeRobotPolicy:
         cfg.device = device
         if device == "cpu":
             # torch's intra-op threads are process-wide. One by default: the evaluator runs episodes
-            # in parallel processes, and on shared cores a small policy's per-step inference with
-            # several threads is many times slower (a 200-step episode of a tiny Diffusion Policy on
-            # 2 loaded cores: 57 s with 2 threads, 4 s with 1). OMP_NUM_THREADS overrides it.
+            # in parallel processes, and when the cores are busy with those, a small policy's
+            # per-step inference with several threads is many times slower than with one.
+            # OMP_NUM_THREADS overrides it.
             threads = threads or int(os.environ.get("OMP_NUM_THREADS") or 1)
             self._torch.set_num_threads(threads)
         # The backbone's weights are in the checkpoint; its ImageNet initialisation would only be
@@ -248,10 +248,10 @@ class LeRobotPolicy:
                             f"from index {first} on (docs/action.md)")
         trained = _trained_on_tasks(self.path)
         if trained is not None:
-            from duet_policies.lerobot_export import TASK_TEXT
+            from duet_policies.lerobot_export import text_tasks
 
             texts, source = trained
-            known = {text: task for task, text in TASK_TEXT.items() if not task.endswith("-OOD")}
+            known = text_tasks()
             others = sorted(known[t] for t in texts if t in known)
             if others and self.task_text not in texts:
                 problems.append(f"it was trained on {', '.join(others)} demonstrations ({source}), not {self.task}'s")

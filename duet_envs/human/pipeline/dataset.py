@@ -1,9 +1,10 @@
 """Human demonstrations in the robot datasets' format: modality "human", no joint block.
 
-Each episode holds obs/pose (T, 57) from `duet_envs.human.pipeline.pose.human_pose` at 10 Hz and the two
-people's egocentric images (obs/g1_rgb, obs/vega1_rgb: the head cameras of the people standing in
-for G1 and Vega1); the reader's windows then carry only the pose chunk (the paper: the qpos block
-is absent for human data).
+Each episode holds obs/pose (T, 57) from `duet_envs.human.pipeline.pose.human_pose` at the env's
+control rate (`CONTROL_HZ`) and the two people's egocentric images (obs/g1_rgb, obs/vega1_rgb: the
+head cameras of the people standing in for G1 and Vega1); the reader's windows then carry only the
+pose chunk (the paper: the qpos block is absent for human data). The metadata is
+`duet_envs.datasets.meta.human_meta`'s.
 """
 
 from __future__ import annotations
@@ -14,27 +15,17 @@ from typing import Any
 
 import numpy as np
 
+from duet_envs.constants import POSE_SIZE
+from duet_envs.datasets.meta import human_meta
 from duet_envs.datasets.writer import DatasetWriter
-
-
-def human_meta(task: str, image_size: tuple[int, int], milestones: list[str] | None = None,
-               extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The metadata of a human dataset of `task` (canonical name) with (height, width) images."""
-    height, width = (int(v) for v in image_size)
-    meta = {"task": task, "fps": 10, "modality": "human", "source": "human-pipeline",
-            "image_size": [height, width],
-            "features": {"obs/g1_rgb": [height, width, 3], "obs/vega1_rgb": [height, width, 3], "obs/pose": [57]},
-            "milestones": list(milestones or [])}
-    meta.update(extra or {})
-    return meta
 
 
 def episode_arrays(ep: Mapping[str, np.ndarray], index: int = 0) -> dict[str, np.ndarray]:
     """The dataset arrays of one human episode ({"pose", "g1_rgb", "vega1_rgb"}, optional
     "milestones"), checked."""
     pose = np.asarray(ep["pose"], np.float32)
-    if pose.ndim != 2 or pose.shape[1] != 57:
-        raise ValueError(f"episode {index}: pose has shape {pose.shape}, expected (T, 57)")
+    if pose.ndim != 2 or pose.shape[1] != POSE_SIZE:
+        raise ValueError(f"episode {index}: pose has shape {pose.shape}, expected (T, {POSE_SIZE})")
     if not np.isfinite(pose).all():
         raise ValueError(f"episode {index}: pose holds NaN or inf")
     arrays = {"obs/pose": pose, "obs/g1_rgb": np.asarray(ep["g1_rgb"], np.uint8),
@@ -46,8 +37,9 @@ def episode_arrays(ep: Mapping[str, np.ndarray], index: int = 0) -> dict[str, np
 
 def write_human_dataset(path: str | Path, task: str, episodes: Iterable[Mapping[str, np.ndarray]],
                         meta: Mapping[str, Any] | None = None, overwrite: bool = False) -> int:
-    """Write human episodes ({"pose", "g1_rgb", "vega1_rgb"}, optional "milestones"); returns
-    how many were written."""
+    """Write human episodes ({"pose", "g1_rgb", "vega1_rgb"}, optional "milestones" and "seed");
+    returns how many were written. meta: extra metadata keys (`human_meta`'s `extra`; its
+    "milestones", if any, names the milestone columns)."""
     from duet_envs.registration import canonical_task_name
 
     task = canonical_task_name(task)
@@ -55,7 +47,7 @@ def write_human_dataset(path: str | Path, task: str, episodes: Iterable[Mapping[
     if not episodes:
         raise ValueError("no human episodes to write")
     height, width = episodes[0]["g1_rgb"].shape[1:3]
-    full_meta = human_meta(task, (height, width), list((meta or {}).get("milestones", [])), meta)
+    full_meta = human_meta(task, (height, width), list((meta or {}).get("milestones", [])), extra=meta)
     arrays = [episode_arrays(ep, i) for i, ep in enumerate(episodes)]
     writer = DatasetWriter(path, full_meta, overwrite=overwrite)
     for i, (ep, a) in enumerate(zip(episodes, arrays)):

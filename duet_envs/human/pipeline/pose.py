@@ -12,17 +12,17 @@ from __future__ import annotations
 
 import numpy as np
 
-# mhr70 indices of the paper's nine joints, in the robots' keypoint order.
-NINE_JOINTS = (69, 62, 41, 7, 8, 5, 6, 9, 10)
-LEFT_HIP, RIGHT_HIP = 9, 10
+from duet_envs.human.mhr70 import LEFT_HIP, NINE_JOINTS, RIGHT_HIP  # noqa: F401 (re-exported)
+
 HUMAN_SPEED_SCALE = 0.667  # the paper's factor matching human to Dexmate odometry speeds
-# The paper's R_role (degrees, intrinsic XYZ): (G1 person, Vega1 person) per task.
-R_ROLE_DEG = {
-    "TrashCollection": ((0, 0, 180), (0, 0, -90)),
-    "BoxOrganization": ((0, 0, 90), (0, 0, 180)),
-    "BoardTilting": ((0, 0, -90), (0, 0, 90)),
-    "DollPassing": ((0, 0, 90), (0, 0, 180)),
-}
+
+
+def role_rotation_deg(task: str) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """The paper's R_role of `task` (intrinsic XYZ Euler angles, deg) for (G1's person, Vega1's
+    person), from the task's file (`role_rotation_deg`); variants share their task's."""
+    from duet_envs.registration import make_task
+
+    return make_task(task).role_rotation_deg
 
 
 def rotation_intrinsic_xyz(degrees) -> np.ndarray:
@@ -59,7 +59,7 @@ def base_velocity(keypoints: np.ndarray, rotation: np.ndarray, dt: float,
 
 def human_pose(g1_person: np.ndarray, vega1_person: np.ndarray, task: str, dt: float) -> np.ndarray:
     """(T, 57) pose from two people's (T, 70, 3) keypoints for `task` (its R_role)."""
-    r_g1, r_vega1 = (rotation_intrinsic_xyz(d) for d in R_ROLE_DEG[task])
+    r_g1, r_vega1 = (rotation_intrinsic_xyz(d) for d in role_rotation_deg(task))
     return np.concatenate([nine_joints(g1_person, r_g1).reshape(len(g1_person), 27),
                            nine_joints(vega1_person, r_vega1).reshape(len(vega1_person), 27),
                            base_velocity(vega1_person, r_vega1, dt)], axis=1)

@@ -20,9 +20,10 @@ import dataclasses
 
 import numpy as np
 
+from duet_envs.errors import DuetValueError
 from duet_envs.human.pipeline.calibration import Intrinsics, ScaleFit, smooth_valid
 from duet_envs.human.pipeline.estimate import BodyEstimate, calibrate_frame
-from duet_envs.human.pipeline.pose import R_ROLE_DEG, human_pose
+from duet_envs.human.pipeline.pose import human_pose
 from duet_envs.human.pipeline.tracking import assign_roles, bind_roles, nearest_frames, resample
 
 ROLES = ("g1", "vega1")
@@ -52,18 +53,18 @@ class Recording:
     def __post_init__(self):
         t = len(self.times)
         if self.depth.ndim != 3 or len(self.depth) != t:
-            raise ValueError(f"recording: depth has shape {self.depth.shape}, expected ({t}, H, W)")
+            raise DuetValueError(f"recording: depth has shape {self.depth.shape}, expected ({t}, H, W)")
         if self.depth.shape[1:] != (self.master.height, self.master.width):
-            raise ValueError(f"recording: depth frames are {self.depth.shape[1:]}, the master intrinsics say "
+            raise DuetValueError(f"recording: depth frames are {self.depth.shape[1:]}, the master intrinsics say "
                              f"{(self.master.height, self.master.width)}")
         if len(self.detections) != t or len(self.estimates) != t:
-            raise ValueError(f"recording: {len(self.detections)} detection frames and {len(self.estimates)} "
+            raise DuetValueError(f"recording: {len(self.detections)} detection frames and {len(self.estimates)} "
                              f"estimate frames for {t} master frames")
         if np.any(np.diff(self.times) <= 0):
-            raise ValueError("recording: master timestamps must increase")
+            raise DuetValueError("recording: master timestamps must increase")
         missing = [r for r in ROLES if r not in self.heads]
         if missing:
-            raise ValueError(f"recording: no head camera for {missing}")
+            raise DuetValueError(f"recording: no head camera for {missing}")
 
 
 @dataclasses.dataclass
@@ -87,19 +88,11 @@ class PipelineResult:
         return {"pose": self.pose, "g1_rgb": self.images["g1"], "vega1_rgb": self.images["vega1"]}
 
 
-def base_task(task: str) -> str:
-    """The task whose R_role a variant uses ("BoardTilting-OOD" -> "BoardTilting")."""
-    from duet_envs.registration import canonical_task_name
-
-    name = canonical_task_name(task)
-    return name.split("-")[0] if name not in R_ROLE_DEG else name
-
-
 def run_pipeline(rec: Recording, smooth_window: int = SMOOTH_WINDOW, reuse_missing: bool = True) -> PipelineResult:
     """Run the pipeline on a recording (see the module docstring)."""
     binding = bind_roles(rec.detections, ROLES)
     if binding is None:
-        raise ValueError("recording: no frame shows both people; the roles cannot be bound")
+        raise DuetValueError("recording: no frame shows both people; the roles cannot be bound")
     boxes, _ = assign_roles(rec.detections, ROLES, reuse_missing=reuse_missing)
     t = len(rec.times)
     keypoints = {r: np.full((t, 70, 3), np.nan) for r in ROLES}
@@ -121,7 +114,7 @@ def run_pipeline(rec: Recording, smooth_window: int = SMOOTH_WINDOW, reuse_missi
                 fits[role][i] = fit
     for role in ROLES:
         if not valid[role].any():
-            raise ValueError(f"recording: the {role} person could not be calibrated in any frame "
+            raise DuetValueError(f"recording: the {role} person could not be calibrated in any frame "
                              "(too few valid depth pixels in the box?)")
     smoothed = {r: smooth_valid(keypoints[r], np.repeat(valid[r][:, None], 70, axis=1), smooth_window)
                 for r in ROLES}
@@ -129,7 +122,7 @@ def run_pipeline(rec: Recording, smooth_window: int = SMOOTH_WINDOW, reuse_missi
     resampled = {}
     for role in ROLES:
         grid, resampled[role] = resample(rec.times, smoothed[role], DATA_HZ)
-    pose = human_pose(resampled["g1"], resampled["vega1"], base_task(rec.task), 1.0 / DATA_HZ)
+    pose = human_pose(resampled["g1"], resampled["vega1"], rec.task, 1.0 / DATA_HZ)
     images = {}
     for role in ROLES:
         head_times, frames = rec.heads[role]

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from duet_envs.errors import DuetError
 from duet_envs.human.pipeline.calibration import Intrinsics
 from duet_envs.human.pipeline.estimate import from_sam3d_output
 from duet_envs.human.pipeline.process import ROLES, Recording
@@ -48,7 +49,7 @@ SAM_FIELDS = ("bbox", "focal_length", "pred_keypoints_3d", "pred_keypoints_2d", 
 DEPTH_UNIT_M = 0.001
 
 
-class RecordingError(ValueError):
+class RecordingError(DuetError, ValueError):
     """A recording directory that is missing parts, corrupt, or inconsistent."""
 
 

@@ -35,6 +35,9 @@ import mujoco
 import numpy as np
 
 from duet_envs.tasks.motion import rot_y, rot_z
+from duet_envs.human.mhr70 import (ACROMION, ANKLE, CUBITAL_FOSSA, ELBOW, FOOT_FIRST, HAND_FIRST,  # noqa: F401
+                                    HIP, KNEE, LEFT_EAR, LEFT_EYE, N_MHR70, NECK, NOSE, OLECRANON,
+                                    RIGHT_EAR, RIGHT_EYE, SHOULDER, WRIST)
 from duet_envs.robots.base import (
     CONTACT_BIT,
     GripperSpec,
@@ -65,21 +68,6 @@ SKIN = (0.86, 0.68, 0.56, 1.0)
 TROUSERS = (0.2, 0.22, 0.3, 1.0)
 SHIRT = {"g1": (0.2, 0.45, 0.8, 1.0), "vega1": (0.8, 0.3, 0.25, 1.0)}
 
-# mhr70 indices (../shared/human_pipeline.md).
-NOSE, LEFT_EYE, RIGHT_EYE, LEFT_EAR, RIGHT_EAR = 0, 1, 2, 3, 4
-SHOULDER = {"left": 5, "right": 6}
-ELBOW = {"left": 7, "right": 8}
-HIP = {"left": 9, "right": 10}
-KNEE = {"left": 11, "right": 12}
-ANKLE = {"left": 13, "right": 14}
-FOOT_FIRST = {"left": 15, "right": 18}  # big-toe tip, small-toe tip, heel
-HAND_FIRST = {"right": 21, "left": 42}  # thumb, index, middle, ring, pinky x (tip, 1st, 2nd, 3rd joint)
-WRIST = {"right": 41, "left": 62}
-OLECRANON = {"left": 63, "right": 64}
-CUBITAL_FOSSA = {"left": 65, "right": 66}
-ACROMION = {"left": 67, "right": 68}
-NECK = 69
-N_MHR70 = 70
 
 
 def two_link(root: np.ndarray, goal: np.ndarray, l1: float, l2: float, pole: np.ndarray):

@@ -29,6 +29,7 @@ import dataclasses
 
 import numpy as np
 
+from duet_envs.errors import DuetValueError
 from duet_envs.human.pipeline.calibration import Intrinsics
 from duet_envs.human.pipeline.estimate import BodyEstimate
 
@@ -52,7 +53,7 @@ class EstimatorNoise:
             return cls()
         if name in ("none", "noise-free", "zero"):
             return cls(0.0, 0.0, 0.0, (0.0, 0.0, 0.0))
-        raise ValueError(f"unknown estimator noise {name!r}; expected 'default' or 'none'")
+        raise DuetValueError(f"unknown estimator noise {name!r}; expected 'default' or 'none'")
 
 
 def world_to_optical(points: np.ndarray, camera_pos: np.ndarray, camera_rot: np.ndarray) -> np.ndarray:

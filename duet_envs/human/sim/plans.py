@@ -3,10 +3,11 @@
 A plan is open-loop: `reset(scene, rng)` reads the episode's start (object poses drawn by the
 task's own `initialize_episode`, privileged, as the scripted experts read them) and draws the
 people's own variation (where they start, their tempo) from `rng`; `posture(role, t)` is then a
-smooth function of time. The geometry is the scripted robot experts' (policies/experts/*.py):
-the same grasp points, the same arcs, the same phases; the timing is the paper's human clip
-(the robot clip divided by 1.5, "Data Preprocessing": T3 13 s instead of 20 s) with minimum-jerk
-profiles, and the bodies walk in from a few decimetres back rather than starting at the table.
+smooth function of time. The geometry is the scripted robot experts'
+(policies/duet_policies/experts/*.py): the same grasp points, the same arcs, the same phases; the
+timing is the paper's human clip (the robot clip divided by 1.5, "Data Preprocessing": T3 13 s
+instead of 20 s) with minimum-jerk profiles, and the bodies walk in from a few decimetres back
+rather than starting at the table.
 
 Roles: "g1" is the person standing in for G1, "vega1" the one standing in for Vega1; they stand
 where the robots work and use the hands the robots use.
@@ -19,13 +20,8 @@ from typing import ClassVar
 import numpy as np
 
 from duet_envs.human.sim.body import Posture, rest_hands
-from duet_envs.tasks.motion import phase, rot_z, smoothstep
-
-
-def axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
-    axis = np.asarray(axis, float) / np.linalg.norm(axis)
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+from duet_envs.tasks import board_tilting
+from duet_envs.tasks.motion import axis_angle, phase, rot_z, smoothstep
 
 
 def slerp_rot(r0: np.ndarray, r1: np.ndarray, u: float) -> np.ndarray:
@@ -71,10 +67,7 @@ class BoardTiltingHumans(HumanPlan):
     clip_seconds = 13.0
     times: ClassVar[dict[str, float]] = dict(walk=2.0, reach=3.4, approach=4.2, close=4.7, tilt=7.6, hold=9.4, lower=11.2, release=11.6,
                  recover=12.8)
-    tilt_deg = 32.0
-    pregrasp_back = 0.10
     grasp_depth = 0.022  # m inside the board's end: the palm stays 3 mm clear of it
-    grasp_inset = 0.05
     stand_back = 0.42    # m: pelvis behind the grasp point along the person's forward axis
     stand_aside = 0.15   # m: pelvis toward -y of the grasp point (the grasping hand reaches in)
     lean = 0.45          # rad, torso forward pitch while working
@@ -87,17 +80,14 @@ class BoardTiltingHumans(HumanPlan):
         board_pos = d.body("board").xpos.copy()
         board_rot = d.body("board").xmat.reshape(3, 3).copy()
         yaw = float(np.arctan2(board_rot[1, 0], board_rot[0, 0]))
-        hx = T.BOARD_HALF[0] - self.grasp_depth
-        hy = T.BOARD_HALF[1] - self.grasp_inset
         self.tempo = float(rng.uniform(0.93, 1.03))  # < 1 is faster; the clip stays 13 s
-        self.grasp = {"g1": board_pos + board_rot @ np.array([-hx, hy, 0.0]),
-                      "vega1": board_pos + board_rot @ np.array([hx, hy, 0.0])}
-        # Grasp-site axes (approach, side, closing): approach along the board toward its middle,
-        # closing vertical: a finger above and one below the board's end.
-        self.grasp_rot = {"g1": rot_z(yaw), "vega1": rot_z(yaw) @ np.diag([-1.0, 1.0, -1.0])}
-        self.hand = {"g1": "left", "vega1": "right"}
-        self.pivot = np.array([board_pos[0], -T.TABLE_HALF_XY[1], T.TABLE_TOP_Z])
-        self.axis = board_rot[:, 0]
+        # The expert's grasps and arc (the task file's geometry), the people's own grasp depth.
+        grasps = T.corner_grasps(board_pos, board_rot, self.grasp_depth)
+        self.grasp = {role: pos for role, (pos, _) in grasps.items()}
+        self.grasp_rot = {role: rot for role, (_, rot) in grasps.items()}
+        self.hand = dict(T.GRASP_HAND)
+        self.pivot, self.axis = T.tilt_hinge(board_pos, board_rot)
+        self.tilt_deg, self.pregrasp_back = T.TILT_DEG, T.PREGRASP_BACK
         self.work, self.start = {}, {}
         for role, facing in (("g1", yaw), ("vega1", yaw + np.pi)):
             fwd = np.array([np.cos(facing), np.sin(facing)])
@@ -135,8 +125,7 @@ class BoardTiltingHumans(HumanPlan):
         out = 1.0 - phase(t, p["reach"], p["approach"])
         pos = grasp - approach * self.pregrasp_back * out
         angle = np.radians(self.tilt_deg) * (phase(t, p["close"], p["tilt"]) - phase(t, p["hold"], p["lower"]))
-        turn = axis_angle(self.axis, angle)
-        working = (self.pivot + turn @ (pos - self.pivot), turn @ rot)
+        working = board_tilting.tilted(self.pivot, self.axis, angle, pos, rot)
         # To the pre-grasp from the rest posture, and back after letting go (backing out first).
         to_work = phase(t, p["walk"] * 0.6, p["reach"])
         back_out = phase(t, p["release"], p["recover"])
@@ -149,7 +138,6 @@ class BoardTiltingHumans(HumanPlan):
                        grip={"left": 0.0, "right": 0.0} | {side: self.grip(t)})
 
 
-PLANS = {"BoardTilting": BoardTiltingHumans, "BoardTilting-OOD": BoardTiltingHumans}
 
 
 def to_frame(root: np.ndarray, pose: tuple[np.ndarray, np.ndarray]):
@@ -298,7 +286,6 @@ class DollPassingHumans(HumanPlan):
         return Posture(x, y, yaw, hands=rest, lean=bend, head_pitch=0.4, grip={"left": grip, "right": 0.0})
 
 
-PLANS["DollPassing"] = DollPassingHumans
 
 
 class TrashCollectionHumans(HumanPlan):
@@ -420,7 +407,6 @@ class TrashCollectionHumans(HumanPlan):
         return Posture(x, y, yaw, hands=rest, drop=drop, lean=lean, head_pitch=0.5)
 
 
-PLANS["TrashCollection"] = TrashCollectionHumans
 
 
 class Track:
@@ -449,13 +435,13 @@ class Track:
 
 
 class BoxOrganizationHumans(HumanPlan):
-    """T2 Box Organization by two people (40 s), on the expert's geometry (policies/experts/
-    box_organization.py) at 2/3 of its times: G1's person makes fists and sweeps the object
-    sideways out of the workspace region with the side of one palm; Vega1's person walks to the
-    stand, squats, pinches the box's two tabs (fingers above and below), lifts it, walks sideways
-    to the table's +x side and sets it down past the boundary line (the "perception boundary"),
-    planned from where the box sits in the hands, opens and backs off; G1's person then nudges it
-    back inside with both fists.
+    """T2 Box Organization by two people (40 s), on the expert's geometry
+    (policies/duet_policies/experts/box_organization.py) at 2/3 of its times: G1's person makes
+    fists and sweeps the object sideways out of the workspace region with the side of one palm;
+    Vega1's person walks to the stand, squats, pinches the box's two tabs (fingers above and
+    below), lifts it, walks sideways to the table's +x side and sets it down past the boundary line
+    (the "perception boundary"), planned from where the box sits in the hands, opens and backs off;
+    G1's person then nudges it back inside with both fists.
     """
 
     clip_seconds = 40.0
@@ -621,7 +607,3 @@ class BoxOrganizationHumans(HumanPlan):
                        grip={"left": closed, "right": closed})
 
 
-PLANS["BoxOrganization"] = BoxOrganizationHumans
-PLANS["BoxOrganization-OOD"] = BoxOrganizationHumans
-PLANS["TrashCollection"] = TrashCollectionHumans
-PLANS["DollPassing"] = DollPassingHumans

@@ -14,13 +14,11 @@ pipeline, where the paper's human AT is the time to stage and film a clip).
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from duet_envs.datasets.record import recording_summary
 from duet_envs.human.sim.estimator import EstimatorNoise, SimulatedBodyEstimator, detect
 from duet_envs.human.pipeline.process import ROLES, Recording, run_pipeline
 
@@ -93,12 +91,20 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
                  max_seconds: float | None = None) -> dict[str, Any]:
     """Record `episodes` kept human episodes into `out`; returns the summary stored in the metadata.
 
+    The attempt loop is the robots' (`duet_envs.datasets.record.record_attempts`): attempt i uses
+    seed + i, and an attempt succeeds when the task's milestones are all reached without the
+    physics going unstable. Only kept attempts go through the estimator's pipeline.
+
+    image_size: the head cameras' square images (px). master_size: the master camera's
+        (height, width) (px).
     noise: the simulated estimator's noise ("default", "none" or an EstimatorNoise).
     recording_dir: also write each kept attempt's raw recording (duet_envs.human.pipeline.recording layout)
         to recording_dir/episode_<i>, which `duet human process` reads.
-    max_seconds: cut each clip short (tests)."""
+    max_seconds: cut each clip short (s; tests)."""
+    from duet_envs.datasets.meta import human_meta
+    from duet_envs.datasets.record import Attempt, record_attempts
     from duet_envs.datasets.writer import DatasetWriter
-    from duet_envs.human.pipeline.dataset import episode_arrays, human_meta
+    from duet_envs.human.pipeline.dataset import episode_arrays
     from duet_envs.human.sim.scene import HumanScene
     from duet_envs.registration import canonical_task_name
 
@@ -108,56 +114,41 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
     noise = EstimatorNoise.named(noise) if isinstance(noise, str) else noise
     scene = HumanScene(task, master_size=master_size, head_size=image_size)
     names = [m.name for m in scene.task.milestones]
-    meta = human_meta(task, (image_size, image_size), names, {
-        "source": "simulated-humans", "clip_seconds": scene.clip_seconds,
+    meta = human_meta(task, (image_size, image_size), names, source="simulated-humans", extra={
+        "clip_seconds": scene.clip_seconds,
         "estimator_noise": {"keypoints_3d": noise.keypoints_3d, "keypoints_2d": noise.keypoints_2d,
                             "vertices": noise.vertices, "cam_t": list(noise.cam_t),
                             "scale_range": list(noise.scale_range)}})
     writer = DatasetWriter(out, meta, overwrite=overwrite)
-    max_attempts = max_attempts or 3 * episodes
-    kept = attempts = successes = 0
-    start = time.perf_counter()
-    bar = None
-    if progress:
-        from tqdm import tqdm
 
-        bar = tqdm(total=episodes, desc=f"record {task} (humans)", unit="ep")
+    def attempt(episode_seed: int) -> Attempt:
+        # The estimator runs as the frames come (the meshes of a whole clip are not kept).
+        frames = FrameEstimates(scene.master_size, noise, episode_seed)
+        ep = scene.run(episode_seed, max_seconds=max_seconds, master_rgb=recording_dir is not None,
+                       keep_vertices=False, on_frame=frames)
+
+        def episode(index: int) -> dict[str, np.ndarray]:
+            rec, _ = simulated_recording(ep, noise, seed=episode_seed, frames=frames)
+            result = run_pipeline(rec)
+            arrays = episode_arrays(result.episode())
+            n = len(arrays["obs/pose"])
+            # The milestones latched at each env step, aligned with the pipeline's frames (both
+            # at CONTROL_HZ).
+            steps = ep.milestones
+            idx = np.clip(np.arange(n), 0, len(steps) - 1)
+            arrays["milestones"] = steps[idx] if len(steps) else np.zeros((n, len(names)), bool)
+            if recording_dir is not None:
+                from duet_envs.human.pipeline.recording import write_recording
+
+                write_recording(Path(recording_dir) / f"episode_{index}", rec, clip_seconds=scene.clip_seconds,
+                                ground_truth={r: ep.keypoints[r] for r in ROLES}, overwrite=overwrite)
+            return arrays
+
+        return Attempt(bool(ep.success and not ep.info["physics_unstable"]), float(ep.info["points"]), episode)
+
     try:
-        while kept < episodes and attempts < max_attempts:
-            episode_seed = seed + attempts
-            attempts += 1
-            # The estimator runs as the frames come (the meshes of a whole clip are not kept).
-            frames = FrameEstimates(scene.master_size, noise, episode_seed)
-            ep = scene.run(episode_seed, max_seconds=max_seconds, master_rgb=recording_dir is not None,
-                           keep_vertices=False, on_frame=frames)
-            success = ep.success and not ep.info["physics_unstable"]
-            successes += success
-            if success or keep_failures:
-                rec, _ = simulated_recording(ep, noise, seed=episode_seed, frames=frames)
-                result = run_pipeline(rec)
-                arrays = episode_arrays(result.episode())
-                n = len(arrays["obs/pose"])
-                # The milestones latched at each 0.1 s step, aligned with the 10 Hz frames.
-                steps = ep.milestones
-                idx = np.clip(np.arange(n), 0, len(steps) - 1)
-                arrays["milestones"] = steps[idx] if len(steps) else np.zeros((n, len(names)), bool)
-                writer.add_episode(arrays, {"seed": episode_seed, "task": task, "success": bool(success),
-                                            "points": float(ep.info["points"])})
-                if recording_dir is not None:
-                    from duet_envs.human.pipeline.recording import write_recording
-
-                    write_recording(Path(recording_dir) / f"episode_{kept}", rec, clip_seconds=scene.clip_seconds,
-                                    ground_truth={r: ep.keypoints[r] for r in ROLES}, overwrite=overwrite)
-                kept += 1
-                if bar is not None:
-                    bar.update(1)
-            if bar is not None:
-                bar.set_postfix(attempts=attempts, successes=successes)
+        return record_attempts(writer, attempt, task=task, episodes=episodes, seed=seed,
+                               max_attempts=max_attempts, keep_failures=keep_failures, progress=progress,
+                               desc=f"record {task} (humans)")
     finally:
-        wall = time.perf_counter() - start
-        summary = recording_summary(attempts, successes, kept, wall)
-        writer.finalize(recording=summary)
-        if bar is not None:
-            bar.close()
         scene.close()
-    return summary

@@ -22,8 +22,9 @@ Cameras: the master (640 x 480, fovy 42.6 degrees: fx = fy = 615 px, a RealSense
 camera; principal point at the image centre) stands where both people are in view, the G1
 person on the image's left (the paper binds roles by sorting boxes by centre x); depth is MuJoCo's
 linear depth (m, along the optical axis), 0 where nothing is within MAX_DEPTH. A head camera on
-each person (58 degrees, forward and 20 degrees down from the head). Shadows, MSAA and reflections stay off
-(software rendering).
+each person (58 degrees, forward and 20 degrees down from the head). Shadows, MSAA and
+reflections stay off (the arena's render settings): the pipeline needs none of them, and they
+only add render time.
 
 Ground truth for other consumers (retargeting): `ground_truth_keypoints(task, seed)` returns per
 person the 70 mhr70 keypoints per 10 Hz step, world frame (x, y, z in metres, z up), at
@@ -34,13 +35,16 @@ holds the same, `Episode.keypoints` the same at the camera frames.
 from __future__ import annotations
 
 import dataclasses
-import types
 from typing import Any
 
 import mujoco
 import numpy as np
 
-from duet_envs.tasks import milestones as ms
+from duet_envs.errors import DuetValueError
+from duet_envs.constants import AGENTS, CONTROL_HZ
+from duet_envs.registration import load
+from duet_envs.tasks.base import Physics, RootPose
+from duet_envs.tasks.milestones import MilestoneLatch
 from duet_envs.human.sim.body import (
     GRIP,
     GRIP_GROUP,
@@ -50,34 +54,44 @@ from duet_envs.human.sim.body import (
     forward,
 )
 from duet_envs.human.pipeline.calibration import Intrinsics
-from duet_envs.human.sim.plans import PLANS
 
-CONTROL_HZ = 10
 CAMERA_HZ = 15.0
 MASTER_SIZE = (480, 640)            # (height, width)
 MASTER_FOVY_DEG = 2 * np.degrees(np.arctan(240.0 / 615.0))
 MAX_DEPTH = 8.0                      # m: a RealSense D435 reads nothing beyond about this
 HEAD_PHASE_S = {"g1": 0.011, "vega1": 0.023}
-# The paper's human clip lengths (s): the robots' clips divided by 1.5.
-HUMAN_CLIP_SECONDS = {"TrashCollection": 20.0, "BoxOrganization": 40.0, "BoardTilting": 13.0,
-                      "BoardTilting-OOD": 13.0, "DollPassing": 20.0, "BoxOrganization-OOD": 40.0}
-# Master camera (position, look-at point; world, m) per task: both people in view, the G1
-# person left of the Vega1 person in the image.
-MASTER_CAMERA = {"BoardTilting": ((0.0, -3.5, 1.4), (0.0, 0.0, 0.95))}
-MASTER_CAMERA["BoardTilting-OOD"] = MASTER_CAMERA["BoardTilting"]
-# T1: from behind G1's person (at the -x end), Vega1's person walking in from the -y side on the right.
-MASTER_CAMERA["TrashCollection"] = ((-4.2, -2.2, 1.7), (-0.5, -1.3, 0.8))
-# T2: the table between the two people (G1's at -x, Vega1's at +x), the stand on the -y side.
-MASTER_CAMERA["BoxOrganization"] = ((0.05, -3.0, 1.5), (0.05, -0.4, 0.9))
-MASTER_CAMERA["BoxOrganization-OOD"] = MASTER_CAMERA["BoxOrganization"]
-# T4: G1's person at x = -0.42 facing +x, the stool at (0, -0.5), Vega1's person on the +x side.
-MASTER_CAMERA["DollPassing"] = ((0.15, -3.1, 1.4), (0.15, -0.2, 0.95))
-ROLES = ("g1", "vega1")
+ROLES = AGENTS  # each person stands in for the robot of the same name
 
 
 def human_tasks() -> tuple[str, ...]:
-    """The tasks that have simulated human demonstrators."""
-    return tuple(PLANS)
+    """The tasks that have simulated human demonstrators (a `human_plan` in their task file)."""
+    from duet_envs.registration import TASKS, make_task
+
+    return tuple(name for name in TASKS if make_task(name).human_plan)
+
+
+class _PersonSlot:
+    """A person's place in the human scene, as a task's `initialize_episode` writes into it: the
+    robot's description (so that the task's draws are the same as for the robots), the grip's
+    finger joints and grasp sites (named as the robot's), the root pose kept in `placed` (a plan
+    may start its person where the task placed the robot) and joint positions ignored (a person
+    has no robot joints)."""
+
+    def __init__(self, model: mujoco.MjModel, name: str, placed: dict[str, RootPose]):
+        from duet_envs.robots import ROBOTS
+
+        self.robot = ROBOTS[name]
+        self.name = name
+        self.placed = placed
+        self.finger_qpos = np.array([[model.jnt_qposadr[model.joint(f"{name}/{f}").id] for f in pair]
+                                     for pair in self.robot.finger_joints])
+        self.grasp_sites = np.array([model.site(f"{name}/{s}").id for s in self.robot.grasp_sites])
+
+    def place(self, data, pose: RootPose) -> None:
+        self.placed[self.name] = pose
+
+    def set_joints(self, data, qpos, grasp=None) -> None:
+        pass
 
 
 def _look_at(pos, target) -> list[float]:
@@ -140,21 +154,21 @@ class HumanScene:
         from duet_envs.robots import ROBOTS
 
         task = canonical_task_name(task)
-        if task not in PLANS:
-            raise ValueError(f"no simulated human demonstrators for {task!r}; they exist for {sorted(PLANS)}")
+        task_cls = make_task(task)
+        if not task_cls.human_plan:
+            raise DuetValueError(f"no simulated human demonstrators for {task!r}; they exist for {sorted(human_tasks())}")
         if isinstance(head_size, (int, np.integer)):
             head_size = (int(head_size), int(head_size))
         self.task_name = task
         self.master_size = tuple(int(v) for v in master_size)
         self.head_size = tuple(int(v) for v in head_size)
-        task_cls = make_task(task)
         spec = mujoco.MjSpec.from_file(str(__import__("duet_envs._assets", fromlist=["asset_path"]).asset_path(
             task_cls.scene_file)))
         self.mesh = BodyMesh()
         for role in ROLES:
             frame = spec.worldbody.add_frame(name=f"{role}_mount")
             spec.attach(build_person(role, self.mesh, ROBOTS[role].finger_joints), prefix=f"{role}/", frame=frame)
-        pos, target = MASTER_CAMERA[task]
+        pos, target = task_cls.master_camera
         h, w = self.master_size
         # fovy scales with the image height so that fx = 615 px at 640 x 480 whatever the size.
         spec.worldbody.add_camera(name="master", pos=list(pos), xyaxes=_look_at(pos, target), fovy=MASTER_FOVY_DEG)
@@ -165,17 +179,12 @@ class HumanScene:
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         self.task = task_cls(self.model)
-        self.clip_seconds = HUMAN_CLIP_SECONDS[task]
-        self.plan = PLANS[task]()
+        self.clip_seconds = task_cls.human_episode_seconds
+        self.plan = load(task_cls.human_plan)()
         self.n_substeps = int(round(1.0 / CONTROL_HZ / self.model.opt.timestep))
-        # The task's initialize_episode talks to an env: these stand-ins give it the robots'
-        # descriptions (so that its draws are the same as for the robots) and take its placements.
-        self.robots = {name: types.SimpleNamespace(
-            robot=ROBOTS[name],
-            finger_qpos=np.array([[self.model.jnt_qposadr[self.model.joint(f"{name}/{f}").id] for f in pair]
-                                  for pair in ROBOTS[name].finger_joints]),
-            grasp_sites=np.array([self.model.site(f"{name}/{s}").id for s in ROBOTS[name].grasp_sites]))
-            for name in ROLES}
+        self.placed: dict[str, RootPose] = {}
+        self.physics = Physics(self.model, self.data, {name: _PersonSlot(self.model, name, self.placed) for name in ROLES})
+        self._latch = MilestoneLatch(self.task.milestones)
         self._mocap = {role: {seg: int(self.model.body_mocapid[self.model.body(f"{role}/{seg}").id])
                               for seg in self._segments()} for role in ROLES}
         self._grip_act = {role: [[self.model.actuator(f"{role}/{f}").id for f in pair]
@@ -201,22 +210,14 @@ class HumanScene:
 
         return SEGMENTS
 
-    # -- the env interface the tasks' initialize_episode uses ---------------------------------
-    def place_robot(self, name, pose) -> None:
-        """Kept in `placed`: a plan may start its person where the task placed the robot."""
-        self.placed[name] = pose
-
-    def set_robot_joints(self, name, qpos, grasp=None) -> None:
-        """Taken and ignored: the people have no robot joints."""
-
     # -- episode ------------------------------------------------------------------------------
     def reset(self, seed: int) -> None:
         from gymnasium.utils import seeding
 
         mujoco.mj_resetData(self.model, self.data)
-        self.placed = {}
+        self.placed.clear()
         rng, _ = seeding.np_random(seed)  # DuetEnv.reset(seed)'s generator: the same object layout
-        self.task.initialize_episode(self, rng)
+        self.task.initialize_episode(self.physics, rng)
         mujoco.mj_forward(self.model, self.data)
         self.plan.reset(self, np.random.default_rng([int(seed), 0x48554D]))
         self.t = 0.0
@@ -237,8 +238,8 @@ class HumanScene:
                     self.data.qpos[self.model.jnt_qposadr[self.model.actuator_trnid[a, 0]]] = q
         mujoco.mj_forward(self.model, self.data)
         self.task.update(self.data)
-        self.achieved = {m.name: False for m in self.task.milestones}
-        self._latch()
+        self._latch.reset()
+        self._latch.update(self.task, self.data)
 
     def _posture(self, role: str, t: float):
         return self.plan.posture(role, t)
@@ -275,13 +276,13 @@ class HumanScene:
         return int(w[mujoco.mjtWarning.mjWARN_BADQACC].number + w[mujoco.mjtWarning.mjWARN_BADQPOS].number
                    + w[mujoco.mjtWarning.mjWARN_BADQVEL].number)
 
-    def _latch(self) -> None:
-        for name, value in self.task.predicates(self.data).items():
-            self.achieved[name] = self.achieved[name] or bool(value)
+    @property
+    def achieved(self) -> dict[str, bool]:
+        """Milestone name -> achieved so far this episode."""
+        return self._latch.achieved
 
     def info(self) -> dict[str, Any]:
-        out = {"milestones": dict(self.achieved), "points": ms.points(self.task.milestones, self.achieved),
-               "is_success": ms.is_success(self.task.milestones, self.achieved)}
+        out = self._latch.info()
         out.update(self.task.diagnostics(self.data))
         return out
 
@@ -388,7 +389,7 @@ class HumanScene:
             if substep % self.n_substeps == 0:
                 step_count += 1
                 self.task.update(self.data)
-                self._latch()
+                self._latch.update(self.task, self.data)
                 milestones.append([self.achieved[n] for n in names])
                 self.plan.observe(self, self.t)
                 if callback is not None:

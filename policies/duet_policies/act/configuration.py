@@ -1,8 +1,8 @@
 """The dual-head ACT's configuration, and the two named configs: `paper` and `cpu`.
 
-`paper` is the paper's appendix "Architecture Detail" and its training table (B, K, H per task);
-`cpu` is a small config that learns on two CPU cores in about half an hour. Their differences,
-and why, are in policies/act/README.md and beside each field below.
+`paper` is the paper's appendix "Architecture Detail" and its training table (B, K, H per task,
+from each task's `paper_act`); `cpu` is a small config sized to learn without a GPU. Their
+differences, and why, are in policies/duet_policies/act/README.md and beside each field below.
 """
 
 from __future__ import annotations
@@ -11,16 +11,24 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-POSE_DIM = 57  # the shared pose space: G1's 9 keypoints, Vega1's 9, Vega1's base command (duet_envs.pose)
-BASE_SLICE = slice(54, 57)  # Vega1's base velocity command (vx, vy m/s, wz rad/s) inside the pose
+from duet_envs.constants import BASE_VELOCITY_SLICE, POSE_SIZE
 
-# The paper's training table: (B, K, H) per task.
-PAPER_TASK_PARAMS = {
-    "TrashCollection": (32, 5, 400),
-    "BoxOrganization": (32, 3, 40),
-    "BoardTilting": (32, 3, 40),
-    "DollPassing": (32, 5, 400),
-}
+# Names other modules import from here; the values live in duet_envs.constants.
+POSE_DIM = POSE_SIZE  # the shared pose space: G1's 9 keypoints, Vega1's 9, Vega1's base command
+BASE_SLICE = BASE_VELOCITY_SLICE  # Vega1's base velocity command (vx, vy m/s, wz rad/s) inside the pose
+
+
+def paper_task_params(task: str) -> tuple[int, int, int]:
+    """The paper's training table for `task`: (B, K, H) = batch size, pose history (steps) and
+    chunk length (10 Hz steps), the task class's `paper_act` (a variant has its base task's).
+    ValueError for a task that is not registered."""
+    from duet_envs.registration import TASKS, canonical_task_name, make_task
+
+    try:
+        name = canonical_task_name(task)
+    except ValueError:
+        raise ValueError(f"no paper training parameters for task {task!r}; known: {sorted(TASKS)}") from None
+    return tuple(make_task(name).paper_act)
 
 
 @dataclass
@@ -122,27 +130,29 @@ class ACTConfig:
 def paper_config(task: str) -> ACTConfig:
     """The paper's model: D 512, 8 heads, FFN 3200, 4 + 1 layers, 224 x 224, B/K/H per task; the
     learning rates and weight decay are lerobot's ACT defaults (the paper trains with lerobot)."""
-    if task not in PAPER_TASK_PARAMS:
-        raise ValueError(f"no paper training parameters for task {task!r}; known: {sorted(PAPER_TASK_PARAMS)}")
-    batch, history, horizon = PAPER_TASK_PARAMS[task]
+    batch, history, horizon = paper_task_params(task)
     return ACTConfig(task=task, image_size=224, history=history, image_history=history, horizon=horizon,
                      batch_size=batch)
 
 
 def cpu_config(task: str) -> ACTConfig:
-    """A small model that trains to usefulness on two CPU cores in about 30 minutes.
+    """A small model sized to train to usefulness on CPUs within a few thousand steps.
 
     Differences from `paper`, and why (see README.md): 64 px images (a ResNet-18 at 224 px costs
-    12x more per image); only the current step's images (image_history 1; the K=3 pose history
-    stays, it is one token and carries the motion); D 256, 4 heads, FFN 1024, 2 encoder layers,
-    2 CVAE layers, heads 256 wide (the transformer is not the bottleneck, but a narrower one fits
-    in fewer steps); chunk 20 instead of 40 with temporal ensembling; trainable BatchNorm, since
-    offline the ResNet starts from random init; batch 16 and lr 2e-4 (ACT's 1e-5 is meant for 100k+
-    steps; two shared cores give a few thousand).
+    about 12x more per image: (224 / 64)^2); only the current step's images (image_history 1; the
+    paper's K pose history stays, it is one token and carries the motion); D 256, 4 heads, FFN
+    1024, 2 encoder layers, 2 CVAE layers, heads 256 wide (the transformer is not the bottleneck,
+    but a narrower one fits in fewer steps); chunk 20 instead of 40 with temporal ensembling;
+    trainable BatchNorm, since offline the ResNet starts from random init; batch 16 and lr 2e-4
+    (ACT's 1e-5 is meant for 100k+ steps; this config's budget is 3000).
+    ValueError for a task that is not registered.
     """
-    if task not in PAPER_TASK_PARAMS:
-        raise ValueError(f"unknown task {task!r}; known: {sorted(PAPER_TASK_PARAMS)}")
-    _, history, _ = PAPER_TASK_PARAMS[task]
+    from duet_envs.registration import TASKS
+
+    try:
+        _, history, _ = paper_task_params(task)
+    except ValueError:
+        raise ValueError(f"unknown task {task!r}; known: {sorted(TASKS)}") from None
     return ACTConfig(task=task, image_size=64, history=history, image_history=1, horizon=20,
                      backbone_norm="batch", dim_model=256, n_heads=4, dim_feedforward=1024,
                      n_encoder_layers=2, n_decoder_layers=1, n_vae_encoder_layers=2, head_hidden=256,

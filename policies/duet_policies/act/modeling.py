@@ -48,13 +48,14 @@ import torchvision.models
 import torchvision.ops  # noqa: F401
 from torch import nn
 
+from duet_envs.errors import DuetError
 from duet_envs.io import atomic_path
 from duet_policies.act.configuration import ACTConfig
 
 IMAGENET_NOTE_SHOWN = False
 
 
-class CheckpointError(ValueError):
+class CheckpointError(DuetError, ValueError):
     """A checkpoint that is missing, corrupt, or does not match what loads it."""
 
 

@@ -1,6 +1,6 @@
 """A trained dual-head ACT run as a duet_envs policy (`duet eval --policy RUN`).
 
-At 10 Hz it keeps the last K poses and images, predicts a chunk of H steps and executes it with
+At the env's control rate (10 Hz) it keeps the last K poses and images, predicts a chunk of H steps and executes it with
 ACT's options: temporal ensembling (a chunk every step; the predictions made for the current step
 averaged with weights exp(-coeff * i), i = 0 for the oldest, as ACT), or chunk stepping (a chunk
 every n_action_steps steps, its first n_action_steps actions executed in turn). The joint block of
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from duet_policies.act.configuration import BASE_SLICE
+from duet_envs.constants import BASE_VELOCITY_SLICE
 from duet_policies.act.modeling import CheckpointError, load_model
 from duet_policies.act.processing import Normalizer, images_to_tensor
 
@@ -65,7 +65,7 @@ class ACTPolicy:
 
     # ------------------------------------------------------------------ protocol
     def reset(self, *, env, seed: int | None) -> None:
-        from duet_envs.datasets.record import joint_block_indices
+        from duet_envs.datasets.meta import joint_block_indices
 
         layout = env.layout
         self.joint_idx = joint_block_indices(layout)
@@ -110,7 +110,7 @@ class ACTPolicy:
         joint_chunk = self.normalizer.unjoints(out["joints"][0].numpy())
         actions = np.tile(self.hold, (self.config.horizon, 1))
         actions[:, self.joint_idx] = joint_chunk
-        actions[:, self.base_idx] = pose_chunk[:, BASE_SLICE]
+        actions[:, self.base_idx] = pose_chunk[:, BASE_VELOCITY_SLICE]
         return actions
 
     def __call__(self, obs) -> np.ndarray:

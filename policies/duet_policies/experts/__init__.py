@@ -1,22 +1,17 @@
-"""Scripted, coordinated experts: one per task, waypoints per robot, mink IK."""
+"""Scripted, coordinated experts: one per task, waypoints per robot, mink IK.
+
+Each task's file names its expert (`Task.expert`, an import string), so a new task brings its
+expert with it; `make_expert` resolves that string."""
 
 from __future__ import annotations
 
-import importlib
-
-EXPERTS = {
-    "BoardTilting": "duet_policies.experts.board_tilting:BoardTiltingExpert",
-    "BoardTilting-OOD": "duet_policies.experts.board_tilting:BoardTiltingExpert",
-    "TrashCollection": "duet_policies.experts.trash_collection:TrashCollectionExpert",
-    "BoxOrganization": "duet_policies.experts.box_organization:BoxOrganizationExpert",
-    "BoxOrganization-OOD": "duet_policies.experts.box_organization:BoxOrganizationExpert",
-    "DollPassing": "duet_policies.experts.doll_passing:DollPassingExpert",
-}
-
 
 def make_expert(task: str, **kwargs):
-    """The scripted expert for `task` (a canonical task name)."""
-    if task not in EXPERTS:
-        raise ValueError(f"no scripted expert for task {task!r}; experts exist for {sorted(EXPERTS)}")
-    module, _, attr = EXPERTS[task].partition(":")
-    return getattr(importlib.import_module(module), attr)(task=task, **kwargs)
+    """The scripted expert for `task` (a task name or id), built with `task=` and `kwargs`."""
+    from duet_envs.registration import canonical_task_name, load, make_task
+
+    name = canonical_task_name(task)
+    entry = getattr(make_task(name), "expert", None)
+    if not entry:
+        raise ValueError(f"no scripted expert for task {name!r}")
+    return load(entry)(task=name, **kwargs)

@@ -24,7 +24,7 @@ import numpy as np
 from duet_envs.robots.g1 import G1
 from duet_envs.robots.vega1 import VEGA1
 from duet_envs.tasks import board_tilting as T
-from duet_policies.experts.common import LeadCompensator, axis_angle, drive_base, phase, rot_z, to_root
+from duet_policies.experts.common import LeadCompensator, drive_base, phase, rot_z, to_root
 from duet_envs.robots.ik import ArmIK
 
 
@@ -39,10 +39,10 @@ class BoardTiltingPlan:
     hold_end: float = 15.0
     lower_end: float = 18.0
     release_end: float = 18.5
-    tilt_deg: float = 32.0
-    pregrasp_back: float = 0.10  # m, how far outside the board end the hands wait
+    tilt_deg: float = T.TILT_DEG
+    pregrasp_back: float = T.PREGRASP_BACK  # m, how far outside the board end the hands wait
     grasp_depth: float = 0.03    # m, grasp site inside the board end
-    grasp_inset: float = 0.05    # m, grasp site inside the board's far edge
+    grasp_inset: float = T.GRASP_INSET  # m, grasp site inside the board's far edge
 
 
 class BoardTiltingExpert:
@@ -51,7 +51,8 @@ class BoardTiltingExpert:
         g1_frozen = ("waist_roll", "waist_pitch")
         vega_frozen = tuple(j for j in VEGA1.joints if j not in VEGA1.arm_joints)
         self.ik = {"g1": ArmIK(G1, frozen=g1_frozen), "vega1": ArmIK(VEGA1, frozen=vega_frozen)}
-        self.hand = {"g1": 0, "vega1": 1}  # G1 left hand, Vega1 right hand
+        self.hand = {name: G1.grippers.index(side) if name == "g1" else VEGA1.grippers.index(side)
+                     for name, side in T.GRASP_HAND.items()}  # G1 left hand, Vega1 right hand
         self.env = None
 
     def reset(self, *, env, seed=None) -> None:
@@ -63,19 +64,11 @@ class BoardTiltingExpert:
         board_pos = board.xpos.copy()
         board_rot = board.xmat.reshape(3, 3).copy()
         p = self.plan
-        hx = T.BOARD_HALF[0] - p.grasp_depth
-        hy = T.BOARD_HALF[1] - p.grasp_inset
-        self.grasp_world = {
-            "g1": board_pos + board_rot @ np.array([-hx, hy, 0.0]),
-            "vega1": board_pos + board_rot @ np.array([hx, hy, 0.0]),
-        }
-        # Hand orientations (grasp-site axes: approach, side, closing) for a level board.
-        yaw = np.arctan2(board_rot[1, 0], board_rot[0, 0])
-        self.grasp_rot = {"g1": rot_z(yaw), "vega1": rot_z(yaw) @ np.diag([-1.0, 1.0, -1.0])}
+        grasps = T.corner_grasps(board_pos, board_rot, p.grasp_depth, p.grasp_inset)
+        self.grasp_world = {name: pos for name, (pos, _) in grasps.items()}
+        self.grasp_rot = {name: rot for name, (_, rot) in grasps.items()}
         self.approach = {name: self.grasp_rot[name][:, 0] for name in self.grasp_rot}
-        # The board turns about the table's -y edge, along the board's long axis.
-        self.pivot = np.array([board_pos[0], -T.TABLE_HALF_XY[1], T.TABLE_TOP_Z])
-        self.axis = board_rot[:, 0]
+        self.pivot, self.axis = T.tilt_hinge(board_pos, board_rot)
         for name, ik in self.ik.items():
             ik.reset(env.proprioception(name)[f"{name}_qpos"])
         self.lead = LeadCompensator(self.dt)
@@ -87,8 +80,7 @@ class BoardTiltingExpert:
         out = 1.0 - phase(t, p.reach_end, p.approach_end)
         pos = grasp - self.approach[name] * p.pregrasp_back * out
         angle = np.radians(p.tilt_deg) * (phase(t, p.close_end, p.tilt_end) - phase(t, p.hold_end, p.lower_end))
-        turn = axis_angle(self.axis, angle)
-        return self.pivot + turn @ (pos - self.pivot), turn @ rot
+        return T.tilted(self.pivot, self.axis, angle, pos, rot)
 
     def __call__(self, observation) -> np.ndarray:
         env, p, t = self.env, self.plan, self.t

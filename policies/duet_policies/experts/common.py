@@ -6,15 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from duet_envs.tasks.motion import phase, rot_z  # noqa: F401  (the experts import them from here)
+from duet_envs.tasks.motion import axis_angle, phase, rot_z  # noqa: F401 (re-exported: the experts import them from here)
 from duet_envs.robots.vega1 import EMA_TIME_CONSTANT
-
-
-def axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rotation matrix of `angle` rad about unit `axis` (Rodrigues)."""
-    axis = np.asarray(axis, float) / np.linalg.norm(axis)
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
 
 
 def to_root(root_pos: np.ndarray, root_rot: np.ndarray, pos: np.ndarray, rot: np.ndarray):

@@ -1,0 +1,138 @@
+"""Dataset metadata: the one place that says what a dataset's `meta` holds and builds it.
+
+Every writer of the dataset format (`duet demos record`, the teleoperation session, the human
+pipeline and its simulated demonstrators, the retargeting converter) builds its `meta` here, so
+that the keys, their order and their units are defined once.
+
+Keys of a robot dataset's meta (`robot_meta`), in this order:
+    task:              canonical task name (`duet_envs.registration.TASKS`).
+    fps:               the recording rate (Hz); the env's control rate, `CONTROL_HZ`.
+    modality:          "robot".
+    source:            who made the episodes: "policy:<name>", "teleop", "retargeted-human:<source>".
+    image_size:        [height, width] of the egocentric images (px).
+    milestones:        the task's milestone names, the columns of each episode's `milestones`.
+    action_names:      the joint-mode action layout's names (`action/full`'s columns).
+    joint_block_names: the names of `action/joints`'s columns (joint targets in rad, grasp
+                       commands 0 open .. 1 closed), in action order.
+    features:          per-frame shape of every episode array (`robot_features`).
+    versions:          the package versions that wrote the file (`versions`).
+    ...                then the writer's own keys (`extra`), e.g. "diversity", "teleop", "retarget".
+
+Keys of a human dataset's meta (`human_meta`), in this order: task, fps, modality ("human"),
+source ("human-pipeline", "simulated-humans", ...), image_size, features (`human_features`),
+milestones, then the writer's own keys.
+
+Both get "recording" (`recording_summary`: the collection's counts and its amortised time) when
+the writer finalises the file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from duet_envs.constants import CONTROL_HZ, POSE_SIZE
+
+IMAGE_FEATURES = ("obs/g1_rgb", "obs/vega1_rgb")
+
+
+def versions() -> dict[str, str]:
+    """The versions of the packages that write and read the file: duet_envs, mujoco, h5py, numpy."""
+    import h5py
+    import mujoco
+
+    import duet_envs
+
+    return {"duet_envs": duet_envs.__version__, "mujoco": mujoco.__version__, "h5py": h5py.__version__,
+            "numpy": np.__version__}
+
+
+def joint_block_indices(layout) -> np.ndarray:
+    """Indices into the action of `layout` (an `ActionLayout`) of its joint block: the joint
+    targets and grasp commands, in action order (`action/joints`'s columns)."""
+    idx = [np.arange(s.start, s.stop) for s in layout.segments if s.kind in ("joints", "grasp")]
+    return np.concatenate(idx)
+
+
+def base_velocity_indices(layout) -> np.ndarray:
+    """Indices into the action of `layout` of Vega1's base command (vx, vy m/s, wz rad/s;
+    `action/base_velocity`'s columns)."""
+    return np.concatenate([np.arange(s.start, s.stop) for s in layout.segments if s.kind == "base"])
+
+
+def action_arrays(full: np.ndarray, layout) -> dict[str, np.ndarray]:
+    """The action arrays of a robot episode from its (T, A) joint-mode actions `full`:
+    "action/full" float64 (what a replay re-simulates, kept at full precision), and the training
+    views "action/joints" and "action/base_velocity" in float32."""
+    full = np.asarray(full, dtype=np.float64)
+    return {"action/full": full,
+            "action/joints": full[:, joint_block_indices(layout)].astype(np.float32),
+            "action/base_velocity": full[:, base_velocity_indices(layout)].astype(np.float32)}
+
+
+def human_features(image_size: Sequence[int]) -> dict[str, list[int]]:
+    """Per-frame shapes of a human episode's arrays: the two egocentric images
+    (height, width, 3) and the pose (POSE_SIZE)."""
+    height, width = (int(v) for v in image_size)
+    return {"obs/g1_rgb": [height, width, 3], "obs/vega1_rgb": [height, width, 3], "obs/pose": [POSE_SIZE]}
+
+
+def robot_features(image_size: Sequence[int], layout, n_milestones: int, *,
+                   ee_size: int | None = None) -> dict[str, list[int]]:
+    """Per-frame shapes of a robot episode's arrays: `human_features`, then action/joints (the
+    joint block of the joint-mode `layout`), action/base_velocity (3), action/full (the layout's
+    size), milestones (n_milestones), and action/ee (ee_size) for a dataset that also stores the
+    end-effector action."""
+    features = human_features(image_size)
+    features.update({"action/joints": [len(joint_block_indices(layout))],
+                     "action/base_velocity": [len(base_velocity_indices(layout))],
+                     "action/full": [layout.size], "milestones": [int(n_milestones)]})
+    if ee_size is not None:
+        features["action/ee"] = [int(ee_size)]
+    return features
+
+
+def robot_meta(task: str, source: str, image_size: Sequence[int], milestones: Sequence[str], layout, *,
+               fps: float = CONTROL_HZ, ee_size: int | None = None,
+               extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The metadata of a robot dataset (keys in the module docstring).
+
+    task: canonical name. source: see the module docstring. image_size: (height, width) px.
+    milestones: the milestone names. layout: the joint-mode `ActionLayout` of `action/full`.
+    fps: recording rate (Hz). ee_size: the size of `action/ee` where the dataset stores it.
+    extra: the writer's own keys, appended after the common ones."""
+    height, width = (int(v) for v in image_size)
+    joints = joint_block_indices(layout)
+    meta = {"task": task, "fps": fps, "modality": "robot", "source": source, "image_size": [height, width],
+            "milestones": list(milestones), "action_names": list(layout.names),
+            "joint_block_names": [layout.names[i] for i in joints],
+            "features": robot_features((height, width), layout, len(milestones), ee_size=ee_size),
+            "versions": versions()}
+    meta.update(extra or {})
+    return meta
+
+
+def human_meta(task: str, image_size: Sequence[int], milestones: Sequence[str] | None = None, *,
+               source: str = "human-pipeline", fps: float = CONTROL_HZ,
+               extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The metadata of a human dataset (modality "human", no joint block; keys in the module
+    docstring). image_size: (height, width) px. extra: the writer's own keys; they may also
+    replace a common one (a caller's "source" or "milestones")."""
+    height, width = (int(v) for v in image_size)
+    meta = {"task": task, "fps": fps, "modality": "human", "source": source, "image_size": [height, width],
+            "features": human_features((height, width)), "milestones": list(milestones or [])}
+    meta.update(extra or {})
+    return meta
+
+
+def recording_summary(attempts: int, successes: int, kept: int, wall_s: float) -> dict[str, Any]:
+    """The meta's "recording": what a recorder stores about its collection.
+
+    attempts: episodes attempted. successes: attempts that reached every milestone. episodes_kept:
+    episodes written. wall_time_s: the collection's wall time (s). amortised_time_per_success_s:
+    the paper's AT, wall time / successes (s; None without a success), which `duet effort
+    --robot` reads."""
+    return {"attempts": attempts, "successes": successes, "episodes_kept": kept, "wall_time_s": wall_s,
+            "amortised_time_per_success_s": wall_s / successes if successes else None}
