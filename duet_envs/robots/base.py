@@ -6,6 +6,24 @@ the sources). The right side of each robot is the left side mirrored through the
 x-z plane, computed here rather than copied, so the two sides cannot drift apart.
 
 Frames: every position is in metres in the parent body's frame; quaternions are (w, x, y, z).
+
+Contacts: every robot geom with volume collides with the world (tables, props, boards, bins, the
+floor) and with the other robot, through MuJoCo's contact bitmasks (a pair of geoms collides
+when (contype1 & conaffinity2) or (contype2 & conaffinity1) is nonzero):
+
+    world geoms   contype 1  conaffinity 1      (MuJoCo's default: the scenes set nothing)
+    G1's geoms    contype 2  conaffinity 1|4=5  (`G1_CONTACT`)
+    Vega1's geoms contype 4  conaffinity 1|2=3  (`VEGA1_CONTACT`)
+
+so robot-world and G1-Vega1 pairs collide, and G1-G1 and Vega1-Vega1 pairs never do: there is no
+self-collision, hands included (a palm does not catch its own forearm). Self-collision stays off
+because the real robots' controllers keep their own links apart (the paper's policies never rely
+on a link resting against another of the same robot), and because it would add many near-
+permanent contacts between neighbouring links (the contact count, hence the physics cost) and
+make IK, which knows nothing of collisions, fight contacts its targets cannot see.
+G1's legs and pelvis hang rigidly from its mocap pelvis: MuJoCo treats geoms on a mocap body
+(and its jointless children) as static and never collides two static geoms, so they cost nothing
+against the tables and the floor; they still meet free objects and Vega1.
 """
 
 from __future__ import annotations
@@ -16,11 +34,35 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-# Contact groups. Props, tables, the robots' hands and Vega1's base collide on bit 0; the robots'
-# other links are visual only, which keeps the contact count small and removes self-collision that
-# the real robots avoid in their controllers.
+# Contact bitmasks (see the module docstring). CONTACT_BIT is the world's bit: tables and props
+# carry MuJoCo's default contype = conaffinity = 1.
 CONTACT_BIT = 1
+G1_BIT = 2
+VEGA1_BIT = 4
 VISUAL_ONLY = dict(contype=0, conaffinity=0)
+
+
+@dataclasses.dataclass(frozen=True)
+class ContactBits:
+    """A geom's contact bitmasks (MuJoCo's contype and conaffinity)."""
+
+    contype: int
+    conaffinity: int
+
+    def apply(self, geom: mujoco.MjsGeom) -> mujoco.MjsGeom:
+        geom.contype, geom.conaffinity = self.contype, self.conaffinity
+        return geom
+
+    def collides_with(self, other: "ContactBits") -> bool:
+        return bool((self.contype & other.conaffinity) or (other.contype & self.conaffinity))
+
+
+WORLD_CONTACT = ContactBits(CONTACT_BIT, CONTACT_BIT)  # tables, props, the people's grips
+G1_CONTACT = ContactBits(G1_BIT, CONTACT_BIT | VEGA1_BIT)
+VEGA1_CONTACT = ContactBits(VEGA1_BIT, CONTACT_BIT | G1_BIT)
+NO_CONTACT = ContactBits(0, 0)
+# Geom group of collision-only geoms (not drawn: the renderers show groups 0-2).
+COLLISION_GROUP = 3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,8 +134,9 @@ def add_link(parent: mujoco.MjsBody, link: Link, *, armature: float, damping: fl
 
 
 def add_capsule(body: mujoco.MjsBody, start: Sequence[float], end: Sequence[float], radius: float,
-                mass: float, rgba: Sequence[float], collide: bool = False) -> mujoco.MjsGeom:
-    """A capsule from `start` to `end` (body frame, m) carrying `mass` (kg)."""
+                mass: float, rgba: Sequence[float], contact: ContactBits = NO_CONTACT) -> mujoco.MjsGeom:
+    """A capsule from `start` to `end` (body frame, m) carrying `mass` (kg), with the contact
+    bitmasks `contact` (the robot's; `NO_CONTACT` for a visual-only capsule)."""
     start = np.asarray(start, float)
     end = np.asarray(end, float)
     if np.linalg.norm(end - start) < 1e-4:
@@ -102,9 +145,7 @@ def add_capsule(body: mujoco.MjsBody, start: Sequence[float], end: Sequence[floa
     else:
         geom = body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[radius, 0, 0],
                              fromto=list(start) + list(end), mass=mass, rgba=list(rgba))
-    if not collide:
-        geom.contype, geom.conaffinity = 0, 0
-    return geom
+    return contact.apply(geom)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -143,8 +184,13 @@ class GripperSpec:
 
 def add_parallel_gripper(body: mujoco.MjsBody, prefix: str, gripper: GripperSpec, *,
                          origin: Sequence[float], approach: Sequence[float],
-                         closing: Sequence[float], rgba: Sequence[float]) -> tuple[list[str], str]:
+                         closing: Sequence[float], rgba: Sequence[float],
+                         contact: ContactBits = WORLD_CONTACT) -> tuple[list[str], str]:
     """Attach a palm and two fingers to `body`.
+
+    contact:  the palm's and pads' contact bitmasks: the robot's own (`G1_CONTACT`,
+              `VEGA1_CONTACT`), so that a hand never collides with its own arm; the default, the
+              world's bits, is for the simulated people's grips (duet_envs.human.sim.body).
 
     origin:   palm centre in the body frame (m).
     approach: unit vector from the palm toward the fingertips (body frame).
@@ -163,7 +209,7 @@ def add_parallel_gripper(body: mujoco.MjsBody, prefix: str, gripper: GripperSpec
     mujoco.mju_mat2Quat(quat, rot.flatten())
     palm = body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=palm_half, pos=list(origin),
                          quat=list(quat), mass=0.15, rgba=list(rgba))
-    palm.contype, palm.conaffinity = CONTACT_BIT, CONTACT_BIT
+    contact.apply(palm)
     joints = []
     finger_centre = origin + approach * gripper.site_ahead_of_palm
     for sign, tag in ((1.0, "a"), (-1.0, "b")):
@@ -180,7 +226,7 @@ def add_parallel_gripper(body: mujoco.MjsBody, prefix: str, gripper: GripperSpec
                                     gripper.pad_thickness / 2],
                               pos=[0, 0, sign * gripper.pad_thickness / 2], mass=0.05,
                               rgba=[0.15, 0.15, 0.15, 1])
-        pad.contype, pad.conaffinity = CONTACT_BIT, CONTACT_BIT
+        contact.apply(pad)
         # Sliding friction only (condim 3): a box pad on a flat face makes a patch of up to four
         # contacts, whose spread resists twisting in the grip; the torsional term (condim 4)
         # adds a constraint row per contact, costs physics time and changes no expert's result

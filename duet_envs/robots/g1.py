@@ -12,7 +12,9 @@ Simulation choices (and why):
 - Arms are 7-DoF (wrist pitch and yaw included) and the waist has yaw, roll and pitch: 17 joints.
 - Hands: the Dex3 hand becomes a two-finger parallel gripper driven by one grasp command
   g in [0, 1], q = (1 - g) q_open + g q_close, as the paper drives Vega1's hand; 20 N per finger.
-- Links other than the hands are visual only (no collisions): see `duet_envs.robots.base`.
+- Every link collides with the world and with Vega1 (contact bits `G1_CONTACT`), never with
+  G1's own links: see `duet_envs.robots.base`. The legs and pelvis, welded to the mocap pelvis,
+  meet free objects and Vega1 only (MuJoCo never collides them with static world geoms).
 - No joint friction loss (Menagerie's G1 has 0.3 / 0.1 N m): every friction-loss joint adds a
   constraint row to every physics step (17 rows here, a sizeable share of the step's cost; see
   benchmarks/RESULTS.md), and the position servos hold the joints without it.
@@ -26,8 +28,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from duet_envs.robots.base import (GripperSpec, Link, add_capsule, add_link, add_parallel_gripper,
-                                   add_position_actuator, mirror_link)
+from duet_envs.robots.base import (G1_CONTACT, GripperSpec, Link, add_capsule, add_link,
+                                   add_parallel_gripper, add_position_actuator, mirror_link)
 from duet_envs.robots.robot import Robot
 
 NAME = "g1"
@@ -89,6 +91,7 @@ def _kp(joint: str) -> float:
 
 def build(fixed_root: bool = False) -> mujoco.MjSpec:
     """Build the G1 model. `fixed_root=True` fixes the pelvis at the origin (the IK model)."""
+    C = G1_CONTACT  # every geom's contact bits
     spec = mujoco.MjSpec()
     spec.modelname = NAME
     spec.compiler.degree = False  # every angle here is in radians
@@ -96,25 +99,26 @@ def build(fixed_root: bool = False) -> mujoco.MjSpec:
     pelvis_pos = [0.0, 0.0, 0.0] if fixed_root else [0.0, 0.0, PELVIS_HEIGHT]
     pelvis = spec.worldbody.add_body(name="pelvis", pos=pelvis_pos, mocap=not fixed_root)
     pelvis.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.06, 0.1, 0.06], pos=[0, 0, -0.04],
-                    mass=3.813, rgba=_DARK, contype=0, conaffinity=0)
+                    mass=3.813, rgba=_DARK, contype=C.contype, conaffinity=C.conaffinity)
     # Legs: rigid, standing. The hip pitch frames carry the hip keypoints.
     for side, pos in HIP_PITCH_POS.items():
         hip = pelvis.add_body(name=f"{side}_hip_pitch_link", pos=list(pos))
         hip.add_site(name=f"{side}_hip_pitch", size=[0.01, 0, 0])
-        add_capsule(hip, (0, 0, 0), (0.0, 0.0, -0.33), 0.045, 4.5, _BODY)
-        add_capsule(hip, (0.0, 0.0, -0.36), (0.0, 0.0, -0.66), 0.04, 2.5, _BODY)
+        add_capsule(hip, (0, 0, 0), (0.0, 0.0, -0.33), 0.045, 4.5, _BODY, contact=C)
+        add_capsule(hip, (0.0, 0.0, -0.36), (0.0, 0.0, -0.66), 0.04, 2.5, _BODY, contact=C)
         hip.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.09, 0.035, 0.02],
-                     pos=[0.03, 0.0, -0.68], mass=0.6, rgba=_DARK, contype=0, conaffinity=0)
+                     pos=[0.03, 0.0, -0.68], mass=0.6, rgba=_DARK, contype=C.contype,
+                     conaffinity=C.conaffinity)
 
     body = pelvis
     for link in WAIST[:-1]:
         body = add_link(body, link, armature=0.01, damping=2.0)
-        add_capsule(body, (0, 0, 0), (0, 0, 0), 0.04, link.mass, _DARK)
+        add_capsule(body, (0, 0, 0), (0, 0, 0), 0.04, link.mass, _DARK, contact=C)
     torso = add_link(body, WAIST[-1], armature=0.01, damping=2.0)
-    add_capsule(torso, (0.0, -0.08, 0.18), (0.0, 0.08, 0.18), 0.09, WAIST[-1].mass, _BODY)
-    add_capsule(torso, (0.0, 0.0, 0.05), (0.0, 0.0, 0.2), 0.08, 0.0, _BODY)
+    add_capsule(torso, (0.0, -0.08, 0.18), (0.0, 0.08, 0.18), 0.09, WAIST[-1].mass, _BODY, contact=C)
+    add_capsule(torso, (0.0, 0.0, 0.05), (0.0, 0.0, 0.2), 0.08, 0.0, _BODY, contact=C)
     torso.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.055, 0, 0], pos=[0.0, 0.0, 0.41],
-                   mass=0.0, rgba=_DARK, contype=0, conaffinity=0)
+                   mass=0.0, rgba=_DARK, contype=C.contype, conaffinity=C.conaffinity)
     torso.add_site(name="head", pos=list(HEAD_SITE_POS), size=[0.01, 0, 0])
     s = np.sin(np.radians(HEAD_CAMERA_PITCH_DEG))
     c = np.cos(np.radians(HEAD_CAMERA_PITCH_DEG))
@@ -131,9 +135,10 @@ def build(fixed_root: bool = False) -> mujoco.MjSpec:
                 body.add_site(name=link.joint, size=[0.01, 0, 0])
             nxt = arm[i + 1].pos if i + 1 < len(arm) else (PALM_OFFSET - 0.02, 0.0, 0.0)
             radius = 0.04 if i < 4 else 0.032
-            add_capsule(body, (0, 0, 0), nxt, radius, link.mass, _BODY)
+            add_capsule(body, (0, 0, 0), nxt, radius, link.mass, _BODY, contact=C)
         add_parallel_gripper(body, f"{side}_hand_", GRIPPER, origin=(PALM_OFFSET, 0.0, 0.0),
-                             approach=(1.0, 0.0, 0.0), closing=(0.0, 0.0, 1.0), rgba=_DARK)
+                             approach=(1.0, 0.0, 0.0), closing=(0.0, 0.0, 1.0), rgba=_DARK,
+                             contact=C)
 
     for link in WAIST + LEFT_ARM + RIGHT_ARM:
         add_position_actuator(spec, link.joint, kp=_kp(link.joint), force=link.effort,

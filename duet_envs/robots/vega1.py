@@ -16,7 +16,10 @@ Simulation choices (and why):
   The grasp command is not smoothed (the paper's grasp is a button press).
 - Hands: the F5D6 hand becomes a two-finger parallel gripper, q = (1 - g) q_open + g q_close, with
   a 25 N force limit per finger (the URDF's effort 0 would mean unlimited in MuJoCo).
-- Only the hands and the base collide (see `duet_envs.robots.base`).
+- Every link collides with the world and with G1 (contact bits `VEGA1_CONTACT`), never with
+  Vega1's own links (see `duet_envs.robots.base`). The wheels collide through slightly smaller
+  invisible cylinders that clear the floor by 1 cm: the base rides on its planar joints, and
+  wheels grazing the floor would only drag on it.
 
 Frames: the root frame is the base body (x forward, y left, z up), BASE_HEIGHT above the floor.
 """
@@ -26,9 +29,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from duet_envs.robots.base import (CONTACT_BIT, GripperSpec, Link, add_capsule, add_link,
-                                   add_parallel_gripper, add_position_actuator, ema_time_constant,
-                                   mirror_link)
+from duet_envs.robots.base import (COLLISION_GROUP, VEGA1_CONTACT, GripperSpec, Link, add_capsule,
+                                   add_link, add_parallel_gripper, add_position_actuator,
+                                   ema_time_constant, mirror_link)
 from duet_envs.robots.robot import Robot
 
 NAME = "vega1"
@@ -72,6 +75,8 @@ GRIPPER = GripperSpec(q_open=0.04, q_close=0.0, force=25.0, kp=2500.0)
 BASE_VELOCITY_LIMITS = (0.6, 0.6, 1.0)  # vx, vy (m/s), wz (rad/s)
 BASE_KV = (1500.0, 1500.0, 200.0)
 BASE_FORCE = (800.0, 800.0, 300.0)
+WHEEL_RADIUS = 0.087  # m; the wheels' axles sit at the base origin's height + 3 cm
+WHEEL_FLOOR_CLEARANCE = 0.01  # m between the floor and a wheel's collision cylinder
 
 JOINTS = tuple(link.joint for link in TORSO + HEAD + LEFT_ARM + RIGHT_ARM)
 KEYPOINTS = ("head_j3", "L_arm_j7", "R_arm_j7", "L_arm_j4", "R_arm_j4", "L_arm_j1", "R_arm_j1",
@@ -106,6 +111,7 @@ def _kp(joint: str) -> float:
 
 def build(fixed_root: bool = False) -> mujoco.MjSpec:
     """Build the Vega1 model. `fixed_root=True` drops the base joints (the IK model)."""
+    C = VEGA1_CONTACT  # every geom's contact bits
     spec = mujoco.MjSpec()
     spec.modelname = NAME
     spec.compiler.degree = False  # every angle here is in radians
@@ -117,30 +123,36 @@ def build(fixed_root: bool = False) -> mujoco.MjSpec:
         base.add_joint(name="base_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1], damping=2.0)
     chassis = base.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.25, 0.12], pos=[0, 0, 0.14],
                             mass=88.43, rgba=_GREY)
-    chassis.contype, chassis.conaffinity = CONTACT_BIT, CONTACT_BIT
+    C.apply(chassis)
     for x, y in ((0.2, 0.26), (0.2, -0.26), (-0.2, 0.26), (-0.2, -0.26)):
-        base.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.087, 0.02, 0], pos=[x, y, 0.03],
+        # Drawn wheel (touching the floor, visual only) and its massless collision twin, 1 cm
+        # smaller in radius so that it never touches the floor.
+        base.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[WHEEL_RADIUS, 0.02, 0], pos=[x, y, 0.03],
                       quat=[0.7071068, 0.7071068, 0, 0], mass=0.0, rgba=(0.1, 0.1, 0.1, 1),
                       contype=0, conaffinity=0)
+        base.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[WHEEL_RADIUS - WHEEL_FLOOR_CLEARANCE, 0.02, 0],
+                      pos=[x, y, 0.03], quat=[0.7071068, 0.7071068, 0, 0], mass=0.0,
+                      rgba=(0.1, 0.1, 0.1, 1), group=COLLISION_GROUP, contype=C.contype,
+                      conaffinity=C.conaffinity)
     base.add_site(name="base_site", size=[0.02, 0, 0])
 
     body = base
     for i, link in enumerate(TORSO):
         body = add_link(body, link, armature=0.5, damping=50.0)
         nxt = TORSO[i + 1].pos if i + 1 < len(TORSO) else ARM_CENTER
-        add_capsule(body, (0, 0, 0), nxt, 0.07, link.mass, _WHITE)
+        add_capsule(body, (0, 0, 0), nxt, 0.07, link.mass, _WHITE, contact=C)
     body.add_site(name="torso_j3", size=[0.01, 0, 0])
     arm_center = body.add_body(name="arm_center", pos=list(ARM_CENTER))
     arm_center.gravcomp = 1.0
-    add_capsule(arm_center, (0.0, -0.13, 0.0), (0.0, 0.13, 0.0), 0.06, 1.0, _WHITE)
+    add_capsule(arm_center, (0.0, -0.13, 0.0), (0.0, 0.13, 0.0), 0.06, 1.0, _WHITE, contact=C)
 
     head = arm_center
     for link in HEAD:
         head = add_link(head, link, armature=0.01, damping=0.5)
-        add_capsule(head, (0, 0, 0), (0, 0, 0.03), 0.025, link.mass, _GREY)
+        add_capsule(head, (0, 0, 0), (0, 0, 0.03), 0.025, link.mass, _GREY, contact=C)
     head.add_site(name="head_j3", size=[0.01, 0, 0])
     head.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.02, 0.09, 0.02], pos=[0.01, 0.0, 0.049],
-                  mass=0.0, rgba=(0.05, 0.05, 0.05, 1), contype=0, conaffinity=0)
+                  mass=0.0, rgba=(0.05, 0.05, 0.05, 1), contype=C.contype, conaffinity=C.conaffinity)
     cam = head.add_camera(name="zed_left", pos=[ZED_LEFT_EYE[0] + 0.002, ZED_LEFT_EYE[1], ZED_LEFT_EYE[2]],
                           fovy=70.0)
     # Looking along head_l3's +x (the optical frame's z): image x = -y, image up = +z.
@@ -154,14 +166,15 @@ def build(fixed_root: bool = False) -> mujoco.MjSpec:
             if link.joint in (f"{side}_arm_j1", f"{side}_arm_j4", f"{side}_arm_j7"):
                 body.add_site(name=link.joint, size=[0.01, 0, 0])
             nxt = arm[i + 1].pos if i + 1 < len(arm) else L8_OFFSET
-            add_capsule(body, (0, 0, 0), nxt, 0.045 if i < 4 else 0.035, link.mass, _WHITE)
+            add_capsule(body, (0, 0, 0), nxt, 0.045 if i < 4 else 0.035, link.mass, _WHITE, contact=C)
         l8 = body.add_body(name=f"{side}_arm_l8", pos=list(L8_OFFSET), quat=_quat_from_rpy(0, np.pi / 2, 0))
         l8.gravcomp = 1.0
         ee = l8.add_body(name=f"{side}_ee", quat=_quat_from_rpy(0, 0, -np.pi / 2), mass=0.2)
         ee.gravcomp = 1.0
-        add_capsule(ee, (0, 0, 0), (0, 0, GRIPPER_BASE_OFFSET - 0.02), 0.035, 0.22, _GREY)
+        add_capsule(ee, (0, 0, 0), (0, 0, GRIPPER_BASE_OFFSET - 0.02), 0.035, 0.22, _GREY, contact=C)
         add_parallel_gripper(ee, f"{side}_hand_", GRIPPER, origin=(0.0, 0.0, GRIPPER_BASE_OFFSET),
-                             approach=(0.0, 0.0, 1.0), closing=(0.0, 1.0, 0.0), rgba=_GREY)
+                             approach=(0.0, 0.0, 1.0), closing=(0.0, 1.0, 0.0), rgba=_GREY,
+                             contact=C)
 
     tau = EMA_TIME_CONSTANT
     for link in TORSO + HEAD + LEFT_ARM + RIGHT_ARM:
