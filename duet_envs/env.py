@@ -55,6 +55,16 @@ the task's diagnostics.
 
 ## Version history
 - v0: first release.
+- This revision (the ids stay -v0; datasets and runs made before it have no task fingerprint and
+  are refused as stale, see `duet_envs.fingerprint`):
+  - milestones are sequential: a milestone counts only once its predecessors are achieved;
+  - Board Tilting forfeits every point when the board leaves the table;
+  - every robot link collides with the world (before: only the hands and Vega1's base);
+  - task fingerprints (`env.fingerprint`: the task's name, revision and compiled physics) are
+    stored in datasets, ACT runs and results.json, and checked when a dataset is replayed or
+    trained on and when a run is evaluated (`--allow-stale` to use an older one anyway);
+  - the third-person view (`render_mode="rgb_array"`) frames both robots in every task (a
+    camera pose per task, `Task.overview_camera`).
 """
 
 from __future__ import annotations
@@ -67,6 +77,7 @@ import numpy as np
 from gymnasium import spaces
 
 from duet_envs.errors import DuetValueError
+from duet_envs.fingerprint import task_fingerprint
 from duet_envs.action import ActionLayout
 from duet_envs.constants import CONTROL_HZ, CONTROL_MODES, OBS_MODES
 from duet_envs.robots.ik import ArmIK
@@ -118,9 +129,11 @@ class DuetEnv(gym.Env):
 
         task_cls = make_task(task)
         spec = build_scene(task_cls.scene_file,
-                           offscreen_size=(max(image_size[0], RENDER_SIZE[0]), max(image_size[1], RENDER_SIZE[1])))
+                           offscreen_size=(max(image_size[0], RENDER_SIZE[0]), max(image_size[1], RENDER_SIZE[1])),
+                           overview_camera=task_cls.overview_camera)
         task_cls.edit_scene(spec)
         self.model = spec.compile()
+        self._fingerprint = task_fingerprint(self.model, task_cls)
         self.data = mujoco.MjData(self.model)
         self.task: Task = task_cls(self.model)
         self.task_name = task_cls.name
@@ -145,6 +158,13 @@ class DuetEnv(gym.Env):
         self._base_command = np.zeros(3)
         self._steps = 0
         self._unstable = False
+
+    @property
+    def fingerprint(self) -> str:
+        """The task fingerprint (`duet_envs.fingerprint`): 16 hex characters of the task's name,
+        revision and compiled physics, computed once when the env is made. Datasets, trained runs
+        and results store it; their consumers refuse a file whose fingerprint is not this one."""
+        return self._fingerprint
 
     # ------------------------------------------------------------------ spaces
     def _make_observation_space(self) -> spaces.Dict:

@@ -22,8 +22,10 @@ import string resolved at run time, so this package never imports `duet_policies
 - "lerobot:PATH": a checkpoint trained with lerobot's own trainer on an exported dataset, loaded
   by `duet_policies.lerobot_policy:make_policy(task=NAME, path=PATH)` (in the lerobot environment).
 - a directory: a trained dual-head ACT run (`duet train --out RUN`), loaded by
-  `duet_policies.act.policy:make_policy(task=NAME, path=RUN)`. A run directory named like a
-  built-in is given with a path: `./expert`.
+  `duet_policies.act.policy:make_policy(task=NAME, path=RUN, allow_stale=...)`. A run directory
+  named like a built-in is given with a path: `./expert`. The run must have been trained on data
+  of the current env (its task fingerprint, `duet_envs.fingerprint`); `allow_stale=True`
+  (`duet eval --allow-stale`) lets an older one act, with a warning.
 - "package.module:factory": any callable `factory(task=NAME) -> policy`. The current working
   directory is put at the front of sys.path (unless sys.path has it), so `my_policy:Clap` finds
   `./my_policy.py` whichever way Python was started.
@@ -188,9 +190,10 @@ def _decentralised_specs(name: str) -> dict[str, str]:
     return {agent.strip(): spec.strip() for agent, spec in parts}
 
 
-def resolve_policy(name: str, task: str) -> Policy:
+def resolve_policy(name: str, task: str, *, allow_stale: bool = False) -> Policy:
     """Build the policy that `name` stands for, for `task` (the forms and their order are in the
-    module's docstring)."""
+    module's docstring). allow_stale: let a trained run whose task fingerprint is not the current
+    env's act, with a warning (passed to the ACT run loader only; other policies store none)."""
     task = canonical_task_name(task)
     ours = True
     if name in BUILTIN_POLICIES:
@@ -200,7 +203,7 @@ def resolve_policy(name: str, task: str) -> Policy:
     elif name.startswith("lerobot:"):
         entry, kwargs = LEROBOT_LOADER, {"path": name[len("lerobot:"):]}
     elif os.path.isdir(name):
-        entry, kwargs = ACT_RUN_LOADER, {"path": name}
+        entry, kwargs = ACT_RUN_LOADER, {"path": name, **({"allow_stale": True} if allow_stale else {})}
     else:
         entry, kwargs, ours = name, {}, False
     factory = _load_factory(entry, repr(name), ours=ours)

@@ -112,3 +112,18 @@ def test_reset_draws_within_the_named_ranges():
             assert env.data.body(name).xpos[2] > bt.TABLE_TOP_Z
     env.close()
 
+
+
+def test_losing_the_board_later_forfeits_the_points_already_latched(env):
+    _put_in_bin(env, bt.ITEMS)
+    obs, reward, terminated, truncated, info = env.step(hold_action(env))
+    assert info["is_success"] and info["points"] == 1.0 and reward == 1.0 and not info["forfeited"]
+    # The board leaves the table after the items are in: every point goes, for good.
+    set_free_body(env.model, env.data, "board", np.array([0.0, -0.9, 0.3]), np.array([1.0, 0, 0, 0]))
+    obs, reward, *_, info = env.step(hold_action(env))
+    assert info["forfeited"] and info["points"] == 0.0 and reward == -1.0 and not info["is_success"]
+    assert info["milestones"] == {"partial_containment": False, "full_containment": False}
+    # Back on the table with the items still in the bin: nothing comes back.
+    set_free_body(env.model, env.data, "board", np.array([0.0, -0.13, 0.769]), np.array([1.0, 0, 0, 0]))
+    obs, reward, *_, info = env.step(hold_action(env))
+    assert info["points"] == 0.0 and reward == 0.0 and info["forfeited"]

@@ -151,13 +151,31 @@ def test_sliding_box_is_not_placed_yet(fresh):
     assert not _score(fresh)["in_bound_placement"]
 
 
-def test_info_reports_latched_milestones_and_points(fresh):
+def test_placement_counts_only_after_clear_and_secure(fresh):
+    # The box rests inside the region, but G1's object is still there and Vega1 never held the
+    # box: the paper scores milestones in order, so the placement earns nothing.
     _box_on_table(fresh, bo.REGION_LOW[0] + 0.02)
+    set_free_body(fresh.model, fresh.data, "object", np.array([0.05, 0.0, bo.TABLE_TOP_Z + bo.OBJECT_HALF[2]]), LEVEL)
     obs, reward, terminated, truncated, info = fresh.step(hold_action(fresh))
-    assert info["milestones"] == {"clear_and_secure": False, "in_bound_placement": True}
+    assert info["box_inside_region"]
+    assert info["milestones"] == {"clear_and_secure": False, "in_bound_placement": False}
+    assert info["points"] == 0.0 and reward == 0.0
+
+
+def test_info_reports_latched_milestones_and_points(fresh):
+    _clear_object(fresh)
+    _box_in_left_hand(fresh, PINCH)
+    obs, reward, terminated, truncated, info = fresh.step(hold_action(fresh))
+    assert info["milestones"] == {"clear_and_secure": True, "in_bound_placement": False}
     assert info["points"] == 0.5 and reward == 0.5 and info["is_success"] is False
-    # Latched: knocking the box out again (onto the floor beyond the table's +y side, clear of
-    # everything) keeps the milestone and earns nothing twice.
+    # Latched: the box put down in the region (Vega1's hand opened and away) adds the second.
+    fresh.set_robot_joints("vega1", fresh.robots["vega1"].robot.home_qpos())
+    _box_on_table(fresh, bo.REGION_LOW[0] + 0.02)
+    obs, reward, *_, info = fresh.step(hold_action(fresh))
+    assert info["milestones"] == {"clear_and_secure": True, "in_bound_placement": True}
+    assert info["points"] == 1.0 and reward == 0.5 and info["is_success"] is True
+    # Knocking the box out again (onto the floor beyond the table's +y side, clear of
+    # everything) keeps both and earns nothing twice.
     set_free_body(fresh.model, fresh.data, "box", np.array([0.0, 0.9, bo.BOX_HALF[2]]), LEVEL)
     obs, reward, *_, info = fresh.step(hold_action(fresh))
     assert info["milestones"]["in_bound_placement"] and reward == 0.0 and not info["box_inside_region"]

@@ -145,8 +145,10 @@ def test_plan_variation_keeps_phase_order_and_is_seeded():
 
 def test_dart_records_the_corrected_action_and_replays_the_executed_one(tmp_path):
     path = tmp_path / "dart.hdf5"
+    # keep_failures: the recording's mechanics are under test, not whether the noisy episode
+    # succeeds (the 9 kg board seldom survives 0.02 rad of joint noise).
     record("BoardTilting", 1, seed=5, out=path, image_size=16, progress=False, vary_tempo=0.05,
-           vary_waypoints=0.02, perturb=0.02)
+           vary_waypoints=0.02, perturb=0.02, keep_failures=True)
     with DemoDataset(path) as ds:
         group = ds._file["data"][ds.episode_names[0]]
         clean, executed = group["action/full"][()], group["action/executed"][()]

@@ -38,6 +38,9 @@
          half of every egocentric image's cost in software rendering; 2 m draws the same pixels
          (bit for bit) in half the time. Collisions do not use it. -->
     <geom name="floor" type="plane" size="6 6 2" material="floor" friction="1 0.005 0.0001"/>
+    <!-- The third-person view (render_mode="rgb_array"). Each task moves it to frame both robots in
+         its own scene (its `overview_camera`, applied by duet_envs/scene.py); this pose is the
+         default for a task without one. -->
     <camera name="overview" pos="1.3 -2.3 2.3" xyaxes="0.838 0.545 -0.000 -0.322 0.496 0.806" fovy="50"/>
   </worldbody>
 </mujoco>

@@ -70,16 +70,29 @@ def _cmd_info(args) -> int:
             at = rec.get("amortised_time_per_success_s")
             print(f"recording: attempts {rec['attempts']}, successes {rec['successes']}, "
                   f"AT {'n/a' if at is None else f'{at:.2f} s'}")
+        print(_fingerprint_line(ds))
         for name, shape in meta["features"].items():
             print(f"  {name}: {shape}")
     return 0
+
+
+def _fingerprint_line(ds) -> str:
+    """`duet demos info`'s line on the task fingerprint: stored, and whether it is the current env's."""
+    from duet_envs.fingerprint import fingerprint_of
+
+    current = fingerprint_of(ds.meta["task"])
+    if ds.fingerprint is None:
+        return f"fingerprint: none (the file predates fingerprints: stale); the current env's is {current}"
+    if ds.fingerprint == current:
+        return f"fingerprint: {ds.fingerprint} (matches the current env)"
+    return f"fingerprint: {ds.fingerprint} (STALE: the current env's is {current}; re-record it)"
 
 
 def _cmd_replay(args) -> int:
     from duet_envs.datasets.record import replay
 
     _check_episode(args.path, args.episode)
-    result = replay(args.path, args.episode)
+    result = replay(args.path, args.episode, allow_stale=args.allow_stale)
     print(f"episode {result['episode']} (seed {result['seed']}, {result['steps']} steps): recorded "
           f"{result['recorded_final']}, replayed {result['replayed_final']}: "
           f"{'same milestones at every step' if result['match'] else 'MISMATCH'}")
@@ -143,6 +156,8 @@ def register(subparsers) -> None:
     p = add_parser(dsub, "replay", "re-simulate an episode's actions and check its milestones")
     p.add_argument("path", help="the dataset file")
     p.add_argument("--episode", type=non_negative_int, default=0, help="the episode's index")
+    p.add_argument("--allow-stale", action="store_true",
+                   help="replay a dataset whose task fingerprint is not the current env's (a warning, not an error)")
     p.set_defaults(func=_cmd_replay)
 
     p = add_parser(dsub, "video", "both cameras of an episode, side by side, as an MP4")

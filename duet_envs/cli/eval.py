@@ -34,7 +34,7 @@ def _cmd_eval(args) -> int:
     tasks = list(TASKS) if args.task == ["all"] else args.task
     results = evaluate(tasks, args.policy, args.episodes, args.seed, out=args.out, workers=args.workers,
                        obs_mode=args.obs_mode, progress=not args.quiet, video=args.video,
-                       backend=args.backend, ray_address=args.ray_address)
+                       backend=args.backend, ray_address=args.ray_address, allow_stale=args.allow_stale)
     print(f"policy: {args.policy}")
     print(paper_table(results))
     if args.out:
@@ -74,6 +74,9 @@ def register(subparsers) -> None:
     p.add_argument("--backend", default="local", choices=("local", "ray"),
                    help="worker processes here, or Ray tasks (--workers chunks of seeds)")
     p.add_argument("--ray-address", default=None, help="ray.init(address=...) (default: a local Ray)")
+    p.add_argument("--allow-stale", action="store_true",
+                   help="evaluate a trained run whose task fingerprint is not the current env's "
+                        "(a warning, not an error)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_eval)
 

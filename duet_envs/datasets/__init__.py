@@ -20,8 +20,10 @@ Layout (format version 1):
 
 `meta` holds: task, fps (Hz), modality ("robot" or "human"), source, image_size (px), milestone
 names, the action layout's and the joint block's names, feature shapes, package versions, the
-writer's own keys, and the recording's attempts, successes and amortised time per success (the
-paper's AT, s); `duet_envs.datasets.meta` builds it and documents each key.
+task fingerprint of the env the episodes were made in (`duet_envs.fingerprint`: replay and
+training refuse a dataset of another, or of none, unless --allow-stale), the writer's own keys,
+and the recording's attempts, successes and amortised time per success (the paper's AT, s);
+`duet_envs.datasets.meta` builds it and documents each key.
 The paper's prediction target is pose (57) + joint block; here the joint block is 37 joints + 4
 grasp commands = 41, the paper's size by coincidence (its 23 + 18).
 """

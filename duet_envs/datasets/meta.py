@@ -16,11 +16,15 @@ Keys of a robot dataset's meta (`robot_meta`), in this order:
                        commands 0 open .. 1 closed), in action order.
     features:          per-frame shape of every episode array (`robot_features`).
     versions:          the package versions that wrote the file (`versions`).
+    fingerprint:       the task fingerprint of the env the episodes were made in
+                       (`duet_envs.fingerprint`, `DuetEnv.fingerprint`): 16 hex characters. Replay
+                       and training refuse a dataset whose fingerprint is not the current env's.
     ...                then the writer's own keys (`extra`), e.g. "diversity", "teleop", "retarget".
 
 Keys of a human dataset's meta (`human_meta`), in this order: task, fps, modality ("human"),
 source ("human-pipeline", "simulated-humans", ...), image_size, features (`human_features`),
-milestones, then the writer's own keys.
+milestones, fingerprint (the robots' env fingerprint of the task: human data is consumed beside
+robot data), then the writer's own keys.
 
 Both get "recording" (`recording_summary`: the collection's counts and its amortised time) when
 the writer finalises the file.
@@ -95,36 +99,46 @@ def robot_features(image_size: Sequence[int], layout, n_milestones: int, *,
 
 
 def robot_meta(task: str, source: str, image_size: Sequence[int], milestones: Sequence[str], layout, *,
-               fps: float = CONTROL_HZ, ee_size: int | None = None,
+               fps: float = CONTROL_HZ, ee_size: int | None = None, fingerprint: str | None = None,
                extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The metadata of a robot dataset (keys in the module docstring).
 
     task: canonical name. source: see the module docstring. image_size: (height, width) px.
     milestones: the milestone names. layout: the joint-mode `ActionLayout` of `action/full`.
     fps: recording rate (Hz). ee_size: the size of `action/ee` where the dataset stores it.
-    extra: the writer's own keys, appended after the common ones."""
+    fingerprint: the recording env's `fingerprint` (default: the current one of `task`,
+    `duet_envs.fingerprint.fingerprint_of`). extra: the writer's own keys, appended after the
+    common ones."""
     height, width = (int(v) for v in image_size)
     joints = joint_block_indices(layout)
     meta = {"task": task, "fps": fps, "modality": "robot", "source": source, "image_size": [height, width],
             "milestones": list(milestones), "action_names": list(layout.names),
             "joint_block_names": [layout.names[i] for i in joints],
             "features": robot_features((height, width), layout, len(milestones), ee_size=ee_size),
-            "versions": versions()}
+            "versions": versions(), "fingerprint": fingerprint or _current_fingerprint(task)}
     meta.update(extra or {})
     return meta
 
 
 def human_meta(task: str, image_size: Sequence[int], milestones: Sequence[str] | None = None, *,
-               source: str = "human-pipeline", fps: float = CONTROL_HZ,
+               source: str = "human-pipeline", fps: float = CONTROL_HZ, fingerprint: str | None = None,
                extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The metadata of a human dataset (modality "human", no joint block; keys in the module
-    docstring). image_size: (height, width) px. extra: the writer's own keys; they may also
-    replace a common one (a caller's "source" or "milestones")."""
+    docstring). image_size: (height, width) px. fingerprint: the robots' env fingerprint of
+    `task` (default: the current one, `duet_envs.fingerprint.fingerprint_of`). extra: the
+    writer's own keys; they may also replace a common one (a caller's "source" or "milestones")."""
     height, width = (int(v) for v in image_size)
     meta = {"task": task, "fps": fps, "modality": "human", "source": source, "image_size": [height, width],
-            "features": human_features((height, width)), "milestones": list(milestones or [])}
+            "features": human_features((height, width)), "milestones": list(milestones or []),
+            "fingerprint": fingerprint or _current_fingerprint(task)}
     meta.update(extra or {})
     return meta
+
+
+def _current_fingerprint(task: str) -> str:
+    from duet_envs.fingerprint import fingerprint_of
+
+    return fingerprint_of(task)
 
 
 def recording_summary(attempts: int, successes: int, kept: int, wall_s: float) -> dict[str, Any]:

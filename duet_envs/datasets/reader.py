@@ -77,6 +77,24 @@ class DemoDataset:
                       for key in (f["stats"] if "stats" in f else [])}
 
     # ---------------------------------------------------------------- facts
+    @property
+    def fingerprint(self) -> str | None:
+        """The task fingerprint stored in the metadata (`duet_envs.fingerprint`); None in files
+        older than fingerprints."""
+        return self.meta.get("fingerprint")
+
+    def check_fingerprint(self, current: str | None = None, *, allow_stale: bool = False) -> bool:
+        """Whether the dataset was made in the current env of its task: True if its fingerprint
+        is `current` (default: `fingerprint_of` its task); otherwise `StaleFingerprintError`
+        (a `DuetValueError`: re-record it, or pass --allow-stale), or with `allow_stale` a
+        warning and False. What replaying and training call before using the episodes."""
+        from duet_envs.fingerprint import check_fingerprint, fingerprint_of
+
+        task = self.meta.get("task")
+        current = current or fingerprint_of(task)
+        return check_fingerprint(self.fingerprint, current, source=str(self.path), task=str(task),
+                                 kind="dataset", allow_stale=allow_stale)
+
     def __len__(self) -> int:
         return len(self.episode_names)
 

@@ -111,7 +111,8 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
     # One noise stream for the whole recording, drawn in attempt order.
     noise_rng = np.random.default_rng([0xDA27, seed])
     milestone_names = [m.name for m in env.task.milestones]
-    meta = robot_meta(task, f"policy:{policy}", env.image_size, milestone_names, env.layout, extra={
+    meta = robot_meta(task, f"policy:{policy}", env.image_size, milestone_names, env.layout,
+                      fingerprint=env.fingerprint, extra={
         "diversity": {"vary_tempo": vary_tempo, "vary_waypoints": vary_waypoints, "perturb": perturb}})
     writer = DatasetWriter(out, meta, overwrite=overwrite)
 
@@ -157,8 +158,12 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
         env.close()
 
 
-def replay(path: str | Path, episode: int) -> dict[str, Any]:
-    """Re-simulate a recorded episode's actions from its seed; compare the milestones reached."""
+def replay(path: str | Path, episode: int, *, allow_stale: bool = False) -> dict[str, Any]:
+    """Re-simulate a recorded episode's actions from its seed; compare the milestones reached.
+
+    A dataset whose task fingerprint is not the env's (recorded before a change of the task's
+    physics or rules, or before fingerprints) raises `StaleFingerprintError` (a DuetValueError);
+    `allow_stale` replays it anyway, with a warning."""
     from duet_envs.env import DuetEnv
 
     with DemoDataset(path) as ds:
@@ -170,6 +175,7 @@ def replay(path: str | Path, episode: int) -> dict[str, Any]:
         actions = group["action/executed" if "action/executed" in group else "action/full"][()]
         names = ds.meta["milestones"]
         task = ds.meta["task"]
+        ds.check_fingerprint(allow_stale=allow_stale)  # against fingerprint_of(task), the env's below
     env = DuetEnv(task=task, obs_mode="state")
     env.reset(seed=int(attrs["seed"]))
     reached = []

@@ -2,7 +2,9 @@
 
 Episode i of a run with seed S is reset with seed S + i, so any episode can be replayed alone.
 Results are reported as the paper does (milestone counts, points summed over the trials, success
-rate) plus a 95 % Wilson interval on the success rate, which the paper's 10 trials lack.
+rate) plus a 95 % Wilson interval on the success rate, which the paper's 10 trials lack. Each
+task's block of results.json holds the env's task fingerprint (`duet_envs.fingerprint`), so that
+results made before a change of the task's physics or rules can be told apart.
 """
 
 from __future__ import annotations
@@ -32,13 +34,15 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
 
 
 def run_episodes(task: str, policy: str, seeds: Sequence[int], obs_mode: str = "state",
-                 progress: bool = False, video_dir: str | Path | None = None) -> list[dict[str, Any]]:
+                 progress: bool = False, video_dir: str | Path | None = None,
+                 allow_stale: bool = False) -> list[dict[str, Any]]:
     """Run one episode per seed; returns the per-episode records. With `video_dir`, the first
-    seed's episode is also rendered (third-person view) to `video_dir/<task>_seed<S>.mp4`."""
+    seed's episode is also rendered (third-person view) to `video_dir/<task>_seed<S>.mp4`.
+    allow_stale: let a trained run whose task fingerprint is not the env's act (a warning)."""
     from duet_envs.env import DuetEnv
     from duet_envs.policy import resolve_policy
 
-    agent = resolve_policy(policy, task)
+    agent = resolve_policy(policy, task, allow_stale=allow_stale)
     # A learned policy says what it was trained on (e.g. obs_mode="rgb", image_size=96); that
     # overrides the command line's observation mode, since it cannot act on anything else.
     env_kwargs = {"obs_mode": obs_mode, **dict(getattr(agent, "env_kwargs", {}) or {})}
@@ -98,12 +102,16 @@ def _run_on_ray(args_list: list[tuple], address: str | None) -> list[list[dict[s
 def evaluate_task(task: str, policy: str, episodes: int, seed: int, workers: int = 1,
                   obs_mode: str = "state", progress: bool = True,
                   video_dir: str | Path | None = None, backend: str = "local",
-                  ray_address: str | None = None) -> dict[str, Any]:
+                  ray_address: str | None = None, allow_stale: bool = False) -> dict[str, Any]:
     """Evaluate `policy` on `task`; returns the task's block of results.json.
 
     backend: "local" (local worker processes) or "ray" (one Ray task per chunk of
     seeds, on the cluster at `ray_address`, a local one by default). Results do not depend on
-    the backend or the number of workers: episode i always runs with seed + i."""
+    the backend or the number of workers: episode i always runs with seed + i.
+    allow_stale: evaluate a trained run whose task fingerprint is not the env's (a warning,
+    not an error)."""
+    from duet_envs.fingerprint import fingerprint_of
+
     if backend not in ("local", "ray"):
         raise ValueError(f"unknown backend {backend!r}; expected 'local' or 'ray'")
     task = canonical_task_name(task)
@@ -112,10 +120,10 @@ def evaluate_task(task: str, policy: str, episodes: int, seed: int, workers: int
     seeds = [seed + i for i in range(episodes)]
     start = time.perf_counter()
     if workers <= 1 and backend == "local":
-        records = run_episodes(task, policy, seeds, obs_mode, progress, video_dir)
+        records = run_episodes(task, policy, seeds, obs_mode, progress, video_dir, allow_stale)
     else:
         chunks = [seeds[i::max(workers, 1)] for i in range(max(workers, 1))]  # chunk 0 starts with the first seed
-        args_list = [(task, policy, c, obs_mode, False, video_dir if i == 0 else None)
+        args_list = [(task, policy, c, obs_mode, False, video_dir if i == 0 else None, allow_stale)
                      for i, c in enumerate(chunks) if c]
         if backend == "ray":
             parts = _run_on_ray(args_list, ray_address)
@@ -129,6 +137,7 @@ def evaluate_task(task: str, policy: str, episodes: int, seed: int, workers: int
     points_total = float(sum(r["points"] for r in records))
     low, high = wilson_interval(successes, len(records))
     return {
+        "fingerprint": fingerprint_of(task),  # DuetEnv(task).fingerprint: the env the episodes ran in
         "episodes": len(records),
         "seed": seed,
         "success_rate": successes / len(records),
@@ -157,9 +166,11 @@ def paper_table(results: dict[str, Any]) -> str:
 
 def evaluate(tasks: Sequence[str], policy: str, episodes: int, seed: int, out: str | Path | None = None,
              workers: int = 1, obs_mode: str = "state", progress: bool = True,
-             video: bool = False, backend: str = "local", ray_address: str | None = None) -> dict[str, Any]:
+             video: bool = False, backend: str = "local", ray_address: str | None = None,
+             allow_stale: bool = False) -> dict[str, Any]:
     """Evaluate on several tasks; writes `out/results.json` and `out/results.md` when `out` is
-    given, and with `video` the first episode of each task to `out/videos/`."""
+    given, and with `video` the first episode of each task to `out/videos/`. allow_stale: as
+    `evaluate_task`'s."""
     if video and out is None:
         raise ValueError("videos need an output directory (--out)")
     video_dir = Path(out) / "videos" if video else None
@@ -167,7 +178,7 @@ def evaluate(tasks: Sequence[str], policy: str, episodes: int, seed: int, out: s
     for task in tasks:
         name = canonical_task_name(task)
         results["tasks"][name] = evaluate_task(name, policy, episodes, seed, workers, obs_mode, progress,
-                                               video_dir, backend, ray_address)
+                                               video_dir, backend, ray_address, allow_stale)
     if out is not None:
         out = Path(out)
         write_json_atomic(out / "results.json", results)

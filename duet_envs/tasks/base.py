@@ -104,6 +104,11 @@ class Task(abc.ABC):
         master_camera:        the simulated master camera: (position, look-at point), world, m.
         expert:               import string of the scripted expert ("module:Class").
         human_plan:           import string of the simulated people's plan, or None.
+        revision:             the task's revision, part of its fingerprint (duet_envs.fingerprint):
+                              bump it by hand when the task's scripted rules change (milestones,
+                              forfeits, reset ranges) so that older datasets and runs show as stale.
+        overview_camera:      the third-person camera "overview": (position, look-at point), world,
+                              m, framing both robots; None keeps the arena's (duet_envs.scene).
     """
 
     name: ClassVar[str]
@@ -119,6 +124,8 @@ class Task(abc.ABC):
     master_camera: ClassVar[tuple[tuple[float, float, float], tuple[float, float, float]]]
     expert: ClassVar[str]
     human_plan: ClassVar[str | None] = None
+    revision: ClassVar[int] = 1
+    overview_camera: ClassVar[tuple[tuple[float, float, float], tuple[float, float, float]] | None] = None
 
     def __init__(self, model: mujoco.MjModel):
         self.model = model
@@ -135,6 +142,11 @@ class Task(abc.ABC):
 
     def update(self, data: mujoco.MjData) -> None:
         """Called after every env step (and after reset) to follow state across steps."""
+
+    def forfeited(self, data: mujoco.MjData) -> bool:
+        """Whether the episode has lost every point for good (checked after `update`, every step).
+        Default: never."""
+        return False
 
     def predicates(self, data: mujoco.MjData) -> dict[str, bool]:
         """The milestone predicates on the current state, by milestone name."""

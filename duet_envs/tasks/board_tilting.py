@@ -12,7 +12,15 @@ Milestones (paper, "Detail Evaluation Metrics"), 0.5 points each:
 - `partial_containment`: the board remains on the table and at least one item is in the bin.
 - `full_containment`: the board remains on the table and all three items are in the bin.
 "The board remains on the table" is false from the first step on which the board's centre leaves
-the table top's footprint or drops below its surface, for the rest of the episode.
+the table top's footprint or drops below its surface, for the rest of the episode; the board must
+stay on the table to the end of the episode for any point (`forfeited`: a board lost after the
+items went in takes the points back).
+
+Collaboration: not yet by design. One robot alone lifting its corner of the board tilts it
+enough to empty it (each expert's half alone succeeds on most seeds; benchmarks/RESULTS.md has
+the table and the designs tried: a heavier board separates one hand per robot from one robot's
+two hands only when the experts lift with all four hands, which the teleoperation mapping and the
+one-handed human plans do not do).
 
 Variant `Duet/BoardTilting-OOD-v0` (the paper's generalisation test): the whiteboard is covered in
 black; physics and milestones are unchanged.
@@ -114,6 +122,7 @@ class BoardTilting(Task):
     role_rotation_deg = ((0, 0, -90), (0, 0, 90))
     # The simulated master camera: both people in view, the G1 person left of the Vega1 person.
     master_camera = ((0.0, -3.5, 1.4), (0.0, 0.0, 0.95))
+    overview_camera = ((1.15, -2.28, 2.09), (0.61, -0.24, 0.61))  # third-person view: both robots, table, bin
     expert = "duet_policies.experts.board_tilting:BoardTiltingExpert"
     human_plan = "duet_envs.human.sim.plans:BoardTiltingHumans"
     milestones = (
@@ -160,6 +169,10 @@ class BoardTilting(Task):
     def update(self, data) -> None:
         if not board_on_table(self, data):
             self.board_stayed_on_table = False
+
+    def forfeited(self, data) -> bool:
+        """The board must stay on the table to the end of the episode for any point."""
+        return not self.board_stayed_on_table
 
     def diagnostics(self, data) -> dict:
         # The angle between the board's normal and the vertical: acos of its rotation's (z, z) entry.

@@ -19,6 +19,12 @@ Milestones (paper, "Detail Evaluation Metrics"), 0.5 points each:
   G1 counts.
 "Entirely outside" means every corner of the object lies beyond one edge of the region.
 
+Why one robot cannot do it: the box stands on a stand off the table's -y side, out of G1's reach,
+so G1 alone never secures it, and the placement counts only after `clear_and_secure` (the
+milestones are sequential). Vega1 alone, doing its part of the expert, never clears G1's object
+out of the region. Not ruled out yet: Vega1 pushing the object out of the region with the box it
+carries before setting the box down (no such strategy is written; benchmarks/RESULTS.md).
+
 Variant `Duet/BoxOrganization-OOD-v0` (the paper's generalisation test): the box is a black foam
 box, 0.35 kg instead of 0.7 kg (its shell 0.25 kg instead of 0.6 kg), sliding friction 1.2
 instead of 0.8; G1's object is green and black, 0.35 kg instead of 0.25 kg, sliding friction 1.1
@@ -151,6 +157,7 @@ class BoxOrganization(Task):
     # The simulated master camera: the table between the two people (G1's at -x, Vega1's at +x),
     # the stand on the -y side.
     master_camera = ((0.05, -3.0, 1.5), (0.05, -0.4, 0.9))
+    overview_camera = ((1.05, -2.36, 1.85), (0.54, -0.46, 0.48))  # third-person view: both robots, table, stand
     expert = "duet_policies.experts.box_organization:BoxOrganizationExpert"
     human_plan = "duet_envs.human.sim.plans:BoxOrganizationHumans"
     milestones = (

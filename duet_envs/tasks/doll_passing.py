@@ -14,6 +14,10 @@ Milestones (paper, "Detail Evaluation Metrics"), 0.5 points each:
 - `successful_handover`: G1 holds the doll (both pads of one hand touch it), no Vega1 geom touches
   it, and it is in the air (touches neither the floor nor the stool, torso above HELD_MIN_Z).
 
+Why one robot cannot do it: the milestones are sequential and name the robots. The first is
+Vega1's grasp, so G1 alone (even reaching the doll on the stool) scores nothing; the second is G1
+holding the doll with no Vega1 geom touching it, which Vega1 alone cannot bring about.
+
 Scene: assets/scenes/doll_passing.xml (stool top 0.72 m high, 0.24 x 0.24 m). The doll is a
 compound body of about 0.3 kg: a box torso 5 cm thick (front to back, the dimension both robots
 grasp; the grippers open to 8 cm), 6 cm wide and 15 cm tall, a rigid head sphere, and arms and
@@ -97,6 +101,7 @@ class DollPassing(Task):
     # The simulated master camera: G1's person at x = -0.42 facing +x, the stool at (0, -0.5),
     # Vega1's person on the +x side.
     master_camera = ((0.15, -3.1, 1.4), (0.15, -0.2, 0.95))
+    overview_camera = ((0.9, -1.85, 1.75), (0.46, -0.19, 0.54))  # third-person view: both robots, the stand
     expert = "duet_policies.experts.doll_passing:DollPassingExpert"
     human_plan = "duet_envs.human.sim.plans:DollPassingHumans"
     milestones = (

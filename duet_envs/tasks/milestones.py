@@ -1,9 +1,17 @@
 """Milestones: the paper's scoring ("Detail Evaluation Metrics"), as named predicates.
 
-Each task declares an ordered tuple of `Milestone`s worth 0.5 points each. A milestone is achieved
-the first time its predicate holds during the episode and stays achieved (the paper scores what a
-trial accomplished). The points of an episode are the sum over achieved milestones, so a trial
-scores 0, 0.5 or 1; it is a success when every milestone is achieved.
+Each task declares an ordered tuple of `Milestone`s worth 0.5 points each. The paper scores
+"sequential milestone completion": a milestone counts only once its predecessors have been
+achieved, so its predicate is evaluated only then (a later milestone whose state happens to hold
+first earns nothing until the earlier ones are in). A milestone is achieved the first time its
+predicate holds in that order and stays achieved (the paper scores what a trial accomplished).
+The points of an episode are the sum over achieved milestones, so a trial scores 0, 0.5 or 1; it
+is a success when every milestone is achieved.
+
+A task may also forfeit an episode (`Task.forfeited`): Board Tilting's board must stay on the
+table to the end of the episode for any point. From the step on which the task forfeits, every
+milestone counts as not achieved and the points are 0 for the rest of the episode (the step's
+reward is minus the points held until then, so a return is still the episode's final points).
 """
 
 from __future__ import annotations
@@ -32,11 +40,12 @@ def is_success(milestones: Sequence[Milestone], achieved: Mapping[str, bool]) ->
 
 
 class MilestoneLatch:
-    """One episode's milestones: each achieved the first time its predicate holds, then latched.
+    """One episode's milestones, in order: each achieved the first time its predicate holds once
+    its predecessors are achieved, then latched; all of them lost for good when the task forfeits.
 
     `reset()` at the episode's start; `update(task, data)` after every physics step (only the
-    pending predicates are evaluated); `points` and `success` are the score so far, `info()` the
-    part of an env's `info` that reports it.
+    first pending predicate, and the ones after it while they hold, are evaluated); `points` and
+    `success` are the score so far, `info()` the part of an env's `info` that reports it.
     """
 
     def __init__(self, milestones: Sequence[Milestone]):
@@ -45,15 +54,26 @@ class MilestoneLatch:
 
     def reset(self) -> None:
         self.achieved = {m.name: False for m in self.milestones}
-        self.points, self.success = 0.0, False
+        self.points, self.success, self.forfeited = 0.0, False, False
 
     def update(self, task, data) -> None:
-        for milestone in self.milestones:
-            if not self.achieved[milestone.name] and milestone.predicate(task, data):
+        if self.forfeited:
+            return
+        if task.forfeited(data):
+            self.forfeited = True
+            self.achieved = dict.fromkeys(self.achieved, False)
+        else:
+            for milestone in self.milestones:
+                if self.achieved[milestone.name]:
+                    continue
+                if not milestone.predicate(task, data):
+                    break  # its successors wait for it
                 self.achieved[milestone.name] = True
         self.points = points(self.milestones, self.achieved)
         self.success = is_success(self.milestones, self.achieved)
 
     def info(self) -> dict:
-        """{"milestones": name -> achieved (a copy), "points": float, "is_success": bool}."""
-        return {"milestones": dict(self.achieved), "points": self.points, "is_success": self.success}
+        """{"milestones": name -> achieved (a copy), "points": float, "is_success": bool,
+        "forfeited": bool (the task has voided the episode's points)}."""
+        return {"milestones": dict(self.achieved), "points": self.points, "is_success": self.success,
+                "forfeited": self.forfeited}

@@ -13,9 +13,15 @@ Clip length: 30 s (300 steps at 10 Hz), the paper's robot clip length for T1.
 Milestones (paper, "Detail Evaluation Metrics"), 0.5 points each:
 - `single_item`: at least one piece of trash is in the bin.
 - `both_items`: both pieces are in the bin.
-A piece is in the bin when it rests inside the bin's walls, below its rim, with the bin upright;
-"rests" means it moves with the bin (relative speed below SETTLED_SPEED), so a piece bouncing
-through the bin does not count.
+A piece is in the bin when it rests inside the bin's walls, below its rim, with the bin upright
+and held by Vega1 (each of its hands pinches a tab: the paper's Vega1 holds the bag); "rests"
+means it moves with the bin (relative speed below SETTLED_SPEED), so a piece bouncing through the
+bin does not count.
+
+Why one robot cannot do it: G1 stands in place and cannot reach the bin, which starts away from
+the table in Vega1's hands, so G1 alone sweeps the trash onto the floor. Vega1 needs both hands to
+hold the bin (the milestones count only a held bin), so it has no hand left to sweep with, and
+the trash lies at G1's end of the table.
 
 Scene: assets/scenes/trash_collection.xml (table top 0.76 m high, legs inset so that the bin fits
 under the edge; bin inner 0.3 x 0.25 x 0.2 m). Simulation choices: the episode starts with the bin
@@ -29,6 +35,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from duet_envs.tasks.contacts import body_geoms, finger_pad_geoms, hand_holds
 from duet_envs.tasks.milestones import Milestone
 from duet_envs.robots.vega1 import VEGA1
 from duet_envs.tasks.base import (RootPose, Task, UniformBox, free_dof, home_with_arm_noise, perturbed,
@@ -76,9 +83,14 @@ def bin_upright(task: "TrashCollection", data) -> bool:
     return bool(data.xmat[task.bin_id][8] > UPRIGHT_COS)
 
 
+def vega1_holds_bin(task: "TrashCollection", data) -> bool:
+    """Both of Vega1's hands pinch the bin (both pads of each hand touch one of its geoms)."""
+    return all(hand_holds(data, pads, task.bin_geoms) for pads in task.vega1_pads)
+
+
 def trash_in_bin(task: "TrashCollection", data) -> int:
-    """How many pieces rest inside the upright bin."""
-    if not bin_upright(task, data):
+    """How many pieces rest inside the upright bin that Vega1 holds."""
+    if not bin_upright(task, data) or not vega1_holds_bin(task, data):
         return 0
     origin = data.xpos[task.bin_id]
     rot = data.xmat[task.bin_id].reshape(3, 3)
@@ -113,6 +125,7 @@ class TrashCollection(Task):
     # The simulated master camera: from behind G1's person (at the -x end), Vega1's person walking in
     # from the -y side on the right.
     master_camera = ((-4.2, -2.2, 1.7), (-0.5, -1.3, 0.8))
+    overview_camera = ((1.5, -3.53, 2.22), (-0.37, -1.66, 0.37))  # third-person view: Vega1's drive, G1, table
     expert = "duet_policies.experts.trash_collection:TrashCollectionExpert"
     human_plan = "duet_envs.human.sim.plans:TrashCollectionHumans"
     milestones = (
@@ -127,6 +140,8 @@ class TrashCollection(Task):
         self.bin_dof = free_dof(model, "bin")
         self.trash_ids = [model.body(n).id for n in TRASH]
         self.trash_dofs = [free_dof(model, n) for n in TRASH]
+        self.bin_geoms = body_geoms(model, self.bin_id)
+        self.vega1_pads = finger_pad_geoms(model, "vega1")
         # Vega1's holding posture, solved once: both grasp sites on the tabs, fingers level. (mink
         # is imported here, not at module level: registering the ids imports every task module.)
         from duet_envs.robots.ik import ArmIK
@@ -169,4 +184,5 @@ class TrashCollection(Task):
             set_free_body(model, data, name, pos, yaw_quat(yaw))
 
     def diagnostics(self, data) -> dict:
-        return {"items_in_bin": trash_in_bin(self, data), "bin_upright": bin_upright(self, data)}
+        return {"items_in_bin": trash_in_bin(self, data), "bin_upright": bin_upright(self, data),
+                "bin_held": vega1_holds_bin(self, data)}

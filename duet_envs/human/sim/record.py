@@ -104,6 +104,7 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
     from duet_envs.datasets.meta import human_meta
     from duet_envs.datasets.record import Attempt, record_attempts
     from duet_envs.datasets.writer import DatasetWriter
+    from duet_envs.fingerprint import fingerprint_of
     from duet_envs.human.pipeline.dataset import episode_arrays
     from duet_envs.human.sim.scene import HumanScene
     from duet_envs.registration import canonical_task_name
@@ -114,7 +115,8 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
     noise = EstimatorNoise.named(noise) if isinstance(noise, str) else noise
     scene = HumanScene(task, master_size=master_size, head_size=image_size)
     names = [m.name for m in scene.task.milestones]
-    meta = human_meta(task, (image_size, image_size), names, source="simulated-humans", extra={
+    meta = human_meta(task, (image_size, image_size), names, source="simulated-humans",
+                      fingerprint=fingerprint_of(task), extra={
         "clip_seconds": scene.clip_seconds,
         "estimator_noise": {"keypoints_3d": noise.keypoints_3d, "keypoints_2d": noise.keypoints_2d,
                             "vertices": noise.vertices, "cam_t": list(noise.cam_t),

@@ -9,6 +9,11 @@ command from the pose head's base-velocity pseudo-joint (pose[54:57]), as the pa
 
 The run's config says the execution; a RUN/policy.json with "n_action_steps" and/or
 "temporal_ensemble_coeff" overrides it (to compare executions of one trained model).
+
+The checkpoint's training-data fingerprint must be the current env's of the task
+(`duet_envs.fingerprint`): a run trained on data of other physics, or older than fingerprints,
+is refused with a one-line `StaleFingerprintError` unless allow_stale (`duet eval
+--allow-stale`), which warns.
 """
 
 from __future__ import annotations
@@ -31,9 +36,10 @@ class ACTPolicy:
     """The policy of one checkpoint; see the module docstring. threads: torch CPU threads used at
     inference (1 by default: the evaluator runs one policy per worker process)."""
 
-    def __init__(self, task: str, path: str | Path, threads: int | None = 1, **execution):
+    def __init__(self, task: str, path: str | Path, threads: int | None = 1, allow_stale: bool = False,
+                 **execution):
         from duet_envs.registration import canonical_task_name
-        from duet_policies.act.train import run_model_path
+        from duet_policies.act.train import check_run_fingerprint, run_model_path
 
         if threads:
             torch.set_num_threads(threads)
@@ -43,6 +49,7 @@ class ACTPolicy:
         self.config = self.model.config
         if self.config.task != self.task:
             raise ValueError(f"{path} was trained for {self.config.task}, not {self.task}")
+        check_run_fingerprint(self.meta, self.task, path, allow_stale)
         if "robot" not in self.stats:
             raise CheckpointError(f"{path}: a stage-1 (human-only) run has no trained joint head and no robot stats; "
                                   "finetune it on robot data (--stage finetune --init RUN) before acting with it")
@@ -130,6 +137,7 @@ class ACTPolicy:
         return action
 
 
-def make_policy(task: str, path: str | Path, **kwargs) -> ACTPolicy:
-    """The loader `duet eval --policy RUN_DIR` calls (duet_envs.policy.ACT_RUN_LOADER)."""
-    return ACTPolicy(task, path, **kwargs)
+def make_policy(task: str, path: str | Path, allow_stale: bool = False, **kwargs) -> ACTPolicy:
+    """The loader `duet eval --policy RUN_DIR` calls (duet_envs.policy.ACT_RUN_LOADER);
+    allow_stale: `duet eval --allow-stale`."""
+    return ACTPolicy(task, path, allow_stale=allow_stale, **kwargs)

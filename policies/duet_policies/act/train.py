@@ -15,7 +15,14 @@ Loss: masked L1 on the pose chunk, plus (robot batches) masked L1 on the joint-b
 kl_weight x KL (ACT's 10). Both L1 terms are means over their own dimensions, so the pose and the
 joint block weigh the same whatever their sizes.
 
-The run directory: run.json (the arguments and config), log.csv (one row per log_every steps:
+Task fingerprints (`duet_envs.fingerprint`): every dataset must carry the current env's
+fingerprint of its task (and a --init run must have been trained on such data); a stale one
+(recorded before a change of the task's physics or rules, or before fingerprints) is a one-line
+error unless --allow-stale, which warns. The run stores its training data's fingerprint in
+run.json and in every checkpoint's metadata ("fingerprint"; "data_fingerprints" per dataset),
+and `duet eval --policy RUN` checks it against the env's.
+
+The run directory: run.json (the arguments, config and data fingerprint), log.csv (one row per log_every steps:
 step, modality, loss, l1_pose, l1_joints, kl, lr, samples_per_s, wall_s: the run's training
 time so far, over resumes), checkpoints/NNNNNNN/
 {model.safetensors (weights, config, normalisation stats), train_state.pt (optimizer, schedule,
@@ -42,6 +49,7 @@ import numpy as np
 import torch
 
 from duet_envs.datasets.reader import DatasetError, DemoDataset
+from duet_envs.fingerprint import check_fingerprint, fingerprint_of
 from duet_envs.io import write_json_atomic, write_text_atomic
 from duet_policies.act.configuration import ACTConfig, architecture_mismatch, named_config
 from duet_policies.act.modeling import (
@@ -78,6 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--horizon", type=int, help="chunk length H (default: the config's)")
     p.add_argument("--no-pretrained", action="store_true", help="random-init the ResNets (no ImageNet weights)")
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
+    p.add_argument("--allow-stale", action="store_true",
+                   help="train on datasets (or --init a run) whose task fingerprint is not the current env's "
+                        "(a warning, not an error)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
@@ -98,7 +109,9 @@ def run_model_path(run: str | Path) -> Path:
     return run / "checkpoints" / name / "model.safetensors"
 
 
-def open_datasets(paths: Sequence[str]) -> list[DemoDataset]:
+def open_datasets(paths: Sequence[str], allow_stale: bool = False) -> list[DemoDataset]:
+    """The datasets, all of one task, each with episodes and the current env's task fingerprint
+    (else StaleFingerprintError; with allow_stale a warning)."""
     datasets = [DemoDataset(p) for p in paths]
     tasks = {ds.meta.get("task") for ds in datasets}
     if len(tasks) != 1:
@@ -106,7 +119,27 @@ def open_datasets(paths: Sequence[str]) -> list[DemoDataset]:
     for ds in datasets:
         if len(ds) == 0:
             raise DatasetError(f"{ds.path}: holds no complete episode")
+        ds.check_fingerprint(allow_stale=allow_stale)
     return datasets
+
+
+def data_fingerprint(fingerprints: Sequence[str | None]) -> str | None:
+    """The training data's fingerprint: the datasets' common one; None if none has one; with
+    datasets of different fingerprints (only with --allow-stale), "mixed:" and their list."""
+    unique = sorted({str(f) for f in fingerprints if f})
+    if not unique:
+        return None
+    if len(unique) == 1 and all(fingerprints):
+        return unique[0]
+    return "mixed:" + ",".join(unique + (["none"] if not all(fingerprints) else []))
+
+
+def check_run_fingerprint(meta: dict, task: str, source, allow_stale: bool = False) -> bool:
+    """Check a checkpoint's stored training-data fingerprint (its meta's "fingerprint") against
+    the current env's of `task`: StaleFingerprintError (a DuetValueError) if it differs or is
+    missing (a run older than fingerprints), unless allow_stale (a warning)."""
+    return check_fingerprint(meta.get("fingerprint"), fingerprint_of(task), source=str(source), task=task,
+                             kind="run", allow_stale=allow_stale)
 
 
 def _config_for(args, task: str, joint_dim: int | None, init_config: ACTConfig | None) -> ACTConfig:
@@ -170,7 +203,8 @@ class Trainer:
             raise ValueError("--stage finetune needs --init RUN (the stage-1 run); --stage robot-only trains from scratch")
         if args.stage != "finetune" and args.init:
             raise ValueError(f"--init is for --stage finetune only, not {args.stage}")
-        self.datasets = open_datasets(args.data)
+        allow_stale = getattr(args, "allow_stale", False)
+        self.datasets = open_datasets(args.data, allow_stale)
         self.task = self.datasets[0].meta["task"]
         if args.stage != "pretrain":
             human = [str(ds.path) for ds in self.datasets if ds.modality != "robot"]
@@ -186,9 +220,11 @@ class Trainer:
         init_stats: dict = {}
         if args.init:
             init_path = run_model_path(args.init)
-            init_config, init_state, init_stats, _ = read_checkpoint(init_path)
+            init_config, init_state, init_stats, init_meta = read_checkpoint(init_path)
             if init_config.task != self.task:
                 print(f"note: --init run was trained on {init_config.task}, this run trains on {self.task}", file=sys.stderr)
+            else:
+                check_run_fingerprint(init_meta, self.task, args.init, allow_stale)
             self.init_path = str(init_path)
         self.config = _config_for(args, self.task, joint_dim, init_config)
         # Stats of this run's data per modality; a stage-1 run's other modalities are carried along.
@@ -221,7 +257,9 @@ class Trainer:
         self.run_record = {"stage": args.stage, "data": [str(Path(p).resolve()) for p in args.data],
                            "config_name": args.config, "seed": args.seed,
                            "init": getattr(self, "init_path", None), "task": self.task,
-                           "config": self.config.to_dict()}
+                           "config": self.config.to_dict(),
+                           "fingerprint": data_fingerprint([ds.fingerprint for ds in self.datasets]),
+                           "data_fingerprints": [ds.fingerprint for ds in self.datasets]}
 
     # ------------------------------------------------------------------ run directory
     def prepare_run_dir(self) -> None:
@@ -239,7 +277,9 @@ class Trainer:
 
     def _resume(self) -> None:
         recorded = json.loads((self.out / "run.json").read_text())
-        for key in ("stage", "data", "config_name", "seed", "init", "task", "config"):
+        for key in ("stage", "data", "config_name", "seed", "init", "task", "config", "fingerprint"):
+            if key == "fingerprint" and key not in recorded:
+                continue  # a run started before fingerprints
             want = recorded.get(key)
             got = self.run_record[key]
             if key == "config":  # the step budget may grow on resume; nothing else may change
@@ -276,7 +316,9 @@ class Trainer:
             shutil.rmtree(tmp)
         tmp.mkdir()
         meta = {"stage": self.args.stage, "step": self.step, "task": self.task, "seed": self.args.seed,
-                "data": self.run_record["data"], "init": self.run_record["init"]}
+                "data": self.run_record["data"], "init": self.run_record["init"],
+                "fingerprint": self.run_record["fingerprint"],
+                "data_fingerprints": self.run_record["data_fingerprints"]}
         save_model(tmp / "model.safetensors", self.model, self.stats, meta)
         torch.save({"optimizer": self.optimizer.state_dict(), "schedule": self.schedule.state_dict(),
                     "torch_rng": torch.get_rng_state(), "numpy_rng": json.dumps(self.rng.bit_generator.state),
