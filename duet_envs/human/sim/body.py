@@ -24,7 +24,8 @@ Hands. Each hand is a mocap body (its skin) with a two-finger parallel grip (the
 duet_envs.robots.base.add_parallel_gripper) on a free body welded to it, whose palm and pads
 collide: a grasp holds by friction, through real contacts, as a robot's does. The grip's geoms are in geom group
 `GRIP_GROUP`, which the cameras do not draw (they see the hand's skin mesh instead). Every other
-segment is visual only, like the robots' non-hand links.
+segment is visual only: the people's plans keep their bodies clear of the props, and the task's
+predicates look only at hands and objects.
 """
 
 from __future__ import annotations
