@@ -85,7 +85,7 @@ from duet_envs.pose import POSE_SIZE, pose_vector
 from duet_envs.registration import make_task
 from duet_envs.robots import ROBOTS
 from duet_envs.robots.handles import RobotHandles
-from duet_envs.scene import build_scene
+from duet_envs.scene import compile_task_scene
 from duet_envs.tasks.base import Physics, RootPose, Task
 from duet_envs.tasks.milestones import MilestoneLatch
 
@@ -128,11 +128,8 @@ class DuetEnv(gym.Env):
         self.terminate_on_success = terminate_on_success
 
         task_cls = make_task(task)
-        spec = build_scene(task_cls.scene_file,
-                           offscreen_size=(max(image_size[0], RENDER_SIZE[0]), max(image_size[1], RENDER_SIZE[1])),
-                           overview_camera=task_cls.overview_camera)
-        task_cls.edit_scene(spec)
-        self.model = spec.compile()
+        self.model = compile_task_scene(
+            task_cls, offscreen_size=(max(image_size[0], RENDER_SIZE[0]), max(image_size[1], RENDER_SIZE[1])))
         self._fingerprint = task_fingerprint(self.model, task_cls)
         self.data = mujoco.MjData(self.model)
         self.task: Task = task_cls(self.model)

@@ -139,21 +139,12 @@ def task_fingerprint(model: mujoco.MjModel, task_cls) -> str:
     return h.hexdigest()[:DIGEST_CHARS]
 
 
-def compile_task_scene(task_cls) -> mujoco.MjModel:
-    """The task's scene compiled as `DuetEnv` compiles it (both robots attached, the task's
-    `edit_scene` applied)."""
-    from duet_envs.scene import build_scene
-
-    spec = build_scene(task_cls.scene_file, overview_camera=getattr(task_cls, "overview_camera", None))
-    task_cls.edit_scene(spec)
-    return spec.compile()
-
-
 @functools.lru_cache(maxsize=None)
 def fingerprint_of(task: str) -> str:
     """The fingerprint `DuetEnv(task).fingerprint` has, without building an env (task: a name or
     a registered id). Computed once per process and task."""
     from duet_envs.registration import canonical_task_name, make_task
+    from duet_envs.scene import compile_task_scene
 
     task_cls = make_task(canonical_task_name(task))
     return task_fingerprint(compile_task_scene(task_cls), task_cls)

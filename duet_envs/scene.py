@@ -55,3 +55,12 @@ def build_scene(scene_file: str, *, offscreen_size: tuple[int, int] = (480, 640)
         camera.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
         camera.alt.xyaxes = look_at_xyaxes(position, target)
     return spec
+
+
+def compile_task_scene(task_cls, *, offscreen_size: tuple[int, int] = (480, 640)) -> mujoco.MjModel:
+    """`task_cls`'s scene as every env compiles it: both robots attached, its overview camera
+    placed, its `edit_scene` applied. `offscreen_size` as `build_scene`'s."""
+    spec = build_scene(task_cls.scene_file, offscreen_size=offscreen_size,
+                       overview_camera=getattr(task_cls, "overview_camera", None))
+    task_cls.edit_scene(spec)
+    return spec.compile()

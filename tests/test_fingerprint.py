@@ -23,10 +23,10 @@ from duet_envs.env import DuetEnv
 from duet_envs.fingerprint import (
     StaleFingerprintError,
     StaleFingerprintWarning,
-    compile_task_scene,
     fingerprint_of,
     task_fingerprint,
 )
+from duet_envs.scene import compile_task_scene
 from duet_envs.errors import DuetValueError
 from duet_envs.registration import TASKS, make_task
 

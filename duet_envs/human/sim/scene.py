@@ -43,6 +43,7 @@ import numpy as np
 from duet_envs.errors import DuetValueError
 from duet_envs.constants import AGENTS, CONTROL_HZ
 from duet_envs.registration import load
+from duet_envs.scene import look_at_xyaxes
 from duet_envs.tasks.base import Physics, RootPose
 from duet_envs.tasks.milestones import MilestoneLatch
 from duet_envs.human.sim.body import (
@@ -92,16 +93,6 @@ class _PersonSlot:
 
     def set_joints(self, data, qpos, grasp=None) -> None:
         pass
-
-
-def _look_at(pos, target) -> list[float]:
-    """MuJoCo xyaxes (camera x right, y up; it looks along -z) for a camera at pos looking at target."""
-    look = np.asarray(target, float) - np.asarray(pos, float)
-    look /= np.linalg.norm(look)
-    right = np.cross(look, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, look)
-    return list(right) + list(up)
 
 
 @dataclasses.dataclass
@@ -171,7 +162,7 @@ class HumanScene:
         pos, target = task_cls.master_camera
         h, w = self.master_size
         # fovy scales with the image height so that fx = 615 px at 640 x 480 whatever the size.
-        spec.worldbody.add_camera(name="master", pos=list(pos), xyaxes=_look_at(pos, target), fovy=MASTER_FOVY_DEG)
+        spec.worldbody.add_camera(name="master", pos=list(pos), xyaxes=list(look_at_xyaxes(pos, target)), fovy=MASTER_FOVY_DEG)
         spec.visual.global_.offheight = max(int(spec.visual.global_.offheight), h, self.head_size[0])
         spec.visual.global_.offwidth = max(int(spec.visual.global_.offwidth), w, self.head_size[1])
         spec.visual.map.znear = 0.005
