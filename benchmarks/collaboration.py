@@ -18,7 +18,6 @@ written with the raw results to `--out` (collaboration.md, collaboration.json).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 

@@ -58,7 +58,11 @@ the task's diagnostics.
 - This revision (the ids stay -v0; datasets and runs made before it have no task fingerprint and
   are refused as stale, see `duet_envs.fingerprint`):
   - milestones are sequential: a milestone counts only once its predecessors are achieved;
-  - Board Tilting forfeits every point when the board leaves the table;
+  - Board Tilting forfeits every point when the board leaves the table; its board is flexible
+    (five panels joined by torsion and bending springs), its table stands against a wall, its bin
+    is 1.2 m long and one item lies near each end and one in the middle, so that one robot lifting
+    its end alone leaves the far item on the board (the task file's collaboration note); the
+    experts tilt to 40 degrees (was 32);
   - every robot link collides with the world (before: only the hands and Vega1's base);
   - task fingerprints (`env.fingerprint`: the task's name, revision and compiled physics) are
     stored in datasets, ACT runs and results.json, and checked when a dataset is replayed or

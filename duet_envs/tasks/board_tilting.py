@@ -1,10 +1,11 @@
 """T3 Board Tilting: G1 and Vega1 tilt a shared whiteboard so that three items slide into a bin.
 
 Agents: G1 stands at the board's -x end, Vega1 at its +x end (facing -x). The whiteboard lies on
-the table, its -y edge just over the table's -y edge, with three items on it; an open bin stands on
-the floor against the table's -y side. Together the robots grasp the board's far (+y) corners and
-lift them: the board pivots about its -y edge, the items slide off into the bin, and the board must
-stay on the table. The paper's focus: collaborative manipulation and collective balance.
+a table that stands against a wall, its -y edge just over the table's -y edge, with three items
+on it: one near each end and one in the middle. An open bin stands on the floor along the
+table's -y side. Together the robots grasp the board's far (+y) corners and lift them: the board
+turns about the table's -y edge, the items slide off into the bin, and the board must stay on the
+table. The paper's focus: collaborative manipulation and collective balance.
 
 Clip length: 20 s (200 steps at 10 Hz), the paper's robot clip length for T3.
 
@@ -16,20 +17,29 @@ the table top's footprint or drops below its surface, for the rest of the episod
 stay on the table to the end of the episode for any point (`forfeited`: a board lost after the
 items went in takes the points back).
 
-Collaboration: not yet by design. One robot alone lifting its corner of the board tilts it
-enough to empty it (each expert's half alone succeeds on most seeds; benchmarks/RESULTS.md has
-the table and the designs tried: a heavier board separates one hand per robot from one robot's
-two hands only when the experts lift with all four hands, which the teleoperation mapping and the
-one-handed human plans do not do).
+Collaboration: the board is light and flexible (a dry-erase sheet, not a framed panel): it twists
+about its long axis and bends along it. Lifted at one end only, by one hand or both, even turned
+to vertical, it twists: the lifted end tilts, the middle follows part of the way and the far end
+stays nearly flat on the table, so the item near the far end never slides (the most one robot
+scores is partial containment, 0.5 points). Lifted at both ends together, it tilts along its whole
+length and all three items slide. Each robot reaches only its own end: the wall keeps Vega1 from
+the far edge, G1 stands in place, and neither arm reaches the item near the other robot's end
+(benchmarks/RESULTS.md has the single-robot strategies written to break this and their scores).
 
 Variant `Duet/BoardTilting-OOD-v0` (the paper's generalisation test): the whiteboard is covered in
 black; physics and milestones are unchanged.
 
 Scene: assets/scenes/board_tilting.xml (table top 0.76 m high, board 1.4 x 0.5 m, bin inner
-0.9 x 0.5 x 0.4 m). Simulation choices: the board is longer than the table so that its ends
-overhang and a parallel gripper can close on them (the real board is lifted by its edge); the
-board is slick (friction 0.2 against the items, as a whiteboard is), so the items slide at a tilt
-of about 11 degrees.
+1.2 x 0.5 x 0.4 m). Simulation choices:
+- The board is five rigid panels along its length joined by torsion and bending springs (about
+  its long axis and about its width) with the stiffness of a thin foam-core sheet: MuJoCo's rigid
+  bodies cannot twist, and its flex shells would cost far more contacts per step. The panels keep
+  an 18 mm collision thickness so that a parallel gripper closes on them.
+- The board is longer than the table so that its ends overhang and a parallel gripper can close
+  on them (the real board is lifted by its edge).
+- The board is slick (friction 0.2 against the items, as a whiteboard is), so the items slide at
+  a tilt of about 11 degrees; the experts lift the ends to TILT_DEG so that the middle, which
+  sags in the twist, passes that by a margin.
 """
 
 from __future__ import annotations
@@ -46,7 +56,7 @@ from duet_envs.tasks.base import (RootPose, Task, UniformBox, free_dof, home_wit
 TABLE_TOP_Z = 0.76
 TABLE_HALF_XY = (0.6, 0.35)
 BOARD_HALF = (0.7, 0.25, 0.009)
-BIN_INNER_HALF_XY = (0.45, 0.25)
+BIN_INNER_HALF_XY = (0.6, 0.25)
 BIN_RIM_Z = 0.40
 SETTLED_SPEED = 0.2  # m/s: an item counts as in the bin once it rests there, not while bouncing
 ITEMS = ("item_eraser", "item_notepad", "item_block")
@@ -59,9 +69,12 @@ ITEM_HALF_HEIGHT = {"item_eraser": 0.015, "item_notepad": 0.01, "item_block": 0.
 # would jump.)
 BOARD_NOMINAL_XY = (0.0, -0.13)
 BOARD_OFFSET = UniformBox((-0.03, -0.01, -0.015), (0.03, 0.01, 0.015))  # dx, dy (m), dyaw (rad)
-# Items in the board's frame: anywhere within 0.15 m of the long axis and 0.33 m of the centre
-# (the bin is 0.9 m long, so every item's path leads into it), never closer than ITEM_MIN_GAP.
-ITEM_REGION = UniformBox((-0.33, -0.15), (0.33, 0.14))
+# Items in the board's frame: one in each of ITEM_BANDS (x ranges; which item goes where is drawn
+# per episode), within ITEM_Y of the long axis, never closer than ITEM_MIN_GAP. The end bands lie
+# beyond the other robot's reach and where a board lifted at the other end stays flat; the bin
+# (1.2 m long) lies under every item's path off the board.
+ITEM_BANDS = ((-0.50, -0.40), (-0.08, 0.08), (0.40, 0.50))
+ITEM_Y = (-0.15, 0.14)
 ITEM_MIN_GAP = 0.13
 BIN_NOMINAL_XY = (0.0, -0.63)
 BIN_OFFSET = UniformBox((-0.05, -0.01), (0.05, 0.01))
@@ -73,7 +86,7 @@ VEGA1_WORK = RootPose(1.16, -0.13, np.pi)
 # The two-handed tilt, shared by the scripted expert and the simulated people: each pinches one
 # far (+y) corner of the board (G1 with its left hand at the -x end, Vega1 with its right at the
 # +x end), and both lift the far edge along the same arc about the table's -y edge.
-TILT_DEG = 32.0        # deg: how far the far edge turns up about the hinge
+TILT_DEG = 40.0        # deg: how far the far edge turns up about the hinge
 GRASP_INSET = 0.05     # m: grasp points inside the board's far edge
 PREGRASP_BACK = 0.10   # m: how far outside the board's end a hand waits before sliding in
 GRASP_HAND = {"g1": "left", "vega1": "right"}
@@ -132,6 +145,7 @@ class BoardTilting(Task):
                   "board on the table and all three items in the bin"),
     )
     object_names = ("board",) + ITEMS + ("container",)
+    revision = 2  # 2: the flexible board, wall, longer bin and banded items
 
     def __init__(self, model):
         super().__init__(model)
@@ -148,9 +162,11 @@ class BoardTilting(Task):
         set_free_body(model, data, "board", np.array([*board_xy, TABLE_TOP_Z + BOARD_HALF[2]]), yaw_quat(dyaw))
         c, s = np.cos(dyaw), np.sin(dyaw)
         placed: list[np.ndarray] = []
-        for name in ITEMS:
+        bands = rng.permutation(len(ITEMS))
+        for name, band in zip(ITEMS, bands):
+            region = UniformBox((ITEM_BANDS[band][0], ITEM_Y[0]), (ITEM_BANDS[band][1], ITEM_Y[1]))
             for _ in range(100):
-                local = ITEM_REGION.sample(rng)
+                local = region.sample(rng)
                 if all(np.linalg.norm(local - p) >= ITEM_MIN_GAP for p in placed):
                     break
             placed.append(local)

@@ -19,11 +19,13 @@ Milestones (paper, "Detail Evaluation Metrics"), 0.5 points each:
   G1 counts.
 "Entirely outside" means every corner of the object lies beyond one edge of the region.
 
-Why one robot cannot do it: the box stands on a stand off the table's -y side, out of G1's reach,
-so G1 alone never secures it, and the placement counts only after `clear_and_secure` (the
-milestones are sequential). Vega1 alone, doing its part of the expert, never clears G1's object
-out of the region. Not ruled out yet: Vega1 pushing the object out of the region with the box it
-carries before setting the box down (no such strategy is written; benchmarks/RESULTS.md).
+Collaboration: not yet by design. The box stands on a stand off the table's -y side, out of G1's
+reach, so G1 alone never secures it, and the placement counts only after `clear_and_secure` (the
+milestones are sequential); Vega1 doing its part of the expert alone never clears G1's object.
+But Vega1 can clear it with the box it carries: lowered beside the object and driven toward G1,
+the box pushes the object across the boundary line, and Vega1 then sets the box down inside the
+region with no nudge needed (`duet_policies.solo.box_organization.BoxBulldozer` succeeds on most
+seeds; benchmarks/RESULTS.md has the rate and the designs considered).
 
 Variant `Duet/BoxOrganization-OOD-v0` (the paper's generalisation test): the box is a black foam
 box, 0.35 kg instead of 0.7 kg (its shell 0.25 kg instead of 0.6 kg), sliding friction 1.2

@@ -41,7 +41,9 @@ class BoardTiltingPlan:
     release_end: float = 18.5
     tilt_deg: float = T.TILT_DEG
     pregrasp_back: float = T.PREGRASP_BACK  # m, how far outside the board end the hands wait
-    grasp_depth: float = 0.03    # m, grasp site inside the board end
+    # m, grasp site inside the board end, per robot: Vega1's palm sits closer behind its fingers
+    # (deeper and it pushes the board's end panel, which then pitches in the pinch).
+    grasp_depth: dict = dataclasses.field(default_factory=lambda: {"g1": 0.03, "vega1": 0.02})
     grasp_inset: float = T.GRASP_INSET  # m, grasp site inside the board's far edge
 
 
@@ -64,7 +66,8 @@ class BoardTiltingExpert:
         board_pos = board.xpos.copy()
         board_rot = board.xmat.reshape(3, 3).copy()
         p = self.plan
-        grasps = T.corner_grasps(board_pos, board_rot, p.grasp_depth, p.grasp_inset)
+        grasps = {name: T.corner_grasps(board_pos, board_rot, depth, p.grasp_inset)[name]
+                  for name, depth in p.grasp_depth.items()}
         self.grasp_world = {name: pos for name, (pos, _) in grasps.items()}
         self.grasp_rot = {name: rot for name, (_, rot) in grasps.items()}
         self.approach = {name: self.grasp_rot[name][:, 0] for name in self.grasp_rot}

@@ -5,15 +5,18 @@ task and robot, the strongest single-robot strategy written so far (`strategy(ta
 other robot holding its reset posture. `duet eval --policy duet_policies.solo:g1` (or `:vega1`)
 runs them; `benchmarks/collaboration.py` tables them beside both experts and each expert alone.
 
-Per task, the strongest strategy written so far is the robot's part of the scripted expert,
-acting alone (`ExpertAlone`); each task file's collaboration note says why that is the most one
-robot does:
-- Board Tilting: the expert's half lifts the robot's corner of the board; on the current scene
-  that alone often succeeds (the task is not yet collaborative by design: its task file).
-- Trash Collection, Doll Passing: the milestones need the other robot (a bin held by Vega1's two
-  hands; Vega1's grasp, then G1's).
-- Box Organization: G1 cannot reach the box; Vega1 alone does not clear G1's object (a Vega1 that
-  pushes the object out with the carried box is not written yet).
+Per task, the strongest strategy written so far; each task file's collaboration note says why
+one robot cannot do the task:
+- Board Tilting: `duet_policies.solo.board_tilting.TwoHandedTilt`, both hands on the robot's own
+  end of the board, turned up to vertical (that module also has a far-edge lever and a sweep that
+  pushes the items off by hand, both weaker).
+- Trash Collection, Doll Passing: the robot's part of the scripted expert acting alone
+  (`ExpertAlone`): the milestones need the other robot (a bin held by Vega1's two hands; Vega1's
+  grasp, then G1's).
+- Box Organization: G1 cannot reach the box (its part of the expert, `ExpertAlone`); Vega1 runs
+  `duet_policies.solo.box_organization.BoxBulldozer`, which pushes G1's object out of the region
+  with the box it carries and then places the box inside: it succeeds on most seeds (the task is
+  not yet collaborative against it: its task file).
 """
 
 from __future__ import annotations
@@ -28,7 +31,16 @@ def strategy(task: str, robot: str):
     centralised policy (`reset(env=, seed=)`, `__call__(obs)`) whose other robot holds still."""
     if robot not in ROBOTS:
         raise ValueError(f"unknown robot {robot!r}; expected one of {ROBOTS}")
-    return ExpertAlone(canonical_task_name(task), robot)
+    task = canonical_task_name(task)
+    if task.startswith("BoardTilting"):
+        from duet_policies.solo.board_tilting import TwoHandedTilt
+
+        return TwoHandedTilt(task, robot)
+    if task.startswith("BoxOrganization") and robot == "vega1":
+        from duet_policies.solo.box_organization import BoxBulldozer
+
+        return BoxBulldozer(task)
+    return ExpertAlone(task, robot)
 
 
 def g1(task: str):
