@@ -49,51 +49,88 @@ class SoloTiltPlan(BoardTiltingPlan):
     tilt_deg: float = 90.0
 
 
-class TwoHandedTilt:
+class _SoloRobot:
+    """What both strategies share: `robot`'s IK (waist or torso free: it extends the reach;
+    Vega1's head stays still), a reusable reach probe, the planning frame (Vega1's `spot` when it
+    drives to one), and sending joint targets and the base command."""
+
+    def __init__(self, task: str, robot: str, spot: RootPose | None):
+        self.task, self.robot = task, robot
+        self.spec = G1 if robot == "g1" else VEGA1
+        frozen = () if robot == "g1" else ("head_j1", "head_j2", "head_j3")
+        self.ik = ArmIK(self.spec, frozen=frozen)
+        self._probe = ArmIK(self.spec, frozen=frozen)
+        self.spot = spot if robot == "vega1" else None
+
+    def _root(self, env):
+        root_pos, root_rot = env.root_pose(self.robot)
+        if self.spot is not None:
+            # Plan in the spot's frame while driving: the hands arrive with the base.
+            root_pos = np.array([self.spot.x, self.spot.y, root_pos[2]])
+            root_rot = rot_z(self.spot.yaw)
+        return root_pos, root_rot
+
+    def _reaches(self, joint_qpos, hand: int, root_pos, root_rot, pos, rot, tolerance=REACH_TOLERANCE) -> bool:
+        """Whether `hand` reaches the world pose (pos, rot) from `joint_qpos`, within `tolerance`
+        (m, rad), by 60 IK steps of the probe from scratch."""
+        probe = self._probe
+        probe.configuration.update(probe.model.qpos0.copy())
+        probe.reset(joint_qpos)
+        probe.active = [False] * len(probe.active)
+        want_pos, want_rot = to_root(root_pos, root_rot, pos, rot)
+        probe.set_target(hand, want_pos, want_rot)
+        probe.solve(0.1, iterations=60)
+        got_pos, got_rot = probe.hand_pose(hand)
+        angle = np.arccos(np.clip((np.trace(got_rot.T @ want_rot) - 1) / 2, -1, 1))
+        return np.linalg.norm(got_pos - want_pos) < tolerance[0] and angle < tolerance[1]
+
+    def _start(self, env) -> np.ndarray:
+        """Reset the IK and the lead compensator from the measured joints; returns them."""
+        self.env, self.dt, self.t = env, env.dt, 0.0
+        q0 = env.proprioception(self.robot)[f"{self.robot}_qpos"]
+        self.ik.reset(q0)
+        self.lead = LeadCompensator(self.dt)
+        self.lead.reset(q0)
+        self.hold = env.hold_action()
+        return q0
+
+    def _send(self, part, observation) -> None:
+        """IK's joint targets (lead-compensated for Vega1's smoothing) and the drive to the spot."""
+        q = self.ik.solve(self.dt, iterations=2)
+        part["joints"][:] = self.lead(q) if self.robot == "vega1" else q
+        if self.spot is not None:
+            part["base"][:] = drive_base(observation["vega1_base"], (self.spot.x, self.spot.y), self.spot.yaw,
+                                         VEGA1.base_velocity_limits)
+        self.t += self.dt
+
+
+class TwoHandedTilt(_SoloRobot):
     """`robot` ("g1" or "vega1") tilts the board alone with both hands (module docstring)."""
 
     def __init__(self, task: str, robot: str, plan: SoloTiltPlan | None = None,
                  second: tuple[str, float] | None = NEAR_CORNER):
-        self.task, self.robot, self.second = task, robot, second
-        self.spec = G1 if robot == "g1" else VEGA1
+        super().__init__(task, robot, VEGA1_SPOT)
+        self.second = second
         self.plan = plan or SoloTiltPlan()
-        # Waist roll and pitch (G1) and the torso (Vega1) may move: they extend the reach. Vega1's
-        # head stays still.
-        frozen = () if robot == "g1" else ("head_j1", "head_j2", "head_j3")
-        self._frozen = frozen
-        self.ik = ArmIK(self.spec, frozen=frozen)
-        self.spot = VEGA1_SPOT if robot == "vega1" else None
 
     # Grasps --------------------------------------------------------------------------------------
 
     def _edge_grasp(self, board_pos, board_rot, edge: str, depth: float) -> tuple[np.ndarray, np.ndarray]:
-        """World pose of a pinch on the board (fingers above and below it). `edge` "far" / "near":
-        on the +y / -y edge, `depth` m from this robot's end of the board, approaching across the
-        board; "end": on this robot's end of the board, `depth` m from the far edge, approaching
-        along the board (as the expert's corner grasp)."""
+        """World pose of a pinch on the board (fingers above and below it). `edge` "far": on the
+        +y edge, `depth` m from this robot's end of the board, approaching across the board;
+        "end": on this robot's end of the board, `depth` m from the far edge, approaching along the
+        board (as the expert's corner grasp)."""
         sign = -1.0 if self.robot == "g1" else 1.0  # G1 holds the -x end, Vega1 the +x end
         hx, hy = T.BOARD_HALF[:2]
         yaw = np.arctan2(board_rot[1, 0], board_rot[0, 0])
         if edge == "far":
             local, heading = (sign * (hx - depth), hy - EDGE_INSET), yaw - np.pi / 2
-        elif edge == "near":
-            local, heading = (sign * (hx - depth), -hy + EDGE_INSET), yaw + np.pi / 2
         else:
             local, heading = (sign * (hx - self.plan.grasp_depth[self.robot]), hy - depth), yaw + (np.pi if sign > 0 else 0.0)
         rot = rot_z(heading)
         if self.robot == "vega1":
             rot = rot @ np.diag([1.0, -1.0, -1.0])  # Vega1's grasp frame: closing axis down (corner_grasps)
         return board_pos + board_rot @ np.array([*local, 0.0]), rot
-
-    def _reaches(self, joint_qpos, hand: int, root_pos, root_rot, pos, rot, tolerance=REACH_TOLERANCE) -> bool:
-        probe = ArmIK(self.spec, frozen=self._frozen)
-        probe.reset(joint_qpos)
-        probe.set_target(hand, *to_root(root_pos, root_rot, pos, rot))
-        probe.solve(0.1, iterations=60)
-        got_pos, got_rot = probe.hand_pose(hand)
-        want_pos, want_rot = to_root(root_pos, root_rot, pos, rot)
-        angle = np.arccos(np.clip((np.trace(got_rot.T @ want_rot) - 1) / 2, -1, 1))
-        return np.linalg.norm(got_pos - want_pos) < tolerance[0] and angle < tolerance[1]
 
     def _choose_grasps(self, env, board_pos, board_rot):
         """{hand: world grasp pose}, {hand: approach direction}: the corner for one hand, the
@@ -122,31 +159,19 @@ class TwoHandedTilt:
         hand = self.spec.grippers.index(T.GRASP_HAND[self.robot])
         return {hand: corner}, {hand: corner[1][:, 0]}
 
-    def _root(self, env):
-        root_pos, root_rot = env.root_pose(self.robot)
-        if self.spot is not None:
-            # Plan in the spot's frame while driving: the hands arrive with the base.
-            root_pos = np.array([self.spot.x, self.spot.y, root_pos[2]])
-            root_rot = rot_z(self.spot.yaw)
-        return root_pos, root_rot
-
     # Episode -------------------------------------------------------------------------------------
 
     def reset(self, *, env, seed=None) -> None:
-        self.env, self.dt, self.t = env, env.dt, 0.0
         board = env.data.body("board")
         board_pos, board_rot = board.xpos.copy(), board.xmat.reshape(3, 3).copy()
         self.grasps, self.approach = self._choose_grasps(env, board_pos, board_rot)
         self.pivot, self.axis = T.tilt_hinge(board_pos, board_rot)
-        self.ik.reset(env.proprioception(self.robot)[f"{self.robot}_qpos"])
+        self._start(env)
         root_pos, root_rot = self._root(env)
         # Each hand first rises straight up from where it starts, then moves above its pre-grasp
         # and comes down to it: a straight path from the home posture would pass under the board's
         # end and shove it along the table.
         self.start = {hand: root_pos + root_rot @ self.ik.hand_pose(hand)[0] for hand in self.grasps}
-        self.lead = LeadCompensator(self.dt)
-        self.lead.reset(env.proprioception(self.robot)[f"{self.robot}_qpos"])
-        self.hold = env.hold_action()
 
     def __call__(self, observation) -> np.ndarray:
         env, p, t = self.env, self.plan, self.t
@@ -168,12 +193,7 @@ class TwoHandedTilt:
             target = T.tilted(self.pivot, self.axis, angle, waiting, rot)
             self.ik.set_target(hand, *to_root(root_pos, root_rot, *target))
             part["grasp"][hand] = grasp
-        q = self.ik.solve(self.dt, iterations=2)
-        part["joints"][:] = self.lead(q) if self.robot == "vega1" else q
-        if self.spot is not None:
-            part["base"][:] = drive_base(observation["vega1_base"], (self.spot.x, self.spot.y), self.spot.yaw,
-                                         VEGA1.base_velocity_limits)
-        self.t += self.dt
+        self._send(part, observation)
         return action
 
 
@@ -195,48 +215,34 @@ SWEEP_TOLERANCE = (0.02, np.pi)
 DOWN = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # grasp-site axes: approach straight down
 
 
-class Sweep:
+class Sweep(_SoloRobot):
     """`robot` pushes the items off the board's -y edge into the bin with one closed hand, nearest
     item first, without tilting the board; items its arm cannot reach (its own IK, waist or torso
     included) are skipped. The other robot holds its reset posture."""
 
     def __init__(self, task: str, robot: str):
-        self.task, self.robot = task, robot
-        self.spec = G1 if robot == "g1" else VEGA1
-        frozen = () if robot == "g1" else ("head_j1", "head_j2", "head_j3")
-        self._frozen = frozen
-        self.ik = ArmIK(self.spec, frozen=frozen)
-        self.spot = VEGA1_SWEEP_SPOT if robot == "vega1" else None
+        super().__init__(task, robot, VEGA1_SWEEP_SPOT)
         # The hand on the side of the board's far edge: G1 faces +x (its left is +y), Vega1 faces -x.
         self.hand = self.spec.grippers.index("left" if robot == "g1" else "right")
 
-    def _root(self, env):
-        return TwoHandedTilt._root(self, env)
-
     def reset(self, *, env, seed=None) -> None:
-        self.env, self.dt, self.t = env, env.dt, 0.0
+        q0 = self._start(env)
         d = env.data
         board = d.body("board")
         top = board.xpos[2] + T.BOARD_HALF[2]
         edge_y = board.xpos[1] - T.BOARD_HALF[1]
         root_pos, root_rot = self._root(env)
-        q0 = env.proprioception(self.robot)[f"{self.robot}_qpos"]
         sign = 1.0 if self.robot == "vega1" else -1.0  # nearest first: Vega1 from +x, G1 from -x
         items = sorted((d.body(n).xpos.copy() for n in T.ITEMS), key=lambda p: -sign * p[0])
         self.strokes = []
         for p in items:
             start = np.array([p[0], p[1] + SWEEP_BEHIND, top + SWEEP_HEIGHT])
             end = np.array([p[0], edge_y - SWEEP_PAST, top + SWEEP_HEIGHT])
-            probe = TwoHandedTilt._reaches
             for hand in (self.hand, 1 - self.hand):
-                if all(probe(self, q0, hand, root_pos, root_rot, w, DOWN, SWEEP_TOLERANCE) for w in (start, end)):
+                if all(self._reaches(q0, hand, root_pos, root_rot, w, DOWN, SWEEP_TOLERANCE) for w in (start, end)):
                     self.strokes.append((start, end, hand))
                     break
-        self.ik.reset(q0)
         self.rest = {hand: root_pos + root_rot @ self.ik.hand_pose(hand)[0] for hand in (0, 1)}
-        self.lead = LeadCompensator(self.dt)
-        self.lead.reset(q0)
-        self.hold = env.hold_action()
 
     def _target(self, t: float) -> tuple[int, np.ndarray]:
         """(hand, world target of its grasp site) at time t; the other hand rests."""
@@ -269,13 +275,8 @@ class Sweep:
         hand, target = self._target(self.t)
         self.ik.set_target(hand, *to_root(root_pos, root_rot, target, DOWN))
         self.ik.set_target(1 - hand, *to_root(root_pos, root_rot, self.rest[1 - hand], DOWN))
-        q = self.ik.solve(self.dt, iterations=2)
-        part["joints"][:] = self.lead(q) if self.robot == "vega1" else q
         part["grasp"][:] = 1.0  # a closed hand is a paddle
-        if self.spot is not None:
-            part["base"][:] = drive_base(observation["vega1_base"], (self.spot.x, self.spot.y), self.spot.yaw,
-                                         VEGA1.base_velocity_limits)
-        self.t += self.dt
+        self._send(part, observation)
         return action
 
 
