@@ -63,6 +63,9 @@ the task's diagnostics.
     is 1.2 m long and one item lies near each end and one in the middle, so that one robot lifting
     its end alone leaves the far item on the board (the task file's collaboration note); the
     experts tilt to 40 degrees (was 32);
+  - Box Organization counts G1's object as cleared only if G1 cleared it: a Vega1 or box contact
+    with the object or with G1 before then voids the episode's points (the task file's
+    collaboration note);
   - every robot link collides with the world (before: only the hands and Vega1's base);
   - task fingerprints (`env.fingerprint`: the task's name, revision and compiled physics) are
     stored in datasets, ACT runs and results.json, and checked when a dataset is replayed or
@@ -223,7 +226,12 @@ class DuetEnv(gym.Env):
         action = self.validate_action(action)
         self._apply_action(action)
         before = self._bad_warnings()
-        mujoco.mj_step(self.model, self.data, nstep=self.n_substeps)
+        if self.task.watches_physics_steps:
+            for _ in range(self.n_substeps):
+                mujoco.mj_step(self.model, self.data)
+                self.task.physics_step(self.data)
+        else:
+            mujoco.mj_step(self.model, self.data, nstep=self.n_substeps)
         self._steps += 1
         unstable = self._bad_warnings() > before or not (
             np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())

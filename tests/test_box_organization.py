@@ -114,6 +114,60 @@ def test_object_knocked_off_the_table_is_not_cleared(fresh):
     assert not bo.object_cleared(fresh.task, fresh.data)
 
 
+def _box_touching_object(env):
+    """The box at rest on the table beside G1's object (where the reset put it), its -x face
+    0.5 mm into the object's +x face."""
+    obj = env.data.body("object").xpos.copy()
+    set_free_body(env.model, env.data, "object", obj, LEVEL)
+    pos = np.array([obj[0] + bo.OBJECT_HALF[0] + bo.BOX_HALF[0] - 0.0005, obj[1], bo.TABLE_TOP_Z + bo.BOX_HALF[2]])
+    set_free_body(env.model, env.data, "box", pos, LEVEL)
+    mujoco.mj_forward(env.model, env.data)
+    assert bo.touching(env.data, env.task.box_geom_set, set(env.task.object_geoms))
+
+
+def test_box_touching_the_object_before_the_clear_voids_it(fresh):
+    _box_touching_object(fresh)
+    fresh.task.physics_step(fresh.data)
+    assert fresh.task.vega1_interfered and not fresh.task.g1_cleared
+    # The object then cleared and the box held: not G1's clear, so nothing is secured.
+    _clear_object(fresh)
+    _box_in_left_hand(fresh, PINCH)
+    assert bo.object_cleared(fresh.task, fresh.data) and bo.vega1_holds_box(fresh.task, fresh.data)
+    assert not _score(fresh)["clear_and_secure"] and not fresh.task.g1_cleared
+
+
+def test_vega1_touching_g1_before_the_clear_voids_it(fresh):
+    # G1 moved (its mocap pelvis) until its right hand's grasp site meets Vega1's left hand's.
+    vega1, g1 = fresh.robots["vega1"], fresh.robots["g1"]
+    v_site, g_site = vega1.grasp_sites[0], g1.grasp_sites[1]
+    fresh.data.mocap_pos[g1.mocap] += fresh.data.site_xpos[v_site] - fresh.data.site_xpos[g_site]
+    mujoco.mj_forward(fresh.model, fresh.data)
+    touching = bo.touching(fresh.data, fresh.task.vega1_geoms, bo.robot_geoms(fresh.model, "g1"))
+    assert touching
+    fresh.task.physics_step(fresh.data)
+    assert fresh.task.vega1_interfered
+
+
+def test_contact_after_the_clear_is_allowed(fresh):
+    _clear_object(fresh)
+    fresh.task.update(fresh.data)
+    assert fresh.task.g1_cleared
+    # The box pushed against the cleared object, then held: the clear stands.
+    _box_touching_object(fresh)
+    fresh.task.physics_step(fresh.data)
+    assert not fresh.task.vega1_interfered
+    _box_in_left_hand(fresh, PINCH)
+    assert _score(fresh)["clear_and_secure"]
+
+
+def test_env_watches_every_physics_step(fresh, monkeypatch):
+    calls = []
+    monkeypatch.setattr(fresh.task, "physics_step", lambda data: calls.append(data.time))
+    fresh.step(hold_action(fresh))
+    assert len(calls) == fresh.n_substeps
+    assert np.allclose(np.diff(calls), fresh.model.opt.timestep)
+
+
 def test_open_hand_or_box_on_its_stand_is_not_secure(fresh):
     _clear_object(fresh)
     _box_in_left_hand(fresh, 0.0)  # open
@@ -227,4 +281,4 @@ def test_expert_reaches_the_first_milestone(env):
         if info["milestones"]["clear_and_secure"]:
             break
     assert info["milestones"]["clear_and_secure"], info
-    assert info["object_cleared"] and info["box_held"]
+    assert info["object_cleared"] and info["box_held"] and info["g1_cleared"] and not info["vega1_interfered"]

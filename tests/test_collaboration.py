@@ -25,18 +25,10 @@ def _success(task: str, policy: str, seed: int) -> bool:
     return bool(info["is_success"])
 
 
-# Box Organization is not collaborative by design yet (its task file): Vega1 pushes G1's object out
-# with the box it carries. The test says so, and turns into a failure the day it is (strict xfail).
-SOLVABLE_ALONE = {"BoxOrganization", "BoxOrganization-OOD"}
-
-
-@pytest.mark.parametrize("task", [pytest.param(t, marks=pytest.mark.xfail(
-    strict=True, reason="Vega1 alone bulldozes G1's object with the box")) if t in SOLVABLE_ALONE else t for t in TASKS])
+@pytest.mark.parametrize("task", TASKS)
 def test_one_robot_alone_does_not_succeed(task):
     for policy in ("duet_policies.solo:g1", "duet_policies.solo:vega1"):
-        # A task solvable alone: up to five seeds (the first success ends the expected failure early).
-        for seed in SEEDS[:1] if task not in SOLVABLE_ALONE else range(5):
-            assert not _success(task, policy, seed), f"{policy} alone solved {task} (seed {seed})"
+        assert not _success(task, policy, SEEDS[0]), f"{policy} alone solved {task} (seed {SEEDS[0]})"
 
 
 @pytest.mark.parametrize("task", ["BoardTilting"])

@@ -109,6 +109,8 @@ class Task(abc.ABC):
                               forfeits, reset ranges) so that older datasets and runs show as stale.
         overview_camera:      the third-person camera "overview": (position, look-at point), world,
                               m, framing both robots; None keeps the arena's (duet_envs.scene).
+        watches_physics_steps: whether `physics_step` is called after every physics step (the env
+                              then steps one timestep at a time, not a control step's at once).
     """
 
     name: ClassVar[str]
@@ -126,6 +128,7 @@ class Task(abc.ABC):
     human_plan: ClassVar[str | None] = None
     revision: ClassVar[int] = 1
     overview_camera: ClassVar[tuple[tuple[float, float, float], tuple[float, float, float]] | None] = None
+    watches_physics_steps: ClassVar[bool] = False
 
     def __init__(self, model: mujoco.MjModel):
         self.model = model
@@ -139,6 +142,11 @@ class Task(abc.ABC):
     @abc.abstractmethod
     def initialize_episode(self, physics: Physics, rng: np.random.Generator) -> None:
         """Draw the episode's start from `rng` and write it into `physics` (before mj_forward)."""
+
+    def physics_step(self, data: mujoco.MjData) -> None:
+        """Called after every physics step (`mj_step`, one timestep) when `watches_physics_steps`
+        is set, before `update`: for facts a 0.1 s step could miss (a contact that comes and goes
+        within it). `data.contact` then holds every contact that produced force in that step."""
 
     def update(self, data: mujoco.MjData) -> None:
         """Called after every env step (and after reset) to follow state across steps."""

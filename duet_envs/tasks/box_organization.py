@@ -10,8 +10,8 @@ long-horizon execution.
 Clip length: 60 s (600 steps at 10 Hz), the paper's robot clip length for T2.
 
 Milestones (paper, "Detail Evaluation Metrics"), 0.5 points each:
-- `clear_and_secure`: G1's object lies on the table entirely outside the workspace region, and
-  Vega1 holds the box: at least one of its hands pinches it (both finger pads touching) and the
+- `clear_and_secure`: G1's object lies on the table entirely outside the workspace region, G1 having
+  cleared it (see Collaboration), and Vega1 holds the box: at least one of its hands pinches it (both finger pads touching) and the
   box is lifted off its stand (not touching it, its lowest point above the stand's top).
 - `in_bound_placement`: the box rests on the table (touching the table top, slower than
   SETTLED_SPEED), entirely inside the workspace region (every corner of every box geom, tabs
@@ -19,13 +19,20 @@ Milestones (paper, "Detail Evaluation Metrics"), 0.5 points each:
   G1 counts.
 "Entirely outside" means every corner of the object lies beyond one edge of the region.
 
-Collaboration: not yet by design. The box stands on a stand off the table's -y side, out of G1's
-reach, so G1 alone never secures it, and the placement counts only after `clear_and_secure` (the
-milestones are sequential); Vega1 doing its part of the expert alone never clears G1's object.
-But Vega1 can clear it with the box it carries: lowered beside the object and driven toward G1,
-the box pushes the object across the boundary line, and Vega1 then sets the box down inside the
-region with no nudge needed (`duet_policies.solo.box_organization.BoxBulldozer` succeeds on most
-seeds; benchmarks/RESULTS.md has the rate and the designs considered).
+Collaboration: the paper scores "G1 clears the workspace while Vega1 successfully secures the box",
+and so does this task: the object counts as cleared only if G1 cleared it. Until the first control
+step at which the object lies outside the region, no Vega1 geom and no box geom may touch the
+object, and none may touch G1 (`vega1_interfered`, watched after every physics step, so a touch
+that comes and goes within a 0.1 s step is seen); after it Vega1 may touch anything. Once Vega1 has
+interfered the object can no longer count as cleared, and as the milestones are sequential the
+episode scores nothing. Why a rule of attribution and not reach: Vega1 sets the box down where the
+object stood, so it reaches the object's place by construction, and with its torso leaning it
+reaches about 0.8 m over a table; any object it can reach it can push out with a hand, or with the
+box it carries (`duet_policies.solo.box_organization.BoxBulldozer` did on most seeds before this
+rule). The only bodies in the scene that move are the two robots, the box and the object, so
+without touching the object or G1 Vega1 cannot move it. G1 alone never secures the box: the stand
+stands off the table's -y side, about 0.9 m from G1's pelvis, out of its arms' reach (G1's pelvis
+is held in place).
 
 Variant `Duet/BoxOrganization-OOD-v0` (the paper's generalisation test): the box is a black foam
 box, 0.35 kg instead of 0.7 kg (its shell 0.25 kg instead of 0.6 kg), sliding friction 1.2
@@ -135,7 +142,9 @@ def box_inside_region(task: "BoxOrganization", data) -> bool:
 
 
 def clear_and_secure(task: "BoxOrganization", data) -> bool:
-    return object_cleared(task, data) and vega1_holds_box(task, data)
+    """G1 has cleared its object (`BoxOrganization.g1_cleared`), the object is still out of the
+    region, and Vega1 holds the box up."""
+    return task.g1_cleared and object_cleared(task, data) and vega1_holds_box(task, data)
 
 
 def in_bound_placement(task: "BoxOrganization", data) -> bool:
@@ -169,6 +178,8 @@ class BoxOrganization(Task):
                   "the box resting on the table entirely inside the region, released by Vega1"),
     )
     object_names = ("box", "object", "stand")
+    revision = 2  # 2: the object counts as cleared only if G1 cleared it
+    watches_physics_steps = True
 
     def __init__(self, model):
         super().__init__(model)
@@ -184,6 +195,18 @@ class BoxOrganization(Task):
         self.table_top = model.geom("table_top").id
         self.vega1_geoms = robot_geoms(model, "vega1")
         self.vega1_pads = finger_pad_geoms(model, "vega1")
+        # Per geom: the object's, Vega1's or the box's (what may not touch the object or G1 before
+        # the clear), and G1's. Boolean lookups over the contact pairs at every physics step.
+        self._is_object = self._geom_mask(self.object_geoms)
+        self._is_mover = self._geom_mask(self.vega1_geoms | self.box_geom_set)
+        self._is_g1 = self._geom_mask(robot_geoms(model, "g1"))
+        self.g1_cleared = False
+        self.vega1_interfered = False
+
+    def _geom_mask(self, geoms) -> np.ndarray:
+        mask = np.zeros(self.model.ngeom, bool)
+        mask[list(geoms)] = True
+        return mask
 
     def initialize_episode(self, physics, rng: np.random.Generator) -> None:
         model, data = physics.model, physics.data
@@ -199,10 +222,28 @@ class BoxOrganization(Task):
         physics.place_robot("vega1", perturbed(RootPose(*stand_xy, 0.0), VEGA1_START_FROM_STAND, rng))
         for name, handles in physics.robots.items():
             physics.set_robot_joints(name, home_with_arm_noise(handles.robot, rng, JOINT_NOISE))
+        self.g1_cleared = False
+        self.vega1_interfered = False
+
+    def physics_step(self, data) -> None:
+        """Until G1 has cleared its object: whether a Vega1 or box geom touched the object or G1."""
+        if self.g1_cleared or self.vega1_interfered or data.ncon == 0:
+            return
+        pairs = data.contact.geom[:data.ncon]
+        a, b = pairs[:, 0], pairs[:, 1]
+        watched = self._is_object | self._is_g1
+        if np.any((watched[a] & self._is_mover[b]) | (watched[b] & self._is_mover[a])):
+            self.vega1_interfered = True
+
+    def update(self, data) -> None:
+        if not self.g1_cleared and not self.vega1_interfered and object_cleared(self, data):
+            self.g1_cleared = True
 
     def diagnostics(self, data) -> dict:
         lowest_x = _corners_of(self, data, self.box_geoms)[:, 0].min()
         return {"object_cleared": object_cleared(self, data),
+                "g1_cleared": self.g1_cleared,
+                "vega1_interfered": self.vega1_interfered,
                 "box_held": vega1_holds_box(self, data),
                 "box_inside_region": box_inside_region(self, data),
                 "box_past_boundary_m": float(REGION_LOW[0] - lowest_x)}

@@ -370,6 +370,8 @@ class HumanScene:
                     heads[role].append(self.render_head(role))
             self._apply(self.t, full_body=False)
             mujoco.mj_step(self.model, self.data)
+            if self.task.watches_physics_steps:
+                self.task.physics_step(self.data)
             substep += 1
             self.t = substep * dt
             if self._bad_warnings() > warnings_before or not (

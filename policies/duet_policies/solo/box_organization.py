@@ -4,7 +4,10 @@
   box as the expert does, then, instead of setting it down, lowers it to just above the table on
   the far side of G1's object and drives it through the object's place, pushing the object out of
   the workspace region across the boundary line; it then pulls the box back entirely inside the
-  region and sets it down there, so that no nudge is needed.
+  region and sets it down there, so that no nudge is needed. It clears the object and places the
+  box on most seeds, and scores nothing: the task counts the object as cleared only if G1 cleared
+  it, and the box's push is Vega1 interfering (`info["vega1_interfered"]`). Without touching the
+  object or G1, Vega1 has no way to move the object (the task file's collaboration note).
 - G1 cannot reach the box on its stand: its strongest is its part of the expert
   (`duet_policies.solo.ExpertAlone`).
 """
