@@ -103,15 +103,22 @@ VEGA1_START_FROM_STAND = UniformBox((0.70, -0.10, np.pi - 0.15), (0.90, 0.10, np
 JOINT_NOISE = 0.05  # rad, uniform, on each arm joint around the home posture
 
 
+# The eight corners of a unit box, (8, 3): every combination of -1 and +1 per axis.
+_CORNER_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+
+
 def box_corners(model, data, geom: int) -> np.ndarray:
     """The eight corners (m, world) of box geom `geom`, (8, 3)."""
-    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
     rot = data.geom_xmat[geom].reshape(3, 3)
-    return data.geom_xpos[geom] + (signs * model.geom_size[geom]) @ rot.T
+    return data.geom_xpos[geom] + (_CORNER_SIGNS * model.geom_size[geom]) @ rot.T
 
 
 def _corners_of(task: "BoxOrganization", data, geoms) -> np.ndarray:
-    return np.concatenate([box_corners(task.model, data, g) for g in geoms])
+    """The corners (m, world) of every box geom in `geoms` (ids), (8 n, 3)."""
+    geoms = np.asarray(geoms)
+    rot = data.geom_xmat[geoms].reshape(-1, 3, 3)
+    local = _CORNER_SIGNS[None] * task.model.geom_size[geoms][:, None, :]
+    return (data.geom_xpos[geoms][:, None, :] + local @ rot.transpose(0, 2, 1)).reshape(-1, 3)
 
 
 def object_cleared(task: "BoxOrganization", data) -> bool:
@@ -165,6 +172,7 @@ class BoxOrganization(Task):
     paper_amortised_seconds = (284.2, 64.4)  # (robot, human) AT, the paper's effort table
     # The paper's R_role (intrinsic XYZ, deg) for (G1's person, Vega1's person).
     role_rotation_deg = ((0, 0, 90), (0, 0, 180))
+    working_yaw = (G1_NOMINAL.yaw, np.pi)  # Vega1 sets the box down facing -x
     # The simulated master camera: the table between the two people (G1's at -x, Vega1's at +x),
     # the stand on the -y side.
     master_camera = ((0.05, -3.0, 1.5), (0.05, -0.4, 0.9))
@@ -195,18 +203,16 @@ class BoxOrganization(Task):
         self.table_top = model.geom("table_top").id
         self.vega1_geoms = robot_geoms(model, "vega1")
         self.vega1_pads = finger_pad_geoms(model, "vega1")
-        # Per geom: the object's, Vega1's or the box's (what may not touch the object or G1 before
-        # the clear), and G1's. Boolean lookups over the contact pairs at every physics step.
-        self._is_object = self._geom_mask(self.object_geoms)
-        self._is_mover = self._geom_mask(self.vega1_geoms | self.box_geom_set)
-        self._is_g1 = self._geom_mask(robot_geoms(model, "g1"))
+        # Per geom, for the watch at every physics step: 1 for the object's and G1's (what Vega1 may
+        # not touch before the clear), 2 for Vega1's and the box's, 0 for the rest; a contact pair
+        # whose classes multiply to 2 is Vega1 interfering. A plain list: the loop over a few dozen
+        # pairs beats numpy's per-call overhead.
+        classes = np.zeros(model.ngeom, int)
+        classes[list(set(self.object_geoms) | robot_geoms(model, "g1"))] = 1
+        classes[list(self.vega1_geoms | self.box_geom_set)] = 2
+        self._watch_class = classes.tolist()
         self.g1_cleared = False
         self.vega1_interfered = False
-
-    def _geom_mask(self, geoms) -> np.ndarray:
-        mask = np.zeros(self.model.ngeom, bool)
-        mask[list(geoms)] = True
-        return mask
 
     def initialize_episode(self, physics, rng: np.random.Generator) -> None:
         model, data = physics.model, physics.data
@@ -229,11 +235,11 @@ class BoxOrganization(Task):
         """Until G1 has cleared its object: whether a Vega1 or box geom touched the object or G1."""
         if self.g1_cleared or self.vega1_interfered or data.ncon == 0:
             return
-        pairs = data.contact.geom[:data.ncon]
-        a, b = pairs[:, 0], pairs[:, 1]
-        watched = self._is_object | self._is_g1
-        if np.any((watched[a] & self._is_mover[b]) | (watched[b] & self._is_mover[a])):
-            self.vega1_interfered = True
+        classes = self._watch_class
+        for a, b in data.contact.geom.tolist():
+            if classes[a] * classes[b] == 2:
+                self.vega1_interfered = True
+                return
 
     def update(self, data) -> None:
         if not self.g1_cleared and not self.vega1_interfered and object_cleared(self, data):
