@@ -3,14 +3,16 @@
     MUJOCO_GL=egl python benchmarks/human_accuracy.py --seeds 3 [--plan-seeds 20] [--append]
 
 For each task with simulated demonstrators: the people play the plan (seeds 0 .. N-1, full clip,
-master 640 x 480 at 15 Hz); the simulated estimator (noise-free, then the default noise) feeds the
-paper's pipeline; the recovered keypoints are compared with the truth in the master camera's world
-axes. Reported:
+master 640 x 480 at 15 Hz); the simulated estimator feeds the paper's pipeline (depth filters on);
+the recovered keypoints are compared with the truth in the master camera's world axes. Three
+conditions: the estimator noise-free on exact depth; its default noise on exact depth; its default
+noise on the depth a D435 gives (duet_envs.human.pipeline.depth.D435Noise, the default of the
+simulated master camera). Reported:
 - scale error: mean |s / s_true - 1| of the depth calibration's scale (%);
 - MPJPE: mean per-joint position error of the nine joints (mm), per frame as calibrated, and after
   the pipeline's smoothing; "pose space": the same neck-recentred (what the 57-number pose holds);
 - the plans' success (the task's own milestones) over --plan-seeds seeds, without rendering.
-Floors: noise-free MPJPE < 5 mm, default noise < 40 mm.
+Floors: noise-free MPJPE < 5 mm, default noise (either depth) < 40 mm.
 """
 
 from __future__ import annotations
@@ -54,27 +56,30 @@ def main(argv=None) -> int:
     parser.add_argument("--append", action="store_true", help="append the table to benchmarks/RESULTS.md")
     args = parser.parse_args(argv)
     rows = []
+    conditions = {"none": ("none", False), "default": ("default", False), "default, D435 depth": ("default", True)}
     for task in args.task:
-        scene = HumanScene(task)
-        points = [scene.run(s, render=False, keep_vertices=False).info["points"] for s in range(args.plan_seeds)]
-        acc = {name: {"scale": [], "raw": [], "smoothed": [], "pose": []} for name in ("none", "default")}
+        scenes = {noisy: HumanScene(task, depth_noise=noisy) for noisy in (False, True)}
+        points = [scenes[False].run(s, render=False, keep_vertices=False).info["points"] for s in range(args.plan_seeds)]
+        acc = {name: {"scale": [], "raw": [], "smoothed": [], "pose": []} for name in conditions}
         start = time.perf_counter()
         for seed in range(args.seeds):
-            ep = scene.run(seed)
-            for name in acc:
-                rec, truth = simulated_recording(ep, EstimatorNoise.named(name), seed=seed)
+            episodes = {noisy: scene.run(seed) for noisy, scene in scenes.items()}
+            for name, (noise, noisy) in conditions.items():
+                rec, truth = simulated_recording(episodes[noisy], EstimatorNoise.named(noise), seed=seed)
                 for k, v in errors(run_pipeline(rec), truth).items():
                     acc[name][k].extend(v)
+            del episodes
         wall = time.perf_counter() - start
-        scene.close()
+        for scene in scenes.values():
+            scene.close()
         success = float(np.mean(np.array(points) == 1.0))
         for name, a in acc.items():
             rows.append((task, name, 100 * np.mean(a["scale"]), 1000 * np.mean(a["raw"]), 1000 * np.mean(a["smoothed"]),
                          1000 * np.mean(a["pose"]), 1000 * np.percentile(a["raw"], 95)))
         print(f"{task}: plan success {success:.0%} over {args.plan_seeds} seeds (mean points {np.mean(points):.2f}); "
-              f"{args.seeds} rendered episodes in {wall:.0f} s", flush=True)
+              f"{args.seeds} seeds rendered (exact and D435 depth) in {wall:.0f} s", flush=True)
         rows.append((task, "plan", success, np.mean(points), args.plan_seeds))
-    lines = ["| task | estimator noise | scale error % | MPJPE mm (per frame) | MPJPE mm (smoothed) | "
+    lines = ["| task | estimator noise, depth | scale error % | MPJPE mm (per frame) | MPJPE mm (smoothed) | "
              "pose space mm (neck-recentred) | 95th pct mm | floor |", "|---|---|---|---|---|---|---|---|"]
     plan_lines = []
     for row in rows:

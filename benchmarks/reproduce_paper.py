@@ -39,6 +39,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from duet_envs.constants import HUMAN_DEMO_SEED, ROBOT_DEMO_SEED, TEST_SEED
 from duet_envs.evaluation import effort
 from duet_envs.io import write_json_atomic, write_text_atomic
 from duet_envs.registration import canonical_task_name
@@ -138,7 +139,7 @@ def run_task(task: str, root: Path, args) -> dict:
                  "--image-size", size, "--out", path, "--overwrite", "--quiet")
     human = data / f"human_{n_human}.hdf5"
     if not dataset_complete(human, n_human):
-        duet("demos", "record", "--task", task, "--source", "human", "--episodes", n_human, "--seed", args.data_seed,
+        duet("demos", "record", "--task", task, "--source", "human", "--episodes", n_human, "--seed", args.human_seed,
              "--image-size", size, "--out", human, "--overwrite", "--quiet")
 
     train(models / "duet_pretrain", "pretrain", human, args)
@@ -213,9 +214,10 @@ def main(argv=None) -> int:
     parser.add_argument("--demos", default="60,30,50", metavar="H,R_SMALL,R_LARGE",
                         help="demo counts: human, robot for DUET and the small baseline, robot for the large "
                              "baseline (the paper's 60,30,50; smaller only to smoke-test the pipeline)")
-    parser.add_argument("--data-seed", type=int, default=0)
+    parser.add_argument("--data-seed", type=int, default=ROBOT_DEMO_SEED, help="robot demonstrations' seeds")
+    parser.add_argument("--human-seed", type=int, default=HUMAN_DEMO_SEED, help="human demonstrations' seeds")
     parser.add_argument("--train-seed", type=int, default=0)
-    parser.add_argument("--eval-seed", type=int, default=100_000, help="evaluation seeds, disjoint from the data's")
+    parser.add_argument("--eval-seed", type=int, default=TEST_SEED, help="evaluation seeds, disjoint from the data's")
     args = parser.parse_args(argv)
     try:
         args.demos = tuple(int(x) for x in args.demos.split(","))

@@ -5,6 +5,17 @@
 - The paper's pose space (appendix "Data Preprocessing"): `N_KEYPOINTS` keypoints per robot,
   3 numbers each, then Vega1's base velocity command (vx, vy, wz): `POSE_SIZE` = 57 numbers,
   sliced by `G1_SLICE`, `VEGA1_SLICE` and `BASE_VELOCITY_SLICE`.
+- Seed ranges, set here only: episode (or attempt) i of a use is reset with its range's start + i,
+  and each range is `SEED_RANGE_SIZE` wide, so that uses never share a scene:
+
+  | range | start | used by (default `--seed`) |
+  |---|---|---|
+  | robot demonstrations | `ROBOT_DEMO_SEED` = 0 | `duet demos record`, `duet teleop`, reproduce_paper's `--data-seed` |
+  | evaluation (held out) | `TEST_SEED` = 100,000 | reproduce_paper's `--eval-seed` |
+  | human demonstrations | `HUMAN_DEMO_SEED` = 200,000 | `duet demos record --source human`, `duet human simulate`, reproduce_paper's `--human-seed` |
+
+  `duet eval --seed` starts at 0, the robot demonstrations' range, so that the experts' tables
+  stay comparable; score a learned policy with `--seed 100000`.
 """
 
 from __future__ import annotations
@@ -17,6 +28,11 @@ POSE_SIZE = 2 * 3 * N_KEYPOINTS + 3
 G1_SLICE = slice(0, 3 * N_KEYPOINTS)
 VEGA1_SLICE = slice(3 * N_KEYPOINTS, 6 * N_KEYPOINTS)
 BASE_VELOCITY_SLICE = slice(6 * N_KEYPOINTS, POSE_SIZE)
+
+SEED_RANGE_SIZE = 100_000
+ROBOT_DEMO_SEED = 0
+TEST_SEED = 100_000
+HUMAN_DEMO_SEED = 200_000
 
 # The observation and control modes every env accepts.
 OBS_MODES = ("state", "pose", "rgb")

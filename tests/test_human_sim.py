@@ -11,7 +11,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from duet_envs.human.sim import body as B
 
-SMALL = dict(master_size=(240, 320), head_size=16)
+# Exact depth: these tests hold the pipeline to the truth (tests/test_depth.py has the noisy kind).
+SMALL = dict(master_size=(240, 320), head_size=16, depth_noise=False)
 
 
 @pytest.fixture(scope="module")

@@ -129,6 +129,20 @@ def task_name(value: str) -> str:
     return value
 
 
+def depth_filters(value: str) -> tuple[str, ...]:
+    """A comma-separated list of the paper's depth filters (spatial, temporal, hole_filling), or
+    "none"."""
+    from duet_envs.human.pipeline.depth import FILTERS
+
+    if value.strip().lower() == "none":
+        return ()
+    names = tuple(n.strip() for n in value.split(",") if n.strip())
+    unknown = [n for n in names if n not in FILTERS]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"expected some of {','.join(FILTERS)} (comma-separated) or none, got {value!r}")
+    return names
+
+
 def task_or_all(value: str) -> str:
     return value if value == "all" else task_name(value)
 

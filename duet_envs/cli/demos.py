@@ -15,6 +15,7 @@ from duet_envs.cli.args import (
     require_module,
     task_name,
 )
+from duet_envs.constants import HUMAN_DEMO_SEED, ROBOT_DEMO_SEED
 from duet_envs.errors import DuetValueError
 
 
@@ -27,6 +28,8 @@ def _print_summary(summary: dict, out: str) -> None:
 
 def _cmd_record(args) -> int:
     check_overwrite(args.out, args.overwrite)
+    if args.seed is None:
+        args.seed = HUMAN_DEMO_SEED if args.source == "human" else ROBOT_DEMO_SEED
     if args.source == "human":
         # Simulated human demonstrators through the human pipeline (duet_envs.human.sim.record).
         from duet_envs.human.sim.record import record_human
@@ -34,7 +37,7 @@ def _cmd_record(args) -> int:
         summary = record_human(args.task, args.episodes, args.seed, args.out, image_size=args.image_size,
                                noise=args.human_noise, keep_failures=args.keep_failures,
                                max_attempts=args.max_attempts, overwrite=args.overwrite, progress=not args.quiet,
-                               recording_dir=args.recording_dir)
+                               recording_dir=args.recording_dir, depth_noise=args.depth_noise)
         _print_summary(summary, args.out)
         return 0 if summary["episodes_kept"] == args.episodes else 1
     from duet_envs.datasets.record import record
@@ -125,7 +128,9 @@ def register(subparsers) -> None:
     p = add_parser(dsub, "record", "record episodes of a policy (the expert) into an HDF5 dataset")
     p.add_argument("--task", required=True, type=task_name, help="the task to record")
     p.add_argument("--episodes", type=positive_int, required=True, help="episodes to keep")
-    p.add_argument("--seed", type=non_negative_int, default=0, help="attempt i uses seed + i")
+    p.add_argument("--seed", type=non_negative_int, default=None,
+                   help=f"attempt i uses seed + i (default: {ROBOT_DEMO_SEED} for robots, {HUMAN_DEMO_SEED} for "
+                        "--source human: the seed ranges of duet_envs.constants)")
     p.add_argument("--out", required=True, type=output_file, help="the dataset file (.hdf5) to write")
     p.add_argument("--policy", default="expert", help="the policy that drives the robots, named as for `duet eval`")
     p.add_argument("--image-size", type=positive_int, default=224, help="egocentric images, square (pixels)")
@@ -143,6 +148,8 @@ def register(subparsers) -> None:
                    help="robot: the policy drives the robots; human: two simulated people, through the human pipeline")
     p.add_argument("--human-noise", default="default", choices=("default", "none"),
                    help="--source human: the simulated body estimator's noise")
+    p.add_argument("--depth-noise", default="d435", choices=("d435", "none"),
+                   help="--source human: the master depth as a RealSense D435 gives it (default), or exact")
     p.add_argument("--recording-dir", type=output_dir, default=None,
                    help="--source human: also write each episode's raw recording here, for `duet human process` "
                         "(default: none)")

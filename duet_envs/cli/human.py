@@ -19,6 +19,7 @@ import numpy as np
 
 from duet_envs.cli.args import (
     add_parser,
+    depth_filters,
     check_overwrite,
     existing_file,
     non_negative_int,
@@ -31,6 +32,8 @@ from duet_envs.cli.args import (
     standalone_main,
     task_name,
 )
+from duet_envs.constants import HUMAN_DEMO_SEED
+from duet_envs.human.pipeline.depth import FILTERS
 from duet_envs.errors import DuetValueError
 
 
@@ -47,6 +50,8 @@ def _recording_dirs(root: Path) -> list[Path]:
 
 def _cmd_process(args) -> int:
     from duet_envs.human.pipeline.dataset import write_human_dataset
+    from duet_envs.human.pipeline.depth import DepthFilters
+    from duet_envs.human.pipeline.pose import role_rotation_deg
     from duet_envs.human.pipeline.process import run_pipeline
     from duet_envs.human.pipeline.recording import read_recording, track_people_yolo
 
@@ -55,19 +60,25 @@ def _cmd_process(args) -> int:
             raise DuetValueError("--detector yolo needs --weights FILE (a local YOLO .pt)")
         require_module("ultralytics", "yolo", "--detector yolo")
     check_overwrite(args.out, args.overwrite)
-    episodes = []
+    episodes, rotations = [], []
     for i, d in enumerate(_recording_dirs(Path(args.recording))):
         detections = None
         if args.detector == "yolo":
             with np.load(d / "master.npz") as m:
                 detections = track_people_yolo(m["color"], args.weights)
         rec, _ = read_recording(d, task=args.task, detections=detections)
-        result = run_pipeline(rec, smooth_window=args.smooth)
+        result = run_pipeline(rec, smooth_window=args.smooth, depth_filters=DepthFilters.only(args.depth_filters))
         valid = {r: float(v.mean()) for r, v in result.valid.items()}
+        stated = rec.role_rotation_deg is not None
+        rotation = rec.role_rotation_deg if stated else role_rotation_deg(rec.task)
+        rotations.append({"g1": list(rotation[0]), "vega1": list(rotation[1]),
+                          "source": "recording" if stated else "paper default"})
         print(f"{d}: {len(rec.times)} master frames -> {len(result.pose)} poses at 10 Hz; "
-              f"calibrated frames g1 {valid['g1']:.0%}, vega1 {valid['vega1']:.0%}")
+              f"calibrated frames g1 {valid['g1']:.0%}, vega1 {valid['vega1']:.0%}; R_role "
+              f"{'from the recording' if stated else 'the paper default (its camera placement)'}")
         episodes.append(dict(result.episode(), seed=i))
-    n = write_human_dataset(args.out, args.task, episodes, meta={"source": "human-pipeline:recordings"},
+    n = write_human_dataset(args.out, args.task, episodes,
+                            meta={"source": "human-pipeline:recordings", "role_rotation_deg": rotations},
                             overwrite=args.overwrite)
     print(f"wrote {n} episodes to {args.out}")
     return 0
@@ -80,7 +91,8 @@ def _cmd_simulate(args) -> int:
     from duet_envs.human.sim.scene import HumanScene
 
     check_overwrite(args.out, args.overwrite)
-    scene = HumanScene(args.task, master_size=(args.master_height, args.master_width), head_size=args.image_size)
+    scene = HumanScene(args.task, master_size=(args.master_height, args.master_width), head_size=args.image_size,
+                       depth_noise=args.depth_noise == "d435")
     frames = FrameEstimates(scene.master_size, EstimatorNoise.named(args.noise), args.seed)
     ep = scene.run(args.seed, max_seconds=args.seconds, keep_vertices=False, on_frame=frames)
     rec, _ = simulated_recording(ep, seed=args.seed, frames=frames)
@@ -106,8 +118,8 @@ def _cmd_import_realsense(args) -> int:
     require_module("pyrealsense2", "realsense", "duet human import-realsense")
     check_overwrite(args.out, args.overwrite)
     out = Path(args.out)
-    master = read_realsense_bag(args.master)
-    heads = {"g1": read_realsense_bag(args.g1_head), "vega1": read_realsense_bag(args.vega1_head)}
+    master = read_realsense_bag(args.master, filters=args.depth_filters)
+    heads = {"g1": read_realsense_bag(args.g1_head, filters=()), "vega1": read_realsense_bag(args.vega1_head, filters=())}
     out.mkdir(parents=True, exist_ok=True)
     t0 = master["times"][0]
     cameras = {"master": _intrinsics_dict(master["intrinsics"])}
@@ -117,7 +129,11 @@ def _cmd_import_realsense(args) -> int:
         cameras[f"{role}_head"] = _intrinsics_dict(h["intrinsics"])
         np.savez_compressed(out / f"{role}_head.npz", times=h["times"] - t0, color=h["color"])
     meta = {"format": FORMAT, "version": VERSION, "task": canonical_task_name(args.task),
-            "clip_seconds": float(master["times"][-1] - t0), "depth_unit_m": DEPTH_UNIT_M, "cameras": cameras}
+            "clip_seconds": float(master["times"][-1] - t0), "depth_unit_m": DEPTH_UNIT_M, "cameras": cameras,
+            "depth_filtered": master["depth_filtered"]}
+    if args.role_rotation_deg is not None:
+        r = [float(a) for a in args.role_rotation_deg]
+        meta["role_rotation_deg"] = {"g1": r[:3], "vega1": r[3:]}
     (out / "recording.json").write_text(json.dumps(meta, indent=1))
     (out / "sam3d").mkdir(exist_ok=True)
     print(f"wrote the cameras of {out}; add detections.npz (or use --detector yolo) and sam3d/ outputs")
@@ -137,14 +153,20 @@ def register(subparsers) -> None:
     p.add_argument("--weights", type=existing_file, default=None,
                    help="local YOLO weights file for --detector yolo (default: none)")
     p.add_argument("--smooth", type=positive_odd_int, default=5, help="moving-average window (master frames, odd)")
+    p.add_argument("--depth-filters", type=depth_filters, default=FILTERS, metavar="LIST",
+                   help="the paper's depth filters to apply, those the recording has not been through yet "
+                        "(comma-separated; default: spatial,temporal,hole_filling; 'none')")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
     p.set_defaults(func=_cmd_process)
 
     p = add_parser(sub, "simulate", "write a simulated recording (two simulated people) in the recording layout")
     p.add_argument("--task", required=True, type=task_name, help="the task the simulated people do")
-    p.add_argument("--seed", type=non_negative_int, default=0, help="the scene's and the estimator noise's seed")
+    p.add_argument("--seed", type=non_negative_int, default=HUMAN_DEMO_SEED,
+                   help="the scene's and the estimator noise's seed (default: the human demonstrations' range)")
     p.add_argument("--out", required=True, type=output_dir, help="the recording directory to write")
     p.add_argument("--noise", default="default", choices=("default", "none"), help="simulated estimator noise")
+    p.add_argument("--depth-noise", default="d435", choices=("d435", "none"),
+                   help="the master depth's noise and dropouts, as a RealSense D435's (default), or exact")
     p.add_argument("--seconds", type=positive_float, default=None, help="cut the clip short (default: the whole clip)")
     p.add_argument("--image-size", type=positive_int, default=224, help="head camera images, square (pixels)")
     p.add_argument("--master-width", type=positive_int, default=640, help="the master camera's width (pixels)")
@@ -158,6 +180,12 @@ def register(subparsers) -> None:
     p.add_argument("--vega1-head", required=True, help="the head camera .bag of the person standing in for Vega1")
     p.add_argument("--task", required=True, type=task_name, help="the task the recording shows")
     p.add_argument("--out", required=True, type=output_dir, help="the recording directory to write")
+    p.add_argument("--depth-filters", type=depth_filters, default=FILTERS, metavar="LIST",
+                   help="librealsense's depth filters to apply to the master depth (default: spatial,temporal,"
+                        "hole_filling, as the paper's recording did; 'none')")
+    p.add_argument("--role-rotation-deg", type=float, nargs=6, default=None, metavar="DEG",
+                   help="R_role of G1's person then Vega1's (intrinsic XYZ Euler angles, deg) from the master "
+                        "camera's axes into each robot's working frame (default: the paper's, for its placement)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
     p.set_defaults(func=_cmd_import_realsense)
 

@@ -102,6 +102,9 @@ class Task(abc.ABC):
                               angles (deg) that map a person filmed by the paper's master camera
                               into the robot's frame.
         master_camera:        the simulated master camera: (position, look-at point), world, m.
+        working_yaw:          (G1's, Vega1's) world heading (rad) while each does its part: the
+                              frame a simulated recording's R_role maps each person into
+                              (duet_envs.human.pipeline.pose.role_rotation_from_camera).
         expert:               import string of the scripted expert ("module:Class").
         human_plan:           import string of the simulated people's plan, or None.
         revision:             the task's revision, part of its fingerprint (duet_envs.fingerprint):
@@ -124,6 +127,7 @@ class Task(abc.ABC):
     paper_amortised_seconds: ClassVar[tuple[float, float]]
     role_rotation_deg: ClassVar[tuple[tuple[float, float, float], tuple[float, float, float]]]
     master_camera: ClassVar[tuple[tuple[float, float, float], tuple[float, float, float]]]
+    working_yaw: ClassVar[tuple[float, float]]
     expert: ClassVar[str]
     human_plan: ClassVar[str | None] = None
     revision: ClassVar[int] = 1

@@ -133,6 +133,7 @@ class BoardTilting(Task):
     paper_amortised_seconds = (167.9, 27.7)  # (robot, human) AT, the paper's effort table
     # The paper's R_role (intrinsic XYZ, deg) for (G1's person, Vega1's person).
     role_rotation_deg = ((0, 0, -90), (0, 0, 90))
+    working_yaw = (G1_NOMINAL.yaw, VEGA1_WORK.yaw)
     # The simulated master camera: both people in view, the G1 person left of the Vega1 person.
     master_camera = ((0.0, -3.5, 1.4), (0.0, 0.0, 0.95))
     overview_camera = ((1.15, -2.28, 2.09), (0.61, -0.24, 0.61))  # third-person view: both robots, table, bin

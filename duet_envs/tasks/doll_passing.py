@@ -98,6 +98,7 @@ class DollPassing(Task):
     paper_amortised_seconds = (139.2, 36.6)  # (robot, human) AT, the paper's effort table
     # The paper's R_role (intrinsic XYZ, deg) for (G1's person, Vega1's person).
     role_rotation_deg = ((0, 0, 90), (0, 0, 180))
+    working_yaw = (G1_NOMINAL.yaw, VEGA1_START.yaw)
     # The simulated master camera: G1's person at x = -0.42 facing +x, the stool at (0, -0.5),
     # Vega1's person on the +x side.
     master_camera = ((0.15, -3.1, 1.4), (0.15, -0.2, 0.95))

@@ -122,6 +122,7 @@ class TrashCollection(Task):
     paper_amortised_seconds = (322.1, 39.9)  # (robot, human) AT, the paper's effort table
     # The paper's R_role (intrinsic XYZ, deg) for (G1's person, Vega1's person).
     role_rotation_deg = ((0, 0, 180), (0, 0, -90))
+    working_yaw = (G1_NOMINAL.yaw, VEGA1_WORK.yaw)
     # The simulated master camera: from behind G1's person (at the -x end), Vega1's person walking in
     # from the -y side on the right.
     master_camera = ((-4.2, -2.2, 1.7), (-0.5, -1.3, 0.8))

@@ -2,10 +2,18 @@
 
 From the 70 mhr70 keypoints of each person (world convention: x forward, y left, z up, metres):
 the nine joints in the robots' order (neck, left/right wrist, left/right elbow, left/right
-shoulder, left/right hip), recentred at the neck, rotated by the task's fixed R_role (intrinsic
-XYZ Euler angles in degrees, the paper's training table); for the person standing in for Vega1,
+shoulder, left/right hip), recentred at the neck, rotated by the recording's R_role (intrinsic
+XYZ Euler angles in degrees); for the person standing in for Vega1,
 the base-velocity pseudo-joint (vx, vy, wz) from finite differences of the rotated but uncentred
 mid-hip and of the unwrapped inter-hip azimuth, times 0.667. Result: (T, 57), the robots' layout.
+
+R_role maps the master camera's world-convention axes (x along the optical axis, y to the image's
+left, z to its top) into the frame of the robot the person stands in for, at the heading it works
+at (x forward, y left, z up): then a person's pose and a robot's share one frame. The paper's
+angles (`role_rotation_deg`, its training table) hold for its own camera placement, and are the
+default for a real recording that states none; a recording made elsewhere states its own, as every
+simulated recording does (`role_rotation_from_camera`, from its master camera's extrinsics and the
+task's `working_yaw`).
 """
 
 from __future__ import annotations
@@ -23,6 +31,32 @@ def role_rotation_deg(task: str) -> tuple[tuple[float, float, float], tuple[floa
     from duet_envs.registration import make_task
 
     return make_task(task).role_rotation_deg
+
+
+def role_rotation_from_camera(camera_rot: np.ndarray, heading_yaw: float) -> np.ndarray:
+    """R_role (3, 3) of a person filmed by a master camera whose optical-frame rotation in the
+    world is `camera_rot` (columns: optical x right, y down, z forward), standing in for a robot
+    that works at world heading `heading_yaw` (rad, about +z). Maps the camera's world-convention
+    axes into the robot's working frame; the camera's pitch and roll come out with it, so z is
+    the world's up."""
+    from duet_envs.human.pipeline.calibration import OPTICAL_TO_WORLD
+
+    camera_to_world = np.asarray(camera_rot, float) @ OPTICAL_TO_WORLD.T
+    c, s = np.cos(heading_yaw), np.sin(heading_yaw)
+    world_to_robot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    return world_to_robot @ camera_to_world
+
+
+def euler_intrinsic_xyz(rotation: np.ndarray) -> np.ndarray:
+    """Intrinsic X-Y-Z Euler angles (degrees) of a rotation matrix: the inverse of
+    `rotation_intrinsic_xyz` (the middle angle in [-90, 90])."""
+    r = np.asarray(rotation, float)
+    b = np.arcsin(np.clip(r[0, 2], -1.0, 1.0))
+    if abs(r[0, 2]) < 1.0 - 1e-9:
+        a, c = np.arctan2(-r[1, 2], r[2, 2]), np.arctan2(-r[0, 1], r[0, 0])
+    else:  # gimbal lock: only a + c (or a - c) is defined; put it all in a
+        a, c = np.arctan2(r[2, 1], r[1, 1]), 0.0
+    return np.degrees([a, b, c])
 
 
 def rotation_intrinsic_xyz(degrees) -> np.ndarray:
@@ -57,9 +91,13 @@ def base_velocity(keypoints: np.ndarray, rotation: np.ndarray, dt: float,
     return scale * velocity
 
 
-def human_pose(g1_person: np.ndarray, vega1_person: np.ndarray, task: str, dt: float) -> np.ndarray:
-    """(T, 57) pose from two people's (T, 70, 3) keypoints for `task` (its R_role)."""
-    r_g1, r_vega1 = (rotation_intrinsic_xyz(d) for d in role_rotation_deg(task))
+def human_pose(g1_person: np.ndarray, vega1_person: np.ndarray, task: str, dt: float,
+               rotation_deg=None) -> np.ndarray:
+    """(T, 57) pose from two people's (T, 70, 3) keypoints for `task`. rotation_deg: R_role of
+    (G1's person, Vega1's person) as intrinsic XYZ Euler angles (deg); None: the paper's for
+    `task` (`role_rotation_deg`)."""
+    degrees = role_rotation_deg(task) if rotation_deg is None else rotation_deg
+    r_g1, r_vega1 = (rotation_intrinsic_xyz(d) for d in degrees)
     return np.concatenate([nine_joints(g1_person, r_g1).reshape(len(g1_person), 27),
                            nine_joints(vega1_person, r_vega1).reshape(len(vega1_person), 27),
                            base_velocity(vega1_person, r_vega1, dt)], axis=1)

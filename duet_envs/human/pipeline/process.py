@@ -5,7 +5,10 @@
     result.episode()                           # {"pose", "g1_rgb", "vega1_rgb"} for the dataset
 
 Steps (paper, "Human Data Collection Pipeline" and appendix): the tracker's detections bind the
-roles once per clip by box centre x (duet_envs.human.pipeline.tracking); per master frame, the body
+roles once per clip by box centre x (duet_envs.human.pipeline.tracking); the master depth goes
+through the paper's spatial, temporal and hole-filling filters, those the recording has not been
+through yet (duet_envs.human.pipeline.depth; over the rectangle that holds every person box of the
+clip, the only depth the calibration reads); per master frame, the body
 estimates of the bound tracks are calibrated against the master depth with one shared z-buffer
 (duet_envs.human.pipeline.estimate.calibrate_frame); the metric keypoints (master camera, world axes: x
 forward, y left, z up) are smoothed by the validity-aware moving average per person, joint and
@@ -22,6 +25,7 @@ import numpy as np
 
 from duet_envs.errors import DuetValueError
 from duet_envs.human.pipeline.calibration import Intrinsics, ScaleFit, smooth_valid
+from duet_envs.human.pipeline.depth import FILTERS, DepthFilters
 from duet_envs.human.pipeline.estimate import BodyEstimate, calibrate_frame
 from duet_envs.human.pipeline.pose import human_pose
 from duet_envs.human.pipeline.tracking import assign_roles, bind_roles, nearest_frames, resample
@@ -39,7 +43,12 @@ class Recording:
     times: (T,) master timestamps (s); depth: (T, H, W) metres, 0 invalid; color: (T, H, W, 3)
     uint8 or None; heads: {role: (times (T_r,), images (T_r, h, w, 3) uint8)};
     detections: per master frame, [(track id, xyxy box)]; estimates: per master frame,
-    {track id: BodyEstimate} (SAM 3D Body run on the tracked boxes)."""
+    {track id: BodyEstimate} (SAM 3D Body run on the tracked boxes); role_rotation_deg: R_role of
+    (G1's person, Vega1's person), intrinsic XYZ Euler angles (deg) from the master camera's
+    world-convention axes into each robot's working frame (duet_envs.human.pipeline.pose); None:
+    the paper's angles for the task, right for the paper's camera placement only;
+    depth_filtered: the depth filters (duet_envs.human.pipeline.depth.FILTERS) its depth has been
+    through already (a real reader's, while recording); the pipeline applies the others."""
 
     task: str
     master: Intrinsics
@@ -49,8 +58,21 @@ class Recording:
     detections: list[list[tuple[int, np.ndarray]]]
     estimates: list[dict[int, BodyEstimate]]
     color: np.ndarray | None = None
+    role_rotation_deg: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    depth_filtered: tuple[str, ...] = ()
 
     def __post_init__(self):
+        if self.role_rotation_deg is not None:
+            angles = np.asarray(self.role_rotation_deg, float)
+            if angles.shape != (2, 3) or not np.isfinite(angles).all():
+                raise DuetValueError(f"recording: role_rotation_deg must be two triples of finite angles (G1's "
+                                     f"person, Vega1's), got {self.role_rotation_deg!r}")
+            self.role_rotation_deg = tuple(tuple(float(a) for a in row) for row in angles)
+        unknown = [f for f in self.depth_filtered if f not in FILTERS]
+        if unknown:
+            raise DuetValueError(f"recording: unknown depth filter(s) {unknown} in depth_filtered; expected some "
+                                 f"of {list(FILTERS)}")
+        self.depth_filtered = tuple(self.depth_filtered)
         t = len(self.times)
         if self.depth.ndim != 3 or len(self.depth) != t:
             raise DuetValueError(f"recording: depth has shape {self.depth.shape}, expected ({t}, H, W)")
@@ -88,12 +110,32 @@ class PipelineResult:
         return {"pose": self.pose, "g1_rgb": self.images["g1"], "vega1_rgb": self.images["vega1"]}
 
 
-def run_pipeline(rec: Recording, smooth_window: int = SMOOTH_WINDOW, reuse_missing: bool = True) -> PipelineResult:
-    """Run the pipeline on a recording (see the module docstring)."""
+def _people_region(boxes: dict[str, np.ndarray], shape: tuple[int, int]) -> tuple[int, int, int, int]:
+    """(row0, row1, col0, col1): the smallest rectangle holding every person box of the clip (the
+    only depth the calibration reads)."""
+    rows, cols = shape
+    every = np.concatenate([b[np.isfinite(b).all(axis=1)] for b in boxes.values()])
+    if not len(every):
+        return 0, rows, 0, cols
+    x0, y0 = np.floor(every[:, :2].min(axis=0)).astype(int)
+    x1, y1 = np.ceil(every[:, 2:].max(axis=0)).astype(int) + 1
+    return max(0, y0), min(rows, y1), max(0, x0), min(cols, x1)
+
+
+def run_pipeline(rec: Recording, smooth_window: int = SMOOTH_WINDOW, reuse_missing: bool = True,
+                 depth_filters: DepthFilters | None = DepthFilters()) -> PipelineResult:
+    """Run the pipeline on a recording (see the module docstring). depth_filters: the paper's depth
+    filters to apply first, those the recording has not been through already (`depth_filtered`);
+    None: none."""
     binding = bind_roles(rec.detections, ROLES)
     if binding is None:
         raise DuetValueError("recording: no frame shows both people; the roles cannot be bound")
     boxes, _ = assign_roles(rec.detections, ROLES, reuse_missing=reuse_missing)
+    depth = rec.depth
+    if depth_filters is not None:
+        todo = DepthFilters.only(n for n in depth_filters.names if n not in rec.depth_filtered)
+        if todo.names:
+            depth = todo(depth, roi=_people_region(boxes, depth.shape[1:]))
     t = len(rec.times)
     keypoints = {r: np.full((t, 70, 3), np.nan) for r in ROLES}
     valid = {r: np.zeros(t, bool) for r in ROLES}
@@ -107,7 +149,7 @@ def run_pipeline(rec: Recording, smooth_window: int = SMOOTH_WINDOW, reuse_missi
             people[role] = dataclasses.replace(est, bbox=boxes[role][i])
         if not people:
             continue
-        for role, (points, fit) in calibrate_frame(people, rec.depth[i], rec.master).items():
+        for role, (points, fit) in calibrate_frame(people, depth[i], rec.master).items():
             if points is not None:
                 keypoints[role][i] = points
                 valid[role][i] = True
@@ -122,7 +164,7 @@ def run_pipeline(rec: Recording, smooth_window: int = SMOOTH_WINDOW, reuse_missi
     resampled = {}
     for role in ROLES:
         grid, resampled[role] = resample(rec.times, smoothed[role], DATA_HZ)
-    pose = human_pose(resampled["g1"], resampled["vega1"], rec.task, 1.0 / DATA_HZ)
+    pose = human_pose(resampled["g1"], resampled["vega1"], rec.task, 1.0 / DATA_HZ, rec.role_rotation_deg)
     images = {}
     for role in ROLES:
         head_times, frames = rec.heads[role]

@@ -6,7 +6,15 @@ Layout (format "duet-human-recording", version 1):
       recording.json    {"format": "duet-human-recording", "version": 1, "task": "BoardTilting",
                          "clip_seconds": 13.0, "depth_unit_m": 0.001,
                          "cameras": {"master" | "g1_head" | "vega1_head":
-                                     {"fx", "fy", "cx", "cy", "width", "height"}}}
+                                     {"fx", "fy", "cx", "cy", "width", "height"}},
+                         "role_rotation_deg": {"g1": [a, b, c], "vega1": [a, b, c]}}
+                        (optional: R_role per person, intrinsic XYZ Euler angles in degrees,
+                        from the master camera's world-convention axes into the robot's
+                        working frame; absent: the paper's angles for the task, right only for
+                        the paper's camera placement; simulated recordings always state it),
+                         "depth_filtered": ["spatial", "temporal", "hole_filling"]}
+                        (optional: the depth filters the stored depth has been through already;
+                        `duet human process` applies the others; absent: none)
       master.npz        times (T,) float64 s; color (T, H, W, 3) uint8; depth (T, H, W) uint16
                         (depth_unit_m per unit, 0 = invalid, aligned to colour)
       g1_head.npz       times (T1,); color (T1, h, w, 3) uint8    (the person standing in for G1)
@@ -40,6 +48,7 @@ import numpy as np
 
 from duet_envs.errors import DuetError
 from duet_envs.human.pipeline.calibration import Intrinsics
+from duet_envs.human.pipeline.depth import FILTERS
 from duet_envs.human.pipeline.estimate import from_sam3d_output
 from duet_envs.human.pipeline.process import ROLES, Recording
 
@@ -77,6 +86,9 @@ def write_recording(path: str | Path, rec: Recording, *, clip_seconds: float, he
         cameras[f"{role}_head"] = _intrinsics_dict(k)
     meta = {"format": FORMAT, "version": VERSION, "task": rec.task, "clip_seconds": float(clip_seconds),
             "depth_unit_m": DEPTH_UNIT_M, "cameras": cameras}
+    if rec.role_rotation_deg is not None:
+        meta["role_rotation_deg"] = dict(zip(ROLES, (list(r) for r in rec.role_rotation_deg)))
+    meta["depth_filtered"] = list(rec.depth_filtered)
     (tmp / "recording.json").write_text(json.dumps(meta, indent=1))
     depth = np.round(np.asarray(rec.depth, np.float64) / DEPTH_UNIT_M)
     color = rec.color if rec.color is not None else np.zeros((*depth.shape, 3), np.uint8)
@@ -183,8 +195,17 @@ def read_recording(path: str | Path, task: str | None = None,
                 raise RecordingError(f"{f}: track {tid}: {err}") from None
         estimates.append(frame)
     try:
+        rotation = meta.get("role_rotation_deg")
+        if rotation is not None:
+            if not isinstance(rotation, dict) or set(rotation) != set(ROLES):
+                raise RecordingError(f"{meta_path}: role_rotation_deg must map {list(ROLES)} to three angles each")
+            rotation = [rotation[r] for r in ROLES]
+        filtered = meta.get("depth_filtered", [])
+        if not isinstance(filtered, list):
+            raise RecordingError(f"{meta_path}: depth_filtered must be a list of filter names")
         rec = Recording(task=rec_task, master=master, times=m["times"], depth=depth, color=m["color"], heads=heads,
-                        detections=detections, estimates=estimates)
+                        detections=detections, estimates=estimates, role_rotation_deg=rotation,
+                        depth_filtered=tuple(filtered))
     except ValueError as err:
         raise RecordingError(f"{path}: {err}") from None
     return rec, meta
@@ -196,9 +217,13 @@ def read_ground_truth(path: str | Path) -> dict[str, np.ndarray]:
 
 
 # --- adapters for real recordings ---------------------------------------------------------------
-def read_realsense_bag(path: str | Path, max_frames: int | None = None) -> dict[str, Any]:
-    """Colour, depth aligned to colour (m, 0 invalid), timestamps (s) and colour intrinsics of a
-    RealSense .bag recording (pyrealsense2; the `realsense` extra)."""
+def read_realsense_bag(path: str | Path, max_frames: int | None = None,
+                       filters: tuple[str, ...] = FILTERS) -> dict[str, Any]:
+    """Colour, depth aligned to colour (m, 0 invalid), timestamps (s), colour intrinsics and the
+    depth filters applied ("depth_filtered") of a RealSense .bag recording (pyrealsense2; the
+    `realsense` extra). filters: librealsense's own spatial, temporal and hole-filling filters,
+    with its defaults, applied to the depth before it is aligned to colour, as the paper's
+    recording did; name fewer (or none) to keep the depth as recorded."""
     try:
         import pyrealsense2 as rs
     except ImportError:
@@ -211,6 +236,11 @@ def read_realsense_bag(path: str | Path, max_frames: int | None = None) -> dict[
     profile = pipeline.start(config)
     profile.get_device().as_playback().set_real_time(False)
     depth_scale = profile.get_device().first_depth_sensor().get_depth_scale()
+    unknown = [f for f in filters if f not in FILTERS]
+    if unknown:
+        raise RecordingError(f"unknown depth filter(s) {unknown}; expected some of {list(FILTERS)}")
+    blocks = {"spatial": rs.spatial_filter, "temporal": rs.temporal_filter, "hole_filling": rs.hole_filling_filter}
+    chain = [blocks[name]() for name in FILTERS if name in filters]
     align = rs.align(rs.stream.color)
     colors, depths, times, intr = [], [], [], None
     try:
@@ -218,6 +248,8 @@ def read_realsense_bag(path: str | Path, max_frames: int | None = None) -> dict[
             ok, frames = pipeline.try_wait_for_frames(1000)
             if not ok:
                 break
+            for block in chain:  # processing blocks take a frameset and filter its depth frame
+                frames = block.process(frames).as_frameset()
             frames = align.process(frames)
             c, d = frames.get_color_frame(), frames.get_depth_frame()
             if not c or not d:
@@ -232,7 +264,8 @@ def read_realsense_bag(path: str | Path, max_frames: int | None = None) -> dict[
         pipeline.stop()
     if not colors:
         raise RecordingError(f"{path}: no colour + depth frames")
-    return {"color": np.asarray(colors), "depth": np.asarray(depths), "times": np.asarray(times), "intrinsics": intr}
+    return {"color": np.asarray(colors), "depth": np.asarray(depths), "times": np.asarray(times), "intrinsics": intr,
+            "depth_filtered": [name for name in FILTERS if name in filters]}
 
 
 def track_people_yolo(colors: np.ndarray, weights: str | Path, tracker: str = "bytetrack.yaml",

@@ -54,6 +54,17 @@ class FrameEstimates:
                  scene.master_intrinsics)
 
 
+def simulated_role_rotation_deg(task: str, camera_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """R_role (intrinsic XYZ, deg) of (G1's person, Vega1's person) for a simulated master camera
+    of optical rotation `camera_rot` (world): into each robot's frame at the task's working
+    heading (`Task.working_yaw`)."""
+    from duet_envs.human.pipeline.pose import euler_intrinsic_xyz, role_rotation_from_camera
+    from duet_envs.registration import make_task
+
+    yaws = make_task(task).working_yaw
+    return tuple(euler_intrinsic_xyz(role_rotation_from_camera(camera_rot, yaw)) for yaw in yaws)
+
+
 def simulated_recording(episode, noise: EstimatorNoise | None = None, seed: int = 0,
                         frames: FrameEstimates | None = None):
     """A Recording of a simulated Episode (detector and estimator simulated), and the truth the
@@ -79,7 +90,8 @@ def simulated_recording(episode, noise: EstimatorNoise | None = None, seed: int 
     rec = Recording(task=episode.task, master=episode.master_intrinsics, times=episode.times,
                     depth=episode.master_depth, color=episode.master_rgb,
                     heads={r: (episode.head_times[r], episode.head_rgb[r]) for r in ROLES},
-                    detections=frames.detections, estimates=frames.estimates)
+                    detections=frames.detections, estimates=frames.estimates,
+                    role_rotation_deg=simulated_role_rotation_deg(episode.task, cam_rot))
     scales = {r: np.asarray(frames.scales[r], float) for r in ROLES}
     return rec, {"scales": scales, "keypoints": truth, "detected": {r: np.isfinite(scales[r]) for r in ROLES}}
 
@@ -88,7 +100,7 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
                  noise: str | EstimatorNoise = "default", keep_failures: bool = False,
                  max_attempts: int | None = None, overwrite: bool = False, progress: bool = True,
                  master_size: tuple[int, int] = (480, 640), recording_dir: str | Path | None = None,
-                 max_seconds: float | None = None) -> dict[str, Any]:
+                 max_seconds: float | None = None, depth_noise: str = "d435") -> dict[str, Any]:
     """Record `episodes` kept human episodes into `out`; returns the summary stored in the metadata.
 
     The attempt loop is the robots' (`duet_envs.datasets.record.record_attempts`): attempt i uses
@@ -98,6 +110,8 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
     image_size: the head cameras' square images (px). master_size: the master camera's
         (height, width) (px).
     noise: the simulated estimator's noise ("default", "none" or an EstimatorNoise).
+    depth_noise: "d435": the master depth as a RealSense D435 gives it (the pipeline then applies
+        the paper's depth filters); "none": exact depth.
     recording_dir: also write each kept attempt's raw recording (duet_envs.human.pipeline.recording layout)
         to recording_dir/episode_<i>, which `duet human process` reads.
     max_seconds: cut each clip short (s; tests)."""
@@ -113,11 +127,17 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     noise = EstimatorNoise.named(noise) if isinstance(noise, str) else noise
-    scene = HumanScene(task, master_size=master_size, head_size=image_size)
+    if depth_noise not in ("d435", "none"):
+        raise ValueError(f"depth_noise must be 'd435' or 'none', got {depth_noise!r}")
+    scene = HumanScene(task, master_size=master_size, head_size=image_size, depth_noise=depth_noise == "d435")
     names = [m.name for m in scene.task.milestones]
+    rotation = simulated_role_rotation_deg(task, scene.master_pose()[1])
     meta = human_meta(task, (image_size, image_size), names, source="simulated-humans",
                       fingerprint=fingerprint_of(task), extra={
         "clip_seconds": scene.clip_seconds,
+        "role_rotation_deg": {"g1": [float(a) for a in rotation[0]], "vega1": [float(a) for a in rotation[1]],
+                              "source": "master camera extrinsics"},
+        "depth_noise": depth_noise,
         "estimator_noise": {"keypoints_3d": noise.keypoints_3d, "keypoints_2d": noise.keypoints_2d,
                             "vertices": noise.vertices, "cam_t": list(noise.cam_t),
                             "scale_range": list(noise.scale_range)}})

@@ -21,7 +21,10 @@ the milestones are latched every 0.1 s as `DuetEnv.step` does; the cameras run a
 Cameras: the master (640 x 480, fovy 42.6 degrees: fx = fy = 615 px, a RealSense D435's colour
 camera; principal point at the image centre) stands where both people are in view, the G1
 person on the image's left (the paper binds roles by sorting boxes by centre x); depth is MuJoCo's
-linear depth (m, along the optical axis), 0 where nothing is within MAX_DEPTH. A head camera on
+linear depth (m, along the optical axis), 0 where nothing is within MAX_DEPTH, then, by default,
+the noise, dropouts and 1 mm quantisation of a D435's depth (`depth_noise`;
+duet_envs.human.pipeline.depth.D435Noise, from a stream seeded by the episode's seed: about
+1.0 cm of noise at 2 m here), which the pipeline's depth filters then meet. A head camera on
 each person (58 degrees, forward and 20 degrees down from the head). Shadows, MSAA and
 reflections stay off (the arena's render settings): the pipeline needs none of them, and they
 only add render time.
@@ -55,6 +58,7 @@ from duet_envs.human.sim.body import (
     forward,
 )
 from duet_envs.human.pipeline.calibration import Intrinsics
+from duet_envs.human.pipeline.depth import D435Noise
 
 CAMERA_HZ = 15.0
 MASTER_SIZE = (480, 640)            # (height, width)
@@ -140,7 +144,7 @@ class HumanScene:
     (height, width), the dataset's egocentric image size."""
 
     def __init__(self, task: str = "BoardTilting", master_size: tuple[int, int] = MASTER_SIZE,
-                 head_size: tuple[int, int] | int = 224):
+                 head_size: tuple[int, int] | int = 224, depth_noise: bool = True):
         from duet_envs.registration import canonical_task_name, make_task
         from duet_envs.robots import ROBOTS
 
@@ -189,11 +193,18 @@ class HumanScene:
         self.master_camera = self.model.camera("master").id
         self.head_cameras = {role: self.model.camera(f"{role}/head_camera").id for role in ROLES}
         self.master_intrinsics = camera_intrinsics(self.model, self.master_camera, *self.master_size)
+        # The master's depth as a D435 gives it (duet_envs.human.pipeline.depth); None: exact.
+        self.depth_noise = D435Noise(fx=self.master_intrinsics.fx) if depth_noise else None
+        self._depth_rng = np.random.default_rng(0)
         self.head_intrinsics = camera_intrinsics(self.model, self.head_cameras["g1"], *self.head_size)
         self._option = mujoco.MjvOption()
         self._option.geomgroup[GRIP_GROUP] = 0
         self._master_renderer: mujoco.Renderer | None = None
         self._head_renderer: mujoco.Renderer | None = None
+        # The master camera's pose is known from the start (`master_pose`).
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
 
     @staticmethod
     def _segments():
@@ -206,6 +217,8 @@ class HumanScene:
         from gymnasium.utils import seeding
 
         mujoco.mj_resetData(self.model, self.data)
+        # The depth noise has a stream of its own, so the plan's draws do not depend on it.
+        self._depth_rng = np.random.default_rng([int(seed), 435])
         self.placed.clear()
         rng, _ = seeding.np_random(seed)  # DuetEnv.reset(seed)'s generator: the same object layout
         self.task.initialize_episode(self.physics, rng)
@@ -297,6 +310,8 @@ class HumanScene:
         seg = r.render()
         r.disable_segmentation_rendering()
         depth[~(depth < MAX_DEPTH)] = 0.0
+        if self.depth_noise is not None:
+            depth = self.depth_noise.apply(depth, self._depth_rng)
         ids = seg[..., 0]
         is_geom = (seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & (ids >= 0)
         person = np.zeros(ids.shape, np.int8)
