@@ -43,9 +43,11 @@ def _cmd_eval(args) -> int:
 
 
 def _cmd_leaderboard(args) -> int:
-    from duet_envs.evaluation.leaderboard import markdown, run_leaderboard
+    from duet_envs.evaluation.leaderboard import markdown, run_leaderboard, written_files
     from duet_envs.registration import TASKS
 
+    if args.entry is None:
+        args.entry = ["expert", "random", "zero"]
     for entry in args.entry:
         check_policy_name(entry)
     tasks = list(TASKS) if args.task in (None, ["all"]) else args.task
@@ -53,7 +55,7 @@ def _cmd_leaderboard(args) -> int:
                             progress=not args.quiet)
     print(markdown(board))
     if args.out:
-        print(f"wrote {os.path.join(args.out, 'leaderboard.md')} (.json, .png)")
+        print(written_files(args.out))
     return 0
 
 
@@ -81,8 +83,9 @@ def register(subparsers) -> None:
     p.set_defaults(func=_cmd_eval)
 
     p = add_parser(subparsers, "leaderboard", "several policies on every task, same seeds, one table and chart")
-    p.add_argument("--entry", action="append", required=True,
-                   help="a policy, named as for `duet eval --policy` (repeat the option for each)")
+    p.add_argument("--entry", action="append", default=None,
+                   help="a policy, named as for `duet eval --policy` (repeat the option for each; default: the "
+                        "built-in baselines expert, random and zero)")
     p.add_argument("--task", nargs="+", type=task_or_all, default=None,
                    help="task names, or 'all' (default: every task)")
     p.add_argument("--episodes", type=positive_int, default=10, help="episodes per task and entry")

@@ -15,7 +15,9 @@ Keys of a robot dataset's meta (`robot_meta`), in this order:
     joint_block_names: the names of `action/joints`'s columns (joint targets in rad, grasp
                        commands 0 open .. 1 closed), in action order.
     features:          per-frame shape of every episode array (`robot_features`).
-    versions:          the package versions that wrote the file (`versions`).
+    versions:          the package versions that wrote the file (`duet_envs.provenance.versions`).
+    provenance:        versions, the git commit of the code (when run from a checkout), Python,
+                       platform and time of writing (`duet_envs.provenance.provenance`).
     fingerprint:       the task fingerprint of the env the episodes were made in
                        (`duet_envs.fingerprint`, `DuetEnv.fingerprint`): 16 hex characters. Replay
                        and training refuse a dataset whose fingerprint is not the current env's.
@@ -23,8 +25,8 @@ Keys of a robot dataset's meta (`robot_meta`), in this order:
 
 Keys of a human dataset's meta (`human_meta`), in this order: task, fps, modality ("human"),
 source ("human-pipeline", "simulated-humans", ...), image_size, features (`human_features`),
-milestones, fingerprint (the robots' env fingerprint of the task: human data is consumed beside
-robot data), then the writer's own keys.
+milestones, versions, provenance, fingerprint (the robots' env fingerprint of the task: human data
+is consumed beside robot data), then the writer's own keys.
 
 Both get "recording" (`recording_summary`: the collection's counts and its amortised time) when
 the writer finalises the file.
@@ -38,19 +40,9 @@ from typing import Any
 import numpy as np
 
 from duet_envs.constants import CONTROL_HZ, POSE_SIZE
+from duet_envs.provenance import provenance, versions
 
 IMAGE_FEATURES = ("obs/g1_rgb", "obs/vega1_rgb")
-
-
-def versions() -> dict[str, str]:
-    """The versions of the packages that write and read the file: duet_envs, mujoco, h5py, numpy."""
-    import h5py
-    import mujoco
-
-    import duet_envs
-
-    return {"duet_envs": duet_envs.__version__, "mujoco": mujoco.__version__, "h5py": h5py.__version__,
-            "numpy": np.__version__}
 
 
 def joint_block_indices(layout) -> np.ndarray:
@@ -115,7 +107,8 @@ def robot_meta(task: str, source: str, image_size: Sequence[int], milestones: Se
             "milestones": list(milestones), "action_names": list(layout.names),
             "joint_block_names": [layout.names[i] for i in joints],
             "features": robot_features((height, width), layout, len(milestones), ee_size=ee_size),
-            "versions": versions(), "fingerprint": fingerprint or _current_fingerprint(task)}
+            "versions": versions(), "provenance": provenance(),
+            "fingerprint": fingerprint or _current_fingerprint(task)}
     meta.update(extra or {})
     return meta
 
@@ -130,6 +123,7 @@ def human_meta(task: str, image_size: Sequence[int], milestones: Sequence[str] |
     height, width = (int(v) for v in image_size)
     meta = {"task": task, "fps": fps, "modality": "human", "source": source, "image_size": [height, width],
             "features": human_features((height, width)), "milestones": list(milestones or []),
+            "versions": versions(), "provenance": provenance(),
             "fingerprint": fingerprint or _current_fingerprint(task)}
     meta.update(extra or {})
     return meta

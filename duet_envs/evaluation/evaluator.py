@@ -4,7 +4,9 @@ Episode i of a run with seed S is reset with seed S + i, so any episode can be r
 Results are reported as the paper does (milestone counts, points summed over the trials, success
 rate) plus a 95 % Wilson interval on the success rate, which the paper's 10 trials lack. Each
 task's block of results.json holds the env's task fingerprint (`duet_envs.fingerprint`), so that
-results made before a change of the task's physics or rules can be told apart.
+results made before a change of the task's physics or rules can be told apart, and the env's
+observation and control modes and image size ("env"); the file's "provenance" says which package
+versions and which git commit produced it (`duet_envs.provenance`).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import numpy as np
 
 from duet_envs.constants import CONTROL_HZ
 from duet_envs.io import write_json_atomic, write_text_atomic
+from duet_envs.provenance import provenance
 from duet_envs.registration import canonical_task_name, make_task
 
 
@@ -72,7 +75,9 @@ def run_episodes(task: str, policy: str, seeds: Sequence[int], obs_mode: str = "
             write_mp4(np.asarray(frames), Path(video_dir) / f"{task}_seed{seed}.mp4", fps=CONTROL_HZ)
         records.append({"seed": int(seed), "points": info["points"], "success": bool(info["is_success"]),
                         "milestones": dict(info["milestones"]), "steps": steps,
-                        "physics_unstable": bool(info["physics_unstable"])})
+                        "physics_unstable": bool(info["physics_unstable"]),
+                        "env": {"obs_mode": env.obs_mode, "control_mode": env.control_mode, "reward": "sparse points",
+                                "image_size": list(env.image_size)}})
     env.close()
     return records
 
@@ -138,6 +143,7 @@ def evaluate_task(task: str, policy: str, episodes: int, seed: int, workers: int
     low, high = wilson_interval(successes, len(records))
     return {
         "fingerprint": fingerprint_of(task),  # DuetEnv(task).fingerprint: the env the episodes ran in
+        "env": records[0]["env"],
         "episodes": len(records),
         "seed": seed,
         "success_rate": successes / len(records),
@@ -174,7 +180,7 @@ def evaluate(tasks: Sequence[str], policy: str, episodes: int, seed: int, out: s
     if video and out is None:
         raise ValueError("videos need an output directory (--out)")
     video_dir = Path(out) / "videos" if video else None
-    results = {"policy": policy, "tasks": {}}
+    results = {"policy": policy, "provenance": provenance(), "tasks": {}}
     for task in tasks:
         name = canonical_task_name(task)
         results["tasks"][name] = evaluate_task(name, policy, episodes, seed, workers, obs_mode, progress,

@@ -51,6 +51,7 @@ import torch
 from duet_envs.datasets.reader import DatasetError, DemoDataset
 from duet_envs.fingerprint import check_fingerprint, fingerprint_of
 from duet_envs.io import write_json_atomic, write_text_atomic
+from duet_envs.provenance import provenance
 from duet_policies.act.configuration import ACTConfig, architecture_mismatch, named_config
 from duet_policies.act.modeling import (
     CheckpointError,
@@ -259,7 +260,8 @@ class Trainer:
                            "init": getattr(self, "init_path", None), "task": self.task,
                            "config": self.config.to_dict(),
                            "fingerprint": data_fingerprint([ds.fingerprint for ds in self.datasets]),
-                           "data_fingerprints": [ds.fingerprint for ds in self.datasets]}
+                           "data_fingerprints": [ds.fingerprint for ds in self.datasets],
+                           "provenance": provenance()}
 
     # ------------------------------------------------------------------ run directory
     def prepare_run_dir(self) -> None:
