@@ -70,32 +70,39 @@ def action_arrays(full: np.ndarray, layout) -> dict[str, np.ndarray]:
 
 def human_features(image_size: Sequence[int]) -> dict[str, list[int]]:
     """Per-frame shapes of a human episode's arrays: the two egocentric images
-    (height, width, 3) and the pose (POSE_SIZE)."""
+    (height, width, 3; none when image_size is (0, 0)) and the pose (POSE_SIZE)."""
     height, width = (int(v) for v in image_size)
-    return {"obs/g1_rgb": [height, width, 3], "obs/vega1_rgb": [height, width, 3], "obs/pose": [POSE_SIZE]}
+    images = {"obs/g1_rgb": [height, width, 3], "obs/vega1_rgb": [height, width, 3]} if height and width else {}
+    return {**images, "obs/pose": [POSE_SIZE]}
 
 
 def robot_features(image_size: Sequence[int], layout, n_milestones: int, *,
-                   ee_size: int | None = None) -> dict[str, list[int]]:
+                   ee_size: int | None = None, state_sizes: Mapping[str, int] | None = None) -> dict[str, list[int]]:
     """Per-frame shapes of a robot episode's arrays: `human_features`, then action/joints (the
     joint block of the joint-mode `layout`), action/base_velocity (3), action/full (the layout's
-    size), milestones (n_milestones), and action/ee (ee_size) for a dataset that also stores the
-    end-effector action."""
+    size), milestones (n_milestones), action/ee (ee_size) for a dataset that also stores the
+    end-effector action, and, for a dataset that stores them (`state_sizes`: key -> size), the
+    per-step state arrays (obs/<robot>_qpos ..., obs/objects, states) with robomimic's actions
+    (the layout's size), rewards and dones (scalars)."""
     features = human_features(image_size)
     features.update({"action/joints": [len(joint_block_indices(layout))],
                      "action/base_velocity": [len(base_velocity_indices(layout))],
                      "action/full": [layout.size], "milestones": [int(n_milestones)]})
     if ee_size is not None:
         features["action/ee"] = [int(ee_size)]
+    if state_sizes:
+        features.update({k: [int(v)] for k, v in state_sizes.items()})
+        features.update({"actions": [layout.size], "rewards": [], "dones": []})
     return features
 
 
 def robot_meta(task: str, source: str, image_size: Sequence[int], milestones: Sequence[str], layout, *,
                fps: float = CONTROL_HZ, ee_size: int | None = None, fingerprint: str | None = None,
-               extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+               state_sizes: Mapping[str, int] | None = None, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The metadata of a robot dataset (keys in the module docstring).
 
-    task: canonical name. source: see the module docstring. image_size: (height, width) px.
+    task: canonical name. source: see the module docstring. image_size: (height, width) px;
+    (0, 0) for a dataset recorded without images.
     milestones: the milestone names. layout: the joint-mode `ActionLayout` of `action/full`.
     fps: recording rate (Hz). ee_size: the size of `action/ee` where the dataset stores it.
     fingerprint: the recording env's `fingerprint` (default: the current one of `task`,
@@ -106,7 +113,8 @@ def robot_meta(task: str, source: str, image_size: Sequence[int], milestones: Se
     meta = {"task": task, "fps": fps, "modality": "robot", "source": source, "image_size": [height, width],
             "milestones": list(milestones), "action_names": list(layout.names),
             "joint_block_names": [layout.names[i] for i in joints],
-            "features": robot_features((height, width), layout, len(milestones), ee_size=ee_size),
+            "features": robot_features((height, width), layout, len(milestones), ee_size=ee_size,
+                                       state_sizes=state_sizes),
             "versions": versions(), "provenance": provenance(),
             "fingerprint": fingerprint or _current_fingerprint(task)}
     meta.update(extra or {})

@@ -17,6 +17,10 @@ from duet_envs.errors import DuetError
 
 REQUIRED = {"robot": ("obs/pose", "action/joints", "action/base_velocity", "milestones"),
             "human": ("obs/pose",)}
+# Per-step arrays read at open where an episode has them (robot datasets recorded by
+# `duet demos record`); `states` is read per episode on demand (`DemoDataset.states`).
+OPTIONAL = ("obs/g1_qpos", "obs/g1_qvel", "obs/g1_grasp", "obs/vega1_qpos", "obs/vega1_qvel", "obs/vega1_grasp",
+            "obs/vega1_base", "obs/objects", "actions", "rewards", "dones")
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
@@ -64,14 +68,16 @@ class DemoDataset:
             missing = [k for k in required if k not in group]
             if missing:
                 raise DatasetError(f"{self.path}: episode {name} lacks {missing}")
-            arrays = {k: group[k][()] for k in REQUIRED["robot"] if k in group}
+            arrays = {k: group[k][()] for k in REQUIRED["robot"] + OPTIONAL if k in group}
             lengths = {k: len(v) for k, v in arrays.items()}
             lengths.update({k: group[f"obs/{k}"].shape[0] for k in IMAGE_KEYS if f"obs/{k}" in group})
             if len(set(lengths.values())) != 1:
                 raise DatasetError(f"{self.path}: episode {name} has mismatched lengths {lengths}")
             self._arrays.append(arrays)
             # Dataset handles, looked up once: a lookup by path costs as much as reading a frame.
-            self._images.append(tuple(group[f"obs/{cam}"] for cam in IMAGE_KEYS))
+            # None: recorded without images (--image-size 0).
+            cams = [f"obs/{cam}" for cam in IMAGE_KEYS]
+            self._images.append(tuple(group[c] for c in cams) if all(c in group for c in cams) else None)
         self.lengths = np.array([len(a["obs/pose"]) for a in self._arrays], dtype=int)
         self.stats = {key: {s: f["stats"][key][s][()] for s in ("mean", "std")}
                       for key in (f["stats"] if "stats" in f else [])}
@@ -105,9 +111,29 @@ class DemoDataset:
         """Every non-image array of one episode (in memory)."""
         return dict(self._arrays[episode])
 
+    @property
+    def has_images(self) -> bool:
+        """Whether every episode has both cameras' images (not recorded with --image-size 0)."""
+        return all(images is not None for images in self._images)
+
+    def _camera_frames(self, episode: int):
+        images = self._images[episode]
+        if images is None:
+            raise DatasetError(f"{self.path}: episode {self.episode_names[episode]} has no images (recorded with "
+                               "--image-size 0); record with images for an image-based policy")
+        return images
+
     def images(self, episode: int, camera: str, steps: np.ndarray | slice) -> np.ndarray:
         """Frames of one camera ("g1_rgb" or "vega1_rgb") of an episode, (n, H, W, 3) uint8."""
-        return self._images[episode][IMAGE_KEYS.index(camera)][steps]
+        return self._camera_frames(episode)[IMAGE_KEYS.index(camera)][steps]
+
+    def states(self, episode: int) -> np.ndarray:
+        """(T, S) MuJoCo states of an episode (`states`, see duet_envs.datasets), read from disk."""
+        group = self._file["data"][self.episode_names[episode]]
+        if "states" not in group:
+            raise DatasetError(f"{self.path}: episode {self.episode_names[episode]} stores no states (recorded "
+                               "before they were, or not by `duet demos record`)")
+        return group["states"][()]
 
     # ---------------------------------------------------------------- windows
     def window(self, episode: int, t: int, history: int, horizon: int) -> dict[str, np.ndarray]:
@@ -142,7 +168,7 @@ class DemoDataset:
         # One contiguous slice per camera (fast in h5py, unlike fancy indexing); the history's
         # padded steps before the start repeat step 0.
         lo = int(past[0])
-        out["images"] = np.stack([images[lo:t + 1][past - lo] for images in self._images[episode]], axis=1)
+        out["images"] = np.stack([images[lo:t + 1][past - lo] for images in self._camera_frames(episode)], axis=1)
         return out
 
     def sample_window(self, rng: np.random.Generator, history: int, horizon: int) -> dict[str, np.ndarray]:

@@ -14,6 +14,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import mujoco
 import numpy as np
 
 from duet_envs.datasets.meta import action_arrays, joint_block_indices, recording_summary, robot_meta
@@ -82,6 +83,35 @@ def record_attempts(writer: DatasetWriter, attempt: Callable[[int], Attempt], *,
     return summary
 
 
+# The proprioceptive observation keys a robot dataset stores per step (the env's, all modes).
+STATE_OBS_KEYS = ("g1_qpos", "g1_qvel", "g1_grasp", "vega1_qpos", "vega1_qvel", "vega1_grasp", "vega1_base")
+# MuJoCo's state that `states` holds per step: everything integration reads (time, qpos, qvel,
+# actuator activations, warm start, controls, applied forces, mocap poses), so that
+# `restore_physics_state` then the recorded actions continue the episode bit for bit.
+STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+def physics_state(env) -> np.ndarray:
+    """The env's MuJoCo state (`STATE_SPEC`), a float64 vector."""
+    state = np.empty(mujoco.mj_stateSize(env.model, STATE_SPEC))
+    mujoco.mj_getState(env.model, env.data, state, STATE_SPEC)
+    return state
+
+
+def restore_physics_state(env, state: np.ndarray) -> None:
+    """Put a recorded `states` row back into the env's MuJoCo data (then mj_forward)."""
+    mujoco.mj_setState(env.model, env.data, np.asarray(state, np.float64), STATE_SPEC)
+    mujoco.mj_forward(env.model, env.data)
+
+
+def state_sizes(env) -> dict[str, int]:
+    """Per-step sizes of the state arrays of a robot dataset recorded in `env`."""
+    obs = env.proprioception("g1") | env.proprioception("vega1")
+    return {**{f"obs/{k}": int(np.size(obs[k])) for k in STATE_OBS_KEYS},
+            "obs/objects": int(env.task.object_observation_size),
+            "states": int(mujoco.mj_stateSize(env.model, STATE_SPEC))}
+
+
 def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str = "expert",
            image_size: int = 224, keep_failures: bool = False, max_attempts: int | None = None,
            overwrite: bool = False, progress: bool = True, vary_tempo: float = 0.0,
@@ -101,7 +131,9 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
     task = canonical_task_name(task)
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
-    env = DuetEnv(task=task, obs_mode="rgb", image_size=image_size)
+    images = image_size > 0
+    # image_size 0: no cameras at all (a state-only dataset; nothing is rendered).
+    env = DuetEnv(task=task, obs_mode="rgb" if images else "state", image_size=image_size if images else 224)
     agent = resolve_policy(policy, task)
     if vary_tempo or vary_waypoints:
         from duet_envs.registration import load
@@ -111,21 +143,24 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
     # One noise stream for the whole recording, drawn in attempt order.
     noise_rng = np.random.default_rng([0xDA27, seed])
     milestone_names = [m.name for m in env.task.milestones]
-    meta = robot_meta(task, f"policy:{policy}", env.image_size, milestone_names, env.layout,
-                      fingerprint=env.fingerprint, extra={
+    meta = robot_meta(task, f"policy:{policy}", env.image_size if images else (0, 0), milestone_names, env.layout,
+                      fingerprint=env.fingerprint, state_sizes=state_sizes(env), extra={
         "diversity": {"vary_tempo": vary_tempo, "vary_waypoints": vary_waypoints, "perturb": perturb}})
     writer = DatasetWriter(out, meta, overwrite=overwrite)
 
     def attempt(episode_seed: int) -> Attempt:
-        buffers: dict[str, list] = {k: [] for k in ("g1_rgb", "vega1_rgb", "pose", "action", "executed",
-                                                    "milestones")}
+        buffers: dict[str, list] = {k: [] for k in ("action", "executed", "milestones", "states", "rewards")}
         obs, info = env.reset(seed=episode_seed)
         agent.reset(env=env, seed=episode_seed)
         while True:
             action = np.asarray(agent(obs), dtype=np.float64)
-            buffers["g1_rgb"].append(obs["g1_rgb"])
-            buffers["vega1_rgb"].append(obs["vega1_rgb"])
-            buffers["pose"].append(obs["pose"])
+            # The step's observation (before the action), every key but the objects' (taken from
+            # the task in every mode) and, without images, the cameras'.
+            for key, value in obs.items():
+                if key != "objects":
+                    buffers.setdefault(key, []).append(value)
+            buffers.setdefault("objects", []).append(env.task.object_observation(env.data))
+            buffers["states"].append(physics_state(env))
             # Recorded: the policy's action as the env applies it (clipped). Executed: the same,
             # or with DART's noise on the joint block.
             buffers["action"].append(env.validate_action(action))
@@ -134,15 +169,25 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
                 executed = action.copy()
                 executed[joints] += noise_rng.normal(0.0, perturb, size=len(joints))
                 buffers["executed"].append(env.validate_action(executed))
-            obs, _, terminated, truncated, info = env.step(executed)
+            obs, reward, terminated, truncated, info = env.step(executed)
             buffers["milestones"].append([info["milestones"][n] for n in milestone_names])
+            buffers["rewards"].append(reward)
             if terminated or truncated:
                 break
 
         def episode(index: int) -> dict[str, np.ndarray]:
-            arrays = {"obs/g1_rgb": np.asarray(buffers["g1_rgb"]), "obs/vega1_rgb": np.asarray(buffers["vega1_rgb"]),
+            n = len(buffers["action"])
+            dones = np.zeros(n, dtype=np.uint8)
+            dones[-1] = 1
+            arrays = {**{f"obs/{key}": np.asarray(buffers[key]) for key in ("g1_rgb", "vega1_rgb") if key in buffers},
                       "obs/pose": np.asarray(buffers["pose"], dtype=np.float32),
+                      **{f"obs/{key}": np.asarray(buffers[key], dtype=np.float64) for key in STATE_OBS_KEYS},
+                      "obs/objects": np.asarray(buffers["objects"], dtype=np.float64),
                       **action_arrays(buffers["action"], env.layout),
+                      "actions": np.asarray(buffers["action"], dtype=np.float64),
+                      "rewards": np.asarray(buffers["rewards"], dtype=np.float64),
+                      "dones": dones,
+                      "states": np.asarray(buffers["states"], dtype=np.float64),
                       "milestones": np.asarray(buffers["milestones"], dtype=bool)}
             if perturb > 0:
                 # With DART's noise, what the robots actually executed (replay needs it).

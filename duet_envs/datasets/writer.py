@@ -77,6 +77,7 @@ class DatasetWriter:
             for key, value in attrs.items():
                 group.attrs[key] = value
             group.attrs["length"] = next(iter(lengths.values()))
+            group.attrs["num_samples"] = group.attrs["length"]  # robomimic's name for it
             group.attrs["complete"] = True
             f.flush()
         self.n_episodes += 1
@@ -101,7 +102,38 @@ class DatasetWriter:
                     g.create_dataset("mean", data=mean.astype(np.float32))
                     g.create_dataset("std", data=std.astype(np.float32))
             f.attrs["meta"] = json.dumps(self.meta)
+            _robomimic_index(f, demos, self.meta)
             f.flush()
+
+
+# robomimic's EnvType for a Gymnasium env (robomimic.envs.env_base.EnvType.GYM_TYPE).
+ROBOMIMIC_GYM_TYPE = 2
+VALID_EVERY = 10  # every tenth episode (index 9, 19, ...) goes to mask/valid, the rest to mask/train
+
+
+def _robomimic_index(f: h5py.File, demos: list, meta: Mapping[str, Any]) -> None:
+    """robomimic's file-level keys: data.attrs total (samples) and env_args (JSON: env_name,
+    type, env_kwargs), and mask/train, mask/valid (demo names as bytes)."""
+    from duet_envs.registration import ENV_IDS
+
+    data = f["data"]
+    data.attrs["total"] = int(sum(int(d.attrs["length"]) for d in demos))
+    height, width = (meta.get("image_size") or [0, 0])[:2]
+    data.attrs["env_args"] = json.dumps({
+        "env_name": ENV_IDS.get(meta.get("task"), meta.get("task")), "type": ROBOMIMIC_GYM_TYPE,
+        "env_kwargs": {"obs_mode": "rgb" if height and width else "state",
+                       **({"image_size": [int(height), int(width)]} if height and width else {}),
+                       "control_mode": "joint"}})
+    names = [d.name.rsplit("/", 1)[-1] for d in demos]
+    # Every tenth episode validates; a dataset of 2 to 9 episodes gives its last one.
+    picked = [i for i in range(len(names)) if i % VALID_EVERY == VALID_EVERY - 1] or ([len(names) - 1] if len(names) > 1 else [])
+    valid = [names[i] for i in picked]
+    train = [n for n in names if n not in valid]
+    if "mask" in f:
+        del f["mask"]
+    mask = f.create_group("mask")
+    mask.create_dataset("train", data=np.array(train, dtype="S"))
+    mask.create_dataset("valid", data=np.array(valid, dtype="S"))
 
 
 def _complete_episodes(f: h5py.File) -> list[str]:
