@@ -462,10 +462,18 @@ def test_dpad_left_right_turns_both_hands_about_the_robots_y_axis(session):
     c, s = np.cos(0.3), np.sin(0.3)
     turn = rot(session.operators["g1"].targets[1, 3:]) @ rot(before[1]).T
     np.testing.assert_allclose(turn, [[1, 0, 0], [0, c, -s], [0, s, c]], atol=1e-9)
+    # With the yaw modifier held (G1's Y), d-pad left turns the hands to the robot's left (+z).
+    before = session.operators["g1"].targets[:, 3:].copy()
+    drive(g1=C([mapping.YAW_MODIFIER["g1"]], dpad=(-1.0, 0.0)), n=2)
+    c, s = np.cos(0.2), np.sin(0.2)
+    for hand in range(2):
+        turn = rot(session.operators["g1"].targets[hand, 3:]) @ rot(before[hand]).T
+        np.testing.assert_allclose(turn, [[c, -s, 0], [s, c, 0], [0, 0, 1]], atol=1e-9)
+    assert session.operators["g1"].active  # Y held fired nothing: still teleoperating
 
 
-@pytest.mark.xfail(strict=True, reason="the flexible board slips out of G1's pinch when the scripted operators' "
-                   "digital d-pad leaves the hand up to 1 cm off the board's mid-plane (benchmarks/RESULTS.md)")
+@pytest.mark.xfail(strict=True, reason="through the jog interface G1's pinch does not lift the flexible board's "
+                   "light end panel on this seed (1 of 4 seeds succeeds; benchmarks/RESULTS.md)")
 def test_scripted_operators_do_board_tilting_through_the_interface(tmp_path):
     """Two scripted operators (controller states only: the paper's mapping, the jog limits, a
     digital d-pad) tilt the board; the kept take is a success, and its log and its dataset both

@@ -39,7 +39,10 @@ hand tracking, so the hands are jogged, in the robot's root frame):
   hand (stick up = forward, +x; stick left = left, +y), d-pad up / down lifts and lowers both hands
   (z), d-pad left / right turns both hands about the robot's y axis (-, +: a hand hanging down
   tips forward with left, one pointing up with right), or about its x axis while the right axis
-  click is held (a click neither column of the table uses). Vega1's sticks drive the base as the
+  click is held (a click neither column of the table uses), or about its z axis while the
+  robot's YAW_MODIFIER is held (left turns the hands to the robot's left; G1's Y and Vega1's
+  Menu, buttons that robot's column of the table does not use). Without yaw a hand could not
+  square up to an edge that is not parallel to the robot's own axes. Vega1's sticks drive the base as the
   table says; its View button (not a PICO button) switches its sticks to jogging its hands the
   same way and back ("arms" and "drive" layers).
 - Speeds at full deflection: JOG_SPEED (m/s) horizontally, LIFT_SPEED (m/s) vertically,
@@ -64,6 +67,7 @@ STICK_DEADZONE = 0.15    # radial dead zone of the sticks (fraction of full defl
 JOG_SPEED = 0.25         # m/s of a hand at full stick deflection (simulation addition)
 LIFT_SPEED = 0.20        # m/s of the hands with the d-pad held (simulation addition)
 WRIST_SPEED = 1.0        # rad/s of the hands' turn with the d-pad held left or right (simulation addition)
+YAW_MODIFIER = {"g1": "y", "vega1": "menu"}  # held: the d-pad turns the hands about z (simulation addition)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -58,11 +58,16 @@ class JogOperator:
         w = _rotation_vector(np.asarray(rotation) @ now.reshape(3, 3).T)  # root frame
         threshold = 0.5 * mapping.WRIST_SPEED * self.dt
         turn, held = 0.0, set(buttons)
-        if abs(w[1]) >= abs(w[0]) and abs(w[1]) > threshold:
-            turn = float(np.sign(w[1]))
-        elif abs(w[0]) > threshold:
-            turn = float(np.sign(w[0]))
-            held.add("right_axis_click")  # the d-pad rolls about x while it is held
+        axis = int(np.argmax(np.abs(w)))  # one axis per tick: the one furthest off
+        if abs(w[axis]) > threshold:
+            if axis == 1:
+                turn = float(np.sign(w[1]))
+            elif axis == 0:
+                turn = float(np.sign(w[0]))
+                held.add("right_axis_click")  # the d-pad rolls about x while it is held
+            else:
+                turn = -float(np.sign(w[2]))  # d-pad left turns left (+z)
+                held.add(mapping.YAW_MODIFIER[self.name])
         side = "left" if self.hand == 0 else "right"
         analog = {f"{side}_trigger": float(np.clip(grasp, 0.0, 1.0)), f"{side}_grip": 1.0 if grasp <= 0.0 else 0.0}
         return ControllerState.make(held, dpad=(turn, lift), **sticks, **analog)

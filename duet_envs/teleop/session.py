@@ -262,7 +262,10 @@ class TeleopSession:
             angle = state.axes[2][0] * mapping.WRIST_SPEED * dt
             if angle:
                 c, s = np.cos(angle), np.sin(angle)
-                if "right_axis_click" in state.buttons:  # held: about the root's x axis (roll)
+                if mapping.YAW_MODIFIER[name] in state.buttons:  # held: about the root's z axis, left = +
+                    c, s = np.cos(-angle), np.sin(-angle)
+                    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+                elif "right_axis_click" in state.buttons:  # held: about the root's x axis (roll)
                     turn = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
                 else:                                     # about the root's y axis (pitch)
                     turn = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
