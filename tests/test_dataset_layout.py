@@ -82,3 +82,31 @@ def test_image_size_zero_records_no_images(recorded):
             ds.window(0, 5, 3, 4)
     with DemoDataset(recorded[0]) as ds:
         assert ds.has_images and ds.window(0, 5, 3, 4)["images"].shape == (3, 2, 16, 16, 3)
+
+
+def test_minari_export_loads_with_minari_and_matches_the_source(recorded, tmp_path, monkeypatch):
+    minari = pytest.importorskip("minari")
+    from duet_envs.cli import main
+
+    root = tmp_path / "minari"
+    assert main(["demos", "export", str(recorded[0]), "--format", "minari", "--out", str(root),
+                 "--dataset-id", "duet/DollPassing-test-v0"]) == 0
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    dataset = minari.load_dataset("duet/DollPassing-test-v0")
+    assert dataset.total_episodes == 3
+    with DemoDataset(recorded[0]) as ds:
+        for i, episode in enumerate(dataset.iterate_episodes()):
+            arrays = ds.episode(i)
+            n = len(arrays["actions"])
+            # In the action space's dtype (float32); the HDF5 keeps float64 for bit-exact replays.
+            assert np.array_equal(episode.actions, arrays["actions"].astype(np.float32)) and len(episode.rewards) == n
+            for key in (*STATE_OBS_KEYS, "objects", "pose"):
+                assert episode.observations[key].shape[0] == n + 1
+                assert np.allclose(episode.observations[key][:n], arrays[f"obs/{key}"]), key
+            assert episode.truncations[-1] and not episode.terminations.any()
+            assert episode.rewards.sum() == pytest.approx(ds.episode_attrs(i)["points"])
+    env = dataset.recover_environment()
+    assert env.spec.id == f"Duet/{TASK}-v0" and env.unwrapped.obs_mode == "state"
+    obs, _ = env.reset(seed=0)
+    assert set(obs) == set(dataset.observation_space.spaces)
+    env.close()

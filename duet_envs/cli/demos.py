@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from duet_envs.cli.args import (
     add_parser,
     check_overwrite,
     check_policy_name,
-    new_dir,
     non_negative_float,
     non_negative_int,
     output_dir,
@@ -117,6 +118,16 @@ def _cmd_video(args) -> int:
 def _cmd_export(args) -> int:
     from duet_envs.registration import load
 
+    if args.format == "minari":
+        require_module("minari", "minari", "the Minari export")
+        from duet_envs.datasets.minari_export import export_minari
+
+        dataset_id = export_minari(args.path, args.out, args.dataset_id)
+        print(f"wrote Minari dataset {dataset_id} under {args.out} (load it with MINARI_DATASETS_PATH={args.out} "
+              f"and minari.load_dataset({dataset_id!r}))")
+        return 0
+    if Path(args.out).exists():
+        raise DuetValueError(f"--out: {args.out} exists; give a new directory (the LeRobot export creates it)")
     require_module("lerobot", "lerobot", "the LeRobot export")
     # Through an import string: the exporter imports lerobot (and torch), duet_envs never does.
     export = load("duet_policies.lerobot_export:export_lerobot")
@@ -177,9 +188,13 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, type=output_file, help="the MP4 file to write")
     p.set_defaults(func=_cmd_video)
 
-    p = add_parser(dsub, "export", "export a dataset to another format (LeRobotDataset v3.0)")
+    p = add_parser(dsub, "export", "export a dataset to another format (LeRobotDataset v3.0, Minari)")
     p.add_argument("path", help="the dataset file")
-    p.add_argument("--format", choices=("lerobot",), default="lerobot", help="the format to write")
-    p.add_argument("--out", required=True, type=new_dir, help="the new dataset directory (must not exist)")
+    p.add_argument("--format", choices=("lerobot", "minari"), default="lerobot", help="the format to write")
+    p.add_argument("--out", required=True, type=output_dir,
+                   help="lerobot: the new dataset directory (must not exist); minari: the Minari datasets root "
+                        "to write under (MINARI_DATASETS_PATH)")
+    p.add_argument("--dataset-id", default=None,
+                   help="minari: the dataset id (default duet/<Task>-<source>-v0, e.g. duet/BoardTilting-expert-v0)")
     p.add_argument("--images", action="store_true", help="store frames as images instead of videos")
     p.set_defaults(func=_cmd_export)
