@@ -22,9 +22,21 @@ def test_export_reads_back_as_a_lerobot_dataset(tmp_path):
     assert ds.num_episodes == 1 and ds.num_frames == 200
     item = ds[10]
     assert tuple(item["observation.images.g1"].shape) == (3, 32, 32)
-    assert tuple(item["observation.state"].shape) == (57,) and tuple(item["action"].shape) == (44,)
+    assert tuple(item["observation.state"].shape) == (41,) and tuple(item["action"].shape) == (44,)
+    assert tuple(item["observation.pose"].shape) == (57,)
     with DemoDataset(demos) as src:
-        np.testing.assert_allclose(item["observation.state"].numpy(), src.episode(0)["obs/pose"][10], atol=1e-6)
+        arrays = src.episode(0)
+        np.testing.assert_allclose(item["observation.pose"].numpy(), arrays["obs/pose"][10], atol=1e-6)
+        want = np.concatenate([arrays[f"obs/{k}"][10] for k in ("g1_qpos", "g1_grasp", "vega1_qpos", "vega1_grasp")])
+        np.testing.assert_allclose(item["observation.state"].numpy(), want, atol=1e-6)
+        np.testing.assert_allclose(item["action"].numpy(), arrays["actions"][10], atol=1e-6)
+        last = ds[199]
+        assert bool(last["next.done"]) and not bool(item["next.done"])
+        assert float(last["next.reward"]) == pytest.approx(float(arrays["rewards"][199]))
+        assert bool(last["next.success"]) == bool(arrays["milestones"][-1].all())
+    names = ds.meta.features["observation.state"]["names"]
+    assert names[:2] == ["g1.waist_yaw", "g1.waist_roll"] and names[-1] == "vega1.grasp.right" and len(names) == 41
+    assert ds.meta.features["observation.pose"]["names"][:3] == ["g1.head.x", "g1.head.y", "g1.head.z"]
     assert "tilt the whiteboard" in item["task"]
 
 

@@ -138,18 +138,20 @@ def test_the_adapter_gives_the_policy_what_lerobot_gave_it_in_training(act_run):
     policy = resolve_policy(f"lerobot:{run}", TASK)
     ds = LeRobotDataset("duet/boardtilting", root=dataset)
     with DemoDataset(dataset.parent / "board.hdf5") as src:
-        pose = src.episode(0)["obs/pose"]
+        arrays = src.episode(0)
         g1, vega1 = src.images(0, "g1_rgb", slice(None)), src.images(0, "vega1_rgb", slice(None))
     for t in (0, 77, 199):
         item = ds[t]
         batch = {key: item[key][None] for key in ("observation.images.g1", "observation.images.vega1",
-                                                   "observation.state")}
+                                                   "observation.state", "observation.pose")
+                 if key in policy.config.input_features}
         batch["task"] = [TASK_TEXT[TASK]]
         policy.policy.reset()
         with torch.inference_mode():
             expected = policy.postprocessor(policy.policy.select_action(policy.preprocessor(batch)))
         policy.reset(env=None, seed=0)
-        got = policy({"g1_rgb": g1[t], "vega1_rgb": vega1[t], "pose": pose[t].astype(np.float64)})
+        observation = {k[len("obs/"):]: v[t] for k, v in arrays.items() if k.startswith("obs/")}
+        got = policy({**observation, "g1_rgb": g1[t], "vega1_rgb": vega1[t]})
         assert got.shape == (44,) and got.dtype == np.float64
         np.testing.assert_allclose(got, expected.numpy()[0], rtol=0, atol=1e-6)
 
@@ -175,7 +177,8 @@ def test_bad_checkpoints_are_named(act_run, tmp_path):
     def state_50(config):
         config["input_features"]["observation.state"]["shape"] = [50]
 
-    with pytest.raises(ValueError, match=r"observation.state: expected the 57-number pose, got shape \(50,\)"):
+    with pytest.raises(ValueError, match=r"observation.state: expected the robots' 41 joint positions and hand "
+                                         r"closures, got shape \(50,\)"):
         resolve_policy(f"lerobot:{_edited_checkpoint(run, tmp_path / 's', state_50)}", TASK)
 
     def action_40(config):

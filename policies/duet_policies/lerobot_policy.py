@@ -31,12 +31,13 @@ or its `pretrained_model` directory.
 |---|---|---|
 | `observation.images.g1` | (1, 3, H, W) float32 in [0, 1] | `g1_rgb` (H, W, 3) uint8, / 255, channels first |
 | `observation.images.vega1` | (1, 3, H, W) float32 in [0, 1] | `vega1_rgb` (H, W, 3) uint8, / 255, channels first |
-| `observation.state` | (1, 57) float32 | `pose`, the paper's 57-number pose (float64 in the env) |
+| `observation.state` | (1, 41) float32 | `g1_qpos`, `g1_grasp`, `vega1_qpos`, `vega1_grasp` concatenated (duet_policies.lerobot_export.state_vector) |
+| `observation.pose` | (1, 57) float32 | `pose`, the paper's 57-number pose (float64 in the env) |
 | `task` | one string | the task's description (duet_policies.lerobot_export.task_text) |
 | `action` (output) | (1, 44) float32 | the env's action (docs/action.md), float64 (44,) |
 
 This is exactly what lerobot's dataset loader gives the trainer for an exported frame: the
-exporter stores the env's uint8 frames and the float32 pose, and lerobot decodes frames to float32
+exporter stores the env's uint8 frames and the float32 state and pose, and lerobot decodes frames to float32
 in [0, 1], channels first. (Frames stored as video come back through the codec, so the trainer
 saw slightly compressed images; the env gives the rendered ones.) The env is built with the
 image size found in the checkpoint's features (`env_kwargs`), and with `obs_mode="pose"` for a
@@ -65,6 +66,8 @@ from duet_envs.registration import canonical_task_name
 #: The dataset keys the exporter writes, and where they come from in the env's observation.
 IMAGE_KEYS = {"observation.images.g1": "g1_rgb", "observation.images.vega1": "vega1_rgb"}
 STATE_KEY = "observation.state"
+POSE_KEY = "observation.pose"
+STATE_SIZE = 41  # both robots' joint positions and hand closures (duet_policies.lerobot_export.state_names)
 ACTION_KEY = "action"
 
 
@@ -219,13 +222,19 @@ class LeRobotPolicy:
                     needs[source] = IMAGE_KEYS[source]
                     sizes.add(shape[1:])
             elif source == STATE_KEY:
+                if shape != (STATE_SIZE,):
+                    problems.append(f"{key}: expected the robots' {STATE_SIZE} joint positions and hand closures, "
+                                    f"got shape {shape}")
+                else:
+                    needs[source] = "state"
+            elif source == POSE_KEY:
                 if shape != (POSE_SIZE,):
                     problems.append(f"{key}: expected the {POSE_SIZE}-number pose, got shape {shape}")
                 else:
                     needs[source] = "pose"
             else:
                 problems.append(f"{key}: not a feature of the exported datasets "
-                                f"(they have {sorted([*IMAGE_KEYS, STATE_KEY])})")
+                                f"(they have {sorted([*IMAGE_KEYS, STATE_KEY, POSE_KEY])})")
         if len(sizes) > 1:
             problems.append(f"the cameras have different sizes {sorted(sizes)}; the env renders both at one size")
         layouts = _action_layouts()
@@ -271,25 +280,35 @@ class LeRobotPolicy:
             self._torch.manual_seed(int(seed))  # all devices' generators
 
     def __call__(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        missing = [obs_key for obs_key in self._needs.values() if obs_key not in observation]
+        from duet_policies.lerobot_export import state_vector
+
+        wanted = [k for obs_key in self._needs.values()
+                  for k in (["g1_qpos", "g1_grasp", "vega1_qpos", "vega1_grasp"] if obs_key == "state" else [obs_key])]
+        missing = [obs_key for obs_key in wanted if obs_key not in observation]
         if missing:
             raise ValueError(f"the lerobot policy needs {missing} in the observation; build the env with "
                              f"{self.env_kwargs} (the policy's env_kwargs)")
-        pixels, raw = {}, {}
+        pixels, raw, extra = {}, {}, {}
         for dataset_key, obs_key in self._needs.items():
-            value = np.asarray(observation[obs_key])
+            value = state_vector(observation) if obs_key == "state" else np.asarray(observation[obs_key])
             if dataset_key in IMAGE_KEYS:
                 expected = (*self.config.input_features[self._policy_key(dataset_key)].shape[1:], 3)
                 if value.shape != expected or value.dtype != np.uint8:
                     raise ValueError(f"{obs_key}: expected a {expected} uint8 image, got {value.shape} {value.dtype}")
                 pixels[dataset_key[len("observation.images."):]] = value
+            elif dataset_key == STATE_KEY:
+                if value.shape != (STATE_SIZE,):
+                    raise ValueError(f"the robots' state: expected shape ({STATE_SIZE},), got {value.shape}")
+                raw["agent_pos"] = value  # lerobot's env convention: becomes observation.state
             else:
                 if value.shape != (POSE_SIZE,):
                     raise ValueError(f"{obs_key}: expected shape ({POSE_SIZE},), got {value.shape}")
-                raw["agent_pos"] = value
+                extra[POSE_KEY] = value
         if pixels:
             raw["pixels"] = pixels
         batch = self._preprocess_observation(raw)  # lerobot's env -> policy conversion (lerobot-eval's)
+        for key, value in extra.items():  # a feature lerobot's env conversion has no slot for
+            batch[key] = self._torch.from_numpy(np.asarray(value, np.float32))[None]
         batch["task"] = [self.task_text]
         batch = self.preprocessor(batch)
         with self._torch.inference_mode():
