@@ -101,6 +101,7 @@ def test_every_task_brings_its_facts(task):
     assert len(cls.role_rotation_deg) == 2 and all(len(r) == 3 for r in cls.role_rotation_deg)
     position, target = cls.master_camera
     assert len(position) == 3 and len(target) == 3
+    assert len(cls.working_yaw) == 2 and all(isinstance(float(y), float) for y in cls.working_yaw)
     assert gym.spec(ENV_IDS[task]).max_episode_steps == cls.clip_steps() == round(cls.episode_seconds * 10)
     # The expert and the human plan resolve to classes (import strings, resolved here).
     assert callable(load(cls.expert))
