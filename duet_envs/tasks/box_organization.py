@@ -11,8 +11,9 @@ Clip length: 60 s (600 steps at 10 Hz), the paper's robot clip length for T2.
 
 Milestones (paper, "Detail Evaluation Metrics"), 0.5 points each:
 - `clear_and_secure`: G1's object lies on the table entirely outside the workspace region, G1 having
-  cleared it (see Collaboration), and Vega1 holds the box: at least one of its hands pinches it (both finger pads touching) and the
-  box is lifted off its stand (not touching it, its lowest point above the stand's top).
+  cleared it (see Collaboration), and Vega1 holds the box: at least one of its hands pinches it
+  (both finger pads touching) and the box is lifted off its stand (not touching it, its lowest
+  point above the stand's top).
 - `in_bound_placement`: the box rests on the table (touching the table top, slower than
   SETTLED_SPEED), entirely inside the workspace region (every corner of every box geom, tabs
   included), and Vega1 has let go (no Vega1 geom touches it). Whoever put it there, a recovery by
