@@ -110,3 +110,21 @@ def test_minari_export_loads_with_minari_and_matches_the_source(recorded, tmp_pa
     obs, _ = env.reset(seed=0)
     assert set(obs) == set(dataset.observation_space.spaces)
     env.close()
+
+
+def test_a_corrupted_array_is_an_error_that_names_the_episode(recorded, tmp_path):
+    import shutil
+
+    path = tmp_path / "corrupt.hdf5"
+    shutil.copy(recorded[1], path)
+    with h5py.File(path, "r") as f:
+        array = f["data/demo_1/actions"]
+        assert array.fletcher32
+        offset = array.id.get_chunk_info(0).byte_offset
+    with open(path, "r+b") as raw:  # flip 8 bytes inside the array's first chunk
+        raw.seek(offset + 64)
+        chunk = bytearray(raw.read(8))
+        raw.seek(offset + 64)
+        raw.write(bytes(b ^ 0xFF for b in chunk))
+    with pytest.raises(DatasetError, match=r"episode demo_1: /data/demo_1/actions cannot be read back .* corrupt"):
+        DemoDataset(path)

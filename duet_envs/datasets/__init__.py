@@ -34,6 +34,10 @@ Layout (format version 1):
     /mask/train, mask/valid  demo names (bytes), robomimic's filter keys: every tenth episode
                              validates (a dataset of 2 to 9 episodes: its last one)
 
+Every episode array is written with HDF5's fletcher32 checksum, verified on every read: a
+corrupted array raises a DatasetError that names the episode and the array, never returns
+altered data (files written before the checksum read as before, unchecked).
+
 Observations, actions, rewards and dones follow robomimic's convention: row t is the observation
 before step t, the action taken at it, and that step's reward and end flag.
 

@@ -68,7 +68,10 @@ class DemoDataset:
             missing = [k for k in required if k not in group]
             if missing:
                 raise DatasetError(f"{self.path}: episode {name} lacks {missing}")
-            arrays = {k: group[k][()] for k in REQUIRED["robot"] + OPTIONAL if k in group}
+            arrays = {}
+            for k in REQUIRED["robot"] + OPTIONAL:
+                if k in group:
+                    arrays[k] = self._read(group[k], name)
             lengths = {k: len(v) for k, v in arrays.items()}
             lengths.update({k: group[f"obs/{k}"].shape[0] for k in IMAGE_KEYS if f"obs/{k}" in group})
             if len(set(lengths.values())) != 1:
@@ -81,6 +84,15 @@ class DemoDataset:
         self.lengths = np.array([len(a["obs/pose"]) for a in self._arrays], dtype=int)
         self.stats = {key: {s: f["stats"][key][s][()] for s in ("mean", "std")}
                       for key in (f["stats"] if "stats" in f else [])}
+
+    def _read(self, array: h5py.Dataset, episode: str, index=()) -> np.ndarray:
+        """`array[index]`, or a DatasetError naming the episode and array when HDF5 cannot read
+        it back as written (a failed fletcher32 checksum: the file is corrupt)."""
+        try:
+            return array[index]
+        except OSError as err:
+            raise DatasetError(f"{self.path}: episode {episode}: {array.name} cannot be read back ({err}); "
+                               "the file is corrupt") from None
 
     # ---------------------------------------------------------------- facts
     @property
@@ -125,7 +137,7 @@ class DemoDataset:
 
     def images(self, episode: int, camera: str, steps: np.ndarray | slice) -> np.ndarray:
         """Frames of one camera ("g1_rgb" or "vega1_rgb") of an episode, (n, H, W, 3) uint8."""
-        return self._camera_frames(episode)[IMAGE_KEYS.index(camera)][steps]
+        return self._read(self._camera_frames(episode)[IMAGE_KEYS.index(camera)], self.episode_names[episode], steps)
 
     def states(self, episode: int) -> np.ndarray:
         """(T, S) MuJoCo states of an episode (`states`, see duet_envs.datasets), read from disk."""
@@ -133,7 +145,7 @@ class DemoDataset:
         if "states" not in group:
             raise DatasetError(f"{self.path}: episode {self.episode_names[episode]} stores no states (recorded "
                                "before they were, or not by `duet demos record`)")
-        return group["states"][()]
+        return self._read(group["states"], self.episode_names[episode])
 
     # ---------------------------------------------------------------- windows
     def window(self, episode: int, t: int, history: int, horizon: int) -> dict[str, np.ndarray]:
@@ -168,7 +180,9 @@ class DemoDataset:
         # One contiguous slice per camera (fast in h5py, unlike fancy indexing); the history's
         # padded steps before the start repeat step 0.
         lo = int(past[0])
-        out["images"] = np.stack([images[lo:t + 1][past - lo] for images in self._camera_frames(episode)], axis=1)
+        name = self.episode_names[episode]
+        out["images"] = np.stack([self._read(images, name, slice(lo, t + 1))[past - lo]
+                                  for images in self._camera_frames(episode)], axis=1)
         return out
 
     def sample_window(self, rng: np.random.Generator, history: int, horizon: int) -> dict[str, np.ndarray]:

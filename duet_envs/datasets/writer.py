@@ -70,10 +70,13 @@ class DatasetWriter:
             group = f["data"].create_group(f"demo_{index}")
             for key, value in arrays.items():
                 value = np.asarray(value)
+                # fletcher32: a checksum per chunk, verified by HDF5 on every read, so that a
+                # corrupted array is an error (DemoDataset names the episode), never data.
                 if key.split("/")[-1] in IMAGE_KEYS:
-                    group.create_dataset(key, data=value, chunks=(1, *value.shape[1:]), compression="lzf")
+                    group.create_dataset(key, data=value, chunks=(1, *value.shape[1:]), compression="lzf",
+                                         fletcher32=True)
                 else:
-                    group.create_dataset(key, data=value)
+                    group.create_dataset(key, data=value, fletcher32=value.size > 0)
             for key, value in attrs.items():
                 group.attrs[key] = value
             group.attrs["length"] = next(iter(lengths.values()))
