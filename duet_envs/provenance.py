@@ -14,8 +14,6 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
-import numpy as np
-
 # The packages whose versions change what a file holds or how it reads; torch only where the
 # process has imported it (the ACT), since duet_envs itself never does.
 PACKAGES = ("duet-envs", "mujoco", "gymnasium", "pettingzoo", "numpy", "h5py", "mink")
@@ -29,7 +27,6 @@ def versions() -> dict[str, str]:
             out[name.replace("-", "_")] = metadata.version(name)
         except metadata.PackageNotFoundError:
             out[name.replace("-", "_")] = "absent"
-    out["numpy"] = np.__version__
     torch = sys.modules.get("torch")
     if torch is not None:
         out["torch"] = str(torch.__version__)

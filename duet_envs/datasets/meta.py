@@ -42,6 +42,10 @@ import numpy as np
 from duet_envs.constants import CONTROL_HZ, POSE_SIZE
 from duet_envs.provenance import provenance, versions
 
+# The env's proprioceptive observation keys a robot dataset stores per step as obs/<key>
+# (`duet demos record`), in this order.
+STATE_OBS_KEYS = ("g1_qpos", "g1_qvel", "g1_grasp", "vega1_qpos", "vega1_qvel", "vega1_grasp", "vega1_base")
+
 IMAGE_FEATURES = ("obs/g1_rgb", "obs/vega1_rgb")
 
 

@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+from duet_envs.datasets.meta import STATE_OBS_KEYS
 from duet_envs.datasets.reader import DatasetError, DemoDataset
 
-STATE_KEYS = ("g1_qpos", "g1_qvel", "g1_grasp", "vega1_qpos", "vega1_qvel", "vega1_grasp", "vega1_base", "pose",
-              "objects")
+STATE_KEYS = (*STATE_OBS_KEYS, "pose", "objects")  # the env's state observation, as a dataset stores it
 
 
 @contextlib.contextmanager

@@ -12,6 +12,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from duet_envs.datasets.meta import STATE_OBS_KEYS
 from duet_envs.datasets.writer import FORMAT, FORMAT_VERSION, IMAGE_KEYS, _complete_episodes
 from duet_envs.errors import DuetError
 
@@ -19,8 +20,7 @@ REQUIRED = {"robot": ("obs/pose", "action/joints", "action/base_velocity", "mile
             "human": ("obs/pose",)}
 # Per-step arrays read at open where an episode has them (robot datasets recorded by
 # `duet demos record`); `states` is read per episode on demand (`DemoDataset.states`).
-OPTIONAL = ("obs/g1_qpos", "obs/g1_qvel", "obs/g1_grasp", "obs/vega1_qpos", "obs/vega1_qvel", "obs/vega1_grasp",
-            "obs/vega1_base", "obs/objects", "actions", "rewards", "dones")
+OPTIONAL = (*(f"obs/{k}" for k in STATE_OBS_KEYS), "obs/objects", "actions", "rewards", "dones")
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 

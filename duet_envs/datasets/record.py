@@ -17,7 +17,8 @@ from typing import Any, NamedTuple
 import mujoco
 import numpy as np
 
-from duet_envs.datasets.meta import action_arrays, joint_block_indices, recording_summary, robot_meta
+from duet_envs.datasets.meta import (STATE_OBS_KEYS, action_arrays, joint_block_indices, recording_summary,
+                                     robot_meta)
 from duet_envs.datasets.reader import DemoDataset
 from duet_envs.datasets.writer import DatasetWriter
 
@@ -83,8 +84,6 @@ def record_attempts(writer: DatasetWriter, attempt: Callable[[int], Attempt], *,
     return summary
 
 
-# The proprioceptive observation keys a robot dataset stores per step (the env's, all modes).
-STATE_OBS_KEYS = ("g1_qpos", "g1_qvel", "g1_grasp", "vega1_qpos", "vega1_qvel", "vega1_grasp", "vega1_base")
 # MuJoCo's state that `states` holds per step: everything integration reads (time, qpos, qvel,
 # actuator activations, warm start, controls, applied forces, mocap poses), so that
 # `restore_physics_state` then the recorded actions continue the episode bit for bit.
@@ -154,12 +153,13 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
         agent.reset(env=env, seed=episode_seed)
         while True:
             action = np.asarray(agent(obs), dtype=np.float64)
-            # The step's observation (before the action), every key but the objects' (taken from
-            # the task in every mode) and, without images, the cameras'.
+            # The step's observation (before the action): every key, and the objects' poses, which
+            # only the state mode's observation carries (the task gives them in the rgb mode).
             for key, value in obs.items():
                 if key != "objects":
                     buffers.setdefault(key, []).append(value)
-            buffers.setdefault("objects", []).append(env.task.object_observation(env.data))
+            objects = obs["objects"] if "objects" in obs else env.task.object_observation(env.data)
+            buffers.setdefault("objects", []).append(objects)
             buffers["states"].append(physics_state(env))
             # Recorded: the policy's action as the env applies it (clipped). Executed: the same,
             # or with DART's noise on the joint block.

@@ -53,11 +53,14 @@ def pose_names() -> list[str]:
     return names + ["vega1.base.vx", "vega1.base.vy", "vega1.base.wz"]
 
 
+#: The env observation keys observation.state concatenates, in its order.
+STATE_PARTS = tuple(f"{robot}_{part}" for robot in ROBOT_NAMES for part in ("qpos", "grasp"))
+
+
 def state_vector(observation) -> np.ndarray:
     """observation.state (41, float32) from the env's observation (or a dataset's obs/<key> rows:
     then (T, 41))."""
-    return np.concatenate([np.asarray(observation[f"{robot}_{part}"]) for robot in ROBOT_NAMES
-                           for part in ("qpos", "grasp")], axis=-1).astype(np.float32)
+    return np.concatenate([np.asarray(observation[key]) for key in STATE_PARTS], axis=-1).astype(np.float32)
 
 
 def task_text(task: str) -> str:

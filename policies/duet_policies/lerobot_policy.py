@@ -280,10 +280,9 @@ class LeRobotPolicy:
             self._torch.manual_seed(int(seed))  # all devices' generators
 
     def __call__(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        from duet_policies.lerobot_export import state_vector
+        from duet_policies.lerobot_export import STATE_PARTS, state_vector
 
-        wanted = [k for obs_key in self._needs.values()
-                  for k in (["g1_qpos", "g1_grasp", "vega1_qpos", "vega1_grasp"] if obs_key == "state" else [obs_key])]
+        wanted = [k for obs_key in self._needs.values() for k in (STATE_PARTS if obs_key == "state" else [obs_key])]
         missing = [obs_key for obs_key in wanted if obs_key not in observation]
         if missing:
             raise ValueError(f"the lerobot policy needs {missing} in the observation; build the env with "

@@ -36,7 +36,7 @@ import numpy as np
 FILTERS = ("spatial", "temporal", "hole_filling")
 D435_BASELINE_M = 0.050
 D435_SUBPIXEL_PX = 0.08
-DEPTH_UNIT_M = 0.001
+DEPTH_UNIT_M = 0.001  # m per unit of a stored depth image (RealSense's 1 mm; recording.json's depth_unit_m)
 # Pixels around a region of interest filtered with it: the spatial filter's reach (alpha 0.5
 # halves a pixel's weight per pixel; 2^-24 of 5 m is under a micrometre) plus hole filling's.
 ROI_MARGIN = 32

@@ -40,11 +40,10 @@ def role_rotation_from_camera(camera_rot: np.ndarray, heading_yaw: float) -> np.
     axes into the robot's working frame; the camera's pitch and roll come out with it, so z is
     the world's up."""
     from duet_envs.human.pipeline.calibration import OPTICAL_TO_WORLD
+    from duet_envs.tasks.motion import rot_z
 
     camera_to_world = np.asarray(camera_rot, float) @ OPTICAL_TO_WORLD.T
-    c, s = np.cos(heading_yaw), np.sin(heading_yaw)
-    world_to_robot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-    return world_to_robot @ camera_to_world
+    return rot_z(heading_yaw).T @ camera_to_world
 
 
 def euler_intrinsic_xyz(rotation: np.ndarray) -> np.ndarray:

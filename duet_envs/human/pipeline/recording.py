@@ -48,14 +48,13 @@ import numpy as np
 
 from duet_envs.errors import DuetError
 from duet_envs.human.pipeline.calibration import Intrinsics
-from duet_envs.human.pipeline.depth import FILTERS
+from duet_envs.human.pipeline.depth import DEPTH_UNIT_M, FILTERS
 from duet_envs.human.pipeline.estimate import from_sam3d_output
 from duet_envs.human.pipeline.process import ROLES, Recording
 
 FORMAT = "duet-human-recording"
 VERSION = 1
 SAM_FIELDS = ("bbox", "focal_length", "pred_keypoints_3d", "pred_keypoints_2d", "pred_vertices", "pred_cam_t")
-DEPTH_UNIT_M = 0.001
 
 
 class RecordingError(DuetError, ValueError):

@@ -72,8 +72,7 @@ def simulated_recording(episode, noise: EstimatorNoise | None = None, seed: int 
     master camera's world axes (x forward, y left, z up), "detected": {role: (T,) bool}}.
     frames: estimates made while the episode ran (FrameEstimates as its on_frame); otherwise
     they are made here from the episode's stored meshes."""
-    from duet_envs.human.pipeline.calibration import optical_to_world
-    from duet_envs.human.sim.estimator import world_to_optical
+    from duet_envs.human.sim.alignment import camera_axes
 
     cam_pos, cam_rot = episode.master_pose
     if frames is None:
@@ -85,8 +84,7 @@ def simulated_recording(episode, noise: EstimatorNoise | None = None, seed: int 
                        {r: episode.vertices[r][i] for r in ROLES}, cam_pos, cam_rot, episode.master_intrinsics)
     if len(frames.estimates) != len(episode.times):
         raise ValueError(f"{len(frames.estimates)} estimated frames for {len(episode.times)} master frames")
-    truth = {r: optical_to_world(world_to_optical(episode.keypoints[r].reshape(-1, 3), cam_pos, cam_rot)).reshape(
-        -1, 70, 3) for r in ROLES}
+    truth = {r: camera_axes(np.asarray(episode.keypoints[r]).reshape(-1, 70, 3), cam_pos, cam_rot) for r in ROLES}
     rec = Recording(task=episode.task, master=episode.master_intrinsics, times=episode.times,
                     depth=episode.master_depth, color=episode.master_rgb,
                     heads={r: (episode.head_times[r], episode.head_rgb[r]) for r in ROLES},
