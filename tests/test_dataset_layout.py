@@ -89,7 +89,8 @@ def test_minari_export_loads_with_minari_and_matches_the_source(recorded, tmp_pa
     from duet_envs.cli import main
 
     root = tmp_path / "minari"
-    assert main(["demos", "export", str(recorded[0]), "--format", "minari", "--out", str(root),
+    monkeypatch.chdir(tmp_path)  # a relative --out, as the README writes it
+    assert main(["demos", "export", str(recorded[0]), "--format", "minari", "--out", "minari",
                  "--dataset-id", "duet/DollPassing-test-v0"]) == 0
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
     dataset = minari.load_dataset("duet/DollPassing-test-v0")

@@ -58,7 +58,7 @@ def export_minari(path: str | Path, out: str | Path, dataset_id: str | None = No
     from duet_envs.datasets.record import restore_physics_state
     from duet_envs.registration import ENV_IDS
 
-    out = Path(out)
+    out = Path(out).resolve()  # Minari joins a relative root onto paths it has already joined
     with DemoDataset(path) as ds:
         meta = ds.meta
         if ds.modality != "robot":
