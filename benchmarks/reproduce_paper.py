@@ -64,16 +64,24 @@ def duet(*args: str) -> None:
     subprocess.run(command, check=True, cwd=REPO)
 
 
-def dataset_complete(path: Path, episodes: int) -> bool:
+def dataset_complete(path: Path, episodes: int, task: str) -> bool:
+    """`path` holds at least `episodes` episodes recorded in the task's current scene (its
+    fingerprint); a stale dataset is moved aside to PATH.stale, not deleted."""
     if not path.is_file():
         return False
     from duet_envs.datasets import DemoDataset
+    from duet_envs.fingerprint import fingerprint_of
 
     try:
         with DemoDataset(path) as ds:
-            return len(ds) >= episodes
+            fresh, n = ds.meta.get("fingerprint") == fingerprint_of(task), len(ds)
     except (OSError, ValueError):
+        return False  # an interrupted recording: `duet demos record --resume` continues it
+    if not fresh:
+        print(f"= {path}: recorded in another version of the scene; moved to {path.name}.stale", flush=True)
+        path.replace(path.with_name(path.name + ".stale"))
         return False
+    return n >= episodes
 
 
 def stored_at(path: Path) -> float | None:
@@ -134,13 +142,13 @@ def run_task(task: str, root: Path, args) -> dict:
     n_human, n_small, n_large = args.demos
     robot = {n: data / f"robot_{n}.hdf5" for n in (n_small, n_large)}
     for n, path in robot.items():
-        if not dataset_complete(path, n):
+        if not dataset_complete(path, n, task):
             duet("demos", "record", "--task", task, "--episodes", n, "--seed", args.data_seed,
-                 "--image-size", size, "--out", path, "--overwrite", "--quiet")
+                 "--image-size", size, "--out", path, "--resume", "--quiet")
     human = data / f"human_{n_human}.hdf5"
-    if not dataset_complete(human, n_human):
+    if not dataset_complete(human, n_human, task):
         duet("demos", "record", "--task", task, "--source", "human", "--episodes", n_human, "--seed", args.human_seed,
-             "--image-size", size, "--out", human, "--overwrite", "--quiet")
+             "--image-size", size, "--out", human, "--resume", "--quiet")
 
     train(models / "duet_pretrain", "pretrain", human, args)
     train(models / "duet", "finetune", robot[n_small], args, init=models / "duet_pretrain")

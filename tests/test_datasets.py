@@ -168,3 +168,33 @@ def test_video_puts_both_cameras_side_by_side(recorded, tmp_path):
     with DemoDataset(path) as ds:
         first = np.concatenate([ds.images(0, "g1_rgb", 0), ds.images(0, "vega1_rgb", 0)], axis=1)
     assert np.abs(frames[0].astype(int) - first).mean() < 12  # lossy, but the same picture
+
+
+def test_an_interrupted_recording_resumes_to_the_uninterrupted_one(tmp_path):
+    settings = dict(image_size=0, progress=False, perturb=0.01, keep_failures=True)
+    whole, parts = tmp_path / "whole.hdf5", tmp_path / "parts.hdf5"
+    record("BoardTilting", 2, seed=7, out=whole, **settings)
+    record("BoardTilting", 1, seed=7, out=parts, **settings)
+    with h5py.File(parts, "a") as f:  # a kill in the middle of the second episode's write
+        f["data"].create_group("demo_1").create_dataset("obs/pose", data=np.zeros((3, 57)))
+    summary = record("BoardTilting", 2, seed=7, out=parts, resume=True, **settings)
+    assert summary["attempts"] == 2 and summary["episodes_kept"] == 2
+    with DemoDataset(whole) as a, DemoDataset(parts) as b:
+        assert a.episode_names == b.episode_names == ["demo_0", "demo_1"]
+        for name in a.episode_names:
+            ga, gb = a._file["data"][name], b._file["data"][name]
+            keys = []
+            ga.visit(lambda k: keys.append(k) if isinstance(ga[k], h5py.Dataset) else None)
+            assert keys and sorted(keys) == sorted(k for k in keys if k in gb)
+            for key in keys:
+                np.testing.assert_array_equal(ga[key][()], gb[key][()], err_msg=f"{name}/{key}")
+            assert ga.attrs["seed"] == gb.attrs["seed"]
+        for key in ("obs_pose", "action_joints"):
+            np.testing.assert_array_equal(a._file["stats"][key]["mean"][()], b._file["stats"][key]["mean"][()])
+    # Another recording's settings are refused, naming what differs; nothing is lost.
+    with pytest.raises(DatasetError, match="image_size"):
+        record("BoardTilting", 3, seed=7, out=parts, resume=True, **{**settings, "image_size": 16})
+    with pytest.raises(ValueError, match="seed"):
+        record("BoardTilting", 3, seed=8, out=parts, resume=True, **settings)
+    with DemoDataset(parts) as ds:
+        assert len(ds) == 2

@@ -1,6 +1,7 @@
 """A short expert rollout, the evaluator's results.json, the command line, the docs."""
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -171,3 +172,58 @@ def test_ray_backend_gives_the_same_results_as_local():
     assert on_ray["per_episode"] == local["per_episode"]
     with pytest.raises(ValueError, match="unknown backend"):
         evaluate_task("BoardTilting", "random", 1, seed=0, backend="slurm")
+
+
+def _listening_sockets() -> dict[str, tuple[str, int]]:
+    """{socket inode: (address hex, port)} of the TCP sockets listening on this machine (Linux)."""
+    out = {}
+    for path in ("/proc/net/tcp", "/proc/net/tcp6"):
+        with open(path) as f:
+            for line in list(f)[1:]:
+                local, state, inode = line.split()[1], line.split()[3], line.split()[9]
+                if state == "0A":  # LISTEN
+                    address, port = local.split(":")
+                    out[inode] = (address, int(port, 16))
+    return out
+
+
+def _socket_inodes_of_children() -> set[str]:
+    """The socket inodes open in this process and all its descendants (Linux's /proc)."""
+    children: dict[int, list[int]] = {}
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                children.setdefault(int(f.read().rsplit(")", 1)[1].split()[1]), []).append(int(pid))
+        except OSError:
+            pass
+    family, todo = set(), [os.getpid()]
+    while todo:
+        pid = todo.pop()
+        family.add(pid)
+        todo.extend(children.get(pid, []))
+    inodes = set()
+    for pid in family:
+        try:
+            for fd in os.listdir(f"/proc/{pid}/fd"):
+                link = os.readlink(f"/proc/{pid}/fd/{fd}")
+                if link.startswith("socket:["):
+                    inodes.add(link[8:-1])
+        except OSError:
+            pass
+    return inodes
+
+
+LOOPBACK_HEX = {"0100007F", "0000000000000000FFFF00000100007F", "00000000000000000000000001000000"}
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/net/tcp"), reason="reads Linux's /proc")
+def test_a_local_ray_listens_on_loopback_only():
+    pytest.importorskip("ray")
+    from duet_envs.evaluation.evaluator import ray_session
+
+    with ray_session() as ray:
+        ray.get([ray.remote(lambda: 1).remote() for _ in range(2)])  # workers up, with their servers
+        listening = _listening_sockets()
+        ours = [listening[i] for i in _socket_inodes_of_children() if i in listening]
+    assert len(ours) >= 3  # the GCS, the raylet, the workers: the check saw Ray's servers
+    assert all(address in LOOPBACK_HEX for address, _ in ours), ours

@@ -28,7 +28,10 @@ def _print_summary(summary: dict, out: str) -> None:
 
 
 def _cmd_record(args) -> int:
-    check_overwrite(args.out, args.overwrite)
+    if args.resume and args.overwrite:
+        raise DuetValueError("--resume continues OUT and --overwrite replaces it: pass one of them")
+    if not args.resume:
+        check_overwrite(args.out, args.overwrite)
     if args.seed is None:
         args.seed = HUMAN_DEMO_SEED if args.source == "human" else ROBOT_DEMO_SEED
     if args.source == "human":
@@ -41,7 +44,7 @@ def _cmd_record(args) -> int:
         summary = record_human(args.task, args.episodes, args.seed, args.out, image_size=args.image_size,
                                noise=args.human_noise, keep_failures=args.keep_failures,
                                max_attempts=args.max_attempts, overwrite=args.overwrite, progress=not args.quiet,
-                               recording_dir=args.recording_dir, depth_noise=args.depth_noise)
+                               recording_dir=args.recording_dir, depth_noise=args.depth_noise, resume=args.resume)
         _print_summary(summary, args.out)
         return 0 if summary["episodes_kept"] == args.episodes else 1
     from duet_envs.datasets.record import record
@@ -50,7 +53,8 @@ def _cmd_record(args) -> int:
     summary = record(args.task, args.episodes, args.seed, args.out, policy=args.policy,
                      image_size=args.image_size, keep_failures=args.keep_failures,
                      max_attempts=args.max_attempts, overwrite=args.overwrite, progress=not args.quiet,
-                     vary_tempo=args.vary_tempo, vary_waypoints=args.vary_waypoints, perturb=args.perturb)
+                     vary_tempo=args.vary_tempo, vary_waypoints=args.vary_waypoints, perturb=args.perturb,
+                     resume=args.resume)
     _print_summary(summary, args.out)
     return 0 if summary["episodes_kept"] == args.episodes else 1
 
@@ -153,6 +157,8 @@ def register(subparsers) -> None:
     p.add_argument("--max-attempts", type=positive_int, default=None,
                    help="give up after this many (default: 3 x episodes)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
+    p.add_argument("--resume", action="store_true",
+                   help="continue OUT, an interrupted or shorter recording with the same settings, up to --episodes")
     p.add_argument("--vary-tempo", type=non_negative_float, default=0.1,
                    help="per-episode tempo variation of the expert's plan (fraction; 0 for none)")
     p.add_argument("--vary-waypoints", type=non_negative_float, default=0.03,

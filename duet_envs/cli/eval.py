@@ -75,7 +75,9 @@ def register(subparsers) -> None:
     p.add_argument("--video", action="store_true", help="film each task's first episode to OUT/videos/")
     p.add_argument("--backend", default="local", choices=("local", "ray"),
                    help="worker processes here, or Ray tasks (--workers chunks of seeds)")
-    p.add_argument("--ray-address", default=None, help="ray.init(address=...) (default: a local Ray)")
+    p.add_argument("--ray-address", default=None,
+                   help="ray.init(address=...) (default: a local Ray that listens on loopback only; Ray has no "
+                        "authentication, so a cluster named here is yours to secure)")
     p.add_argument("--allow-stale", action="store_true",
                    help="evaluate a trained run whose task fingerprint is not the current env's "
                         "(a warning, not an error)")

@@ -51,15 +51,30 @@ def record_attempts(writer: DatasetWriter, attempt: Callable[[int], Attempt], *,
     when an attempt raises; the summary is returned.
 
     progress: a tqdm bar (`desc`, default "record <task>") over the kept episodes, with the
-    attempts and successes so far."""
+    attempts and successes so far.
+
+    A resumed writer (`DatasetWriter(..., resume=True)`) continues the count: its episodes are
+    kept ones, the attempt after the last of them is the next, and the wall time stored with it
+    (`recording_wall_s`, the running total) carries on; attempts dropped after the last kept
+    episode are run again (same seeds, same outcomes), and the wall time they took is not
+    counted twice but lost."""
     max_attempts = max_attempts or 3 * episodes
-    kept = attempts = successes = 0
+    prior = writer.existing
+    kept, attempts, successes, wall_before = len(prior), 0, 0, 0.0
+    if prior:
+        seeds = [int(a["seed"]) for a in prior]
+        if min(seeds) < seed:
+            raise ValueError(f"{writer.path} holds episodes of seed {min(seeds)}, below --seed {seed}: "
+                             "resume it with the seed it was recorded with")
+        attempts = max(seeds) - seed + 1
+        successes = sum(bool(a["success"]) for a in prior)
+        wall_before = float(prior[-1].get("recording_wall_s", 0.0))
     start = time.perf_counter()
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=episodes, desc=desc or f"record {task}", unit="ep")
+        bar = tqdm(total=episodes, initial=min(kept, episodes), desc=desc or f"record {task}", unit="ep")
     try:
         while kept < episodes and attempts < max_attempts:
             episode_seed = seed + attempts
@@ -68,15 +83,16 @@ def record_attempts(writer: DatasetWriter, attempt: Callable[[int], Attempt], *,
             success = bool(result.success)
             successes += success
             if success or keep_failures:
-                writer.add_episode(result.episode(kept), {"seed": episode_seed, "task": task, "success": success,
-                                                          "points": float(result.points)})
+                writer.add_episode(result.episode(kept), {
+                    "seed": episode_seed, "task": task, "success": success, "points": float(result.points),
+                    "recording_wall_s": wall_before + time.perf_counter() - start})
                 kept += 1
                 if bar is not None:
                     bar.update(1)
             if bar is not None:
                 bar.set_postfix(attempts=attempts, successes=successes)
     finally:
-        wall = time.perf_counter() - start
+        wall = wall_before + time.perf_counter() - start
         summary = recording_summary(attempts, successes, kept, wall)
         writer.finalize(recording=summary)
         if bar is not None:
@@ -114,8 +130,12 @@ def state_sizes(env) -> dict[str, int]:
 def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str = "expert",
            image_size: int = 224, keep_failures: bool = False, max_attempts: int | None = None,
            overwrite: bool = False, progress: bool = True, vary_tempo: float = 0.0,
-           vary_waypoints: float = 0.0, perturb: float = 0.0) -> dict[str, Any]:
+           vary_waypoints: float = 0.0, perturb: float = 0.0, resume: bool = False) -> dict[str, Any]:
     """Record `episodes` kept episodes into `out`; returns the summary stored in the metadata.
+
+    resume: continue an interrupted (or shorter) recording in `out` made with the same settings,
+        up to `episodes` kept in all; the result is the one an uninterrupted run gives, but for
+        its wall time (see `record_attempts`).
 
     vary_tempo, vary_waypoints: per-episode diversity of a scripted expert's plan (fractions, see
         duet_policies.experts.variation; needs an expert with a plan).
@@ -139,16 +159,21 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
 
         agent = load("duet_policies.experts.variation:VariedExpert")(agent, vary_tempo, vary_waypoints)
     joints = joint_block_indices(env.layout)
-    # One noise stream for the whole recording, drawn in attempt order.
-    noise_rng = np.random.default_rng([0xDA27, seed])
     milestone_names = [m.name for m in env.task.milestones]
     meta = robot_meta(task, f"policy:{policy}", env.image_size if images else (0, 0), milestone_names, env.layout,
                       fingerprint=env.fingerprint, state_sizes=state_sizes(env), extra={
         "diversity": {"vary_tempo": vary_tempo, "vary_waypoints": vary_waypoints, "perturb": perturb}})
-    writer = DatasetWriter(out, meta, overwrite=overwrite)
+    try:
+        writer = DatasetWriter(out, meta, overwrite=overwrite, resume=resume)
+    except BaseException:
+        env.close()
+        raise
 
     def attempt(episode_seed: int) -> Attempt:
         buffers: dict[str, list] = {k: [] for k in ("action", "executed", "milestones", "states", "rewards")}
+        # DART's noise: a stream per attempt, so that a resumed recording draws what an
+        # uninterrupted one does.
+        noise_rng = np.random.default_rng([0xDA27, episode_seed])
         obs, info = env.reset(seed=episode_seed)
         agent.reset(env=env, seed=episode_seed)
         while True:

@@ -3,7 +3,9 @@
 Each episode is written in one short critical section: the file is opened, the episode's group
 written, marked complete, flushed and closed. Ctrl-C during that section is held back until the
 episode is on disk, so an interruption loses at most the episode in progress; a reader ignores an
-episode group without its `complete` mark (a hard kill in the middle of a write).
+episode group without its `complete` mark (a hard kill in the middle of a write). An interrupted
+recording resumes (`resume=True`): the complete episodes stay, a half-written one is dropped, and
+new episodes are appended after them.
 """
 
 from __future__ import annotations
@@ -22,6 +24,9 @@ FORMAT = "duet-demos"
 FORMAT_VERSION = 1
 IMAGE_KEYS = ("g1_rgb", "vega1_rgb")
 STAT_KEYS = ("obs/pose", "action/joints")
+# Metadata that may differ between the sessions of one resumed recording: the software's versions
+# and provenance of the last session, and the summary that finalize writes.
+SESSION_META_KEYS = ("versions", "provenance", "recording")
 
 
 @contextlib.contextmanager
@@ -44,20 +49,55 @@ class DatasetWriter:
     """Creates `path` and appends episodes to it.
 
     meta: the dataset's metadata (see duet_envs.datasets), stored as JSON in the root's attrs.
+    resume: if `path` exists, keep its complete episodes and append after them (its metadata
+        must equal `meta` but for SESSION_META_KEYS; an incomplete episode is deleted). The
+        attrs of the kept episodes are in `existing`, in order. Without `path`, start afresh.
     """
 
-    def __init__(self, path: str | Path, meta: Mapping[str, Any], overwrite: bool = False):
+    def __init__(self, path: str | Path, meta: Mapping[str, Any], overwrite: bool = False, resume: bool = False):
+        from duet_envs.datasets.reader import DatasetError
+
         self.path = Path(path)
-        if self.path.exists() and not overwrite:
-            raise FileExistsError(f"{self.path} exists; pass overwrite=True (--overwrite) to replace it")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.meta = dict(meta)
+        self.existing: list[dict[str, Any]] = []
+        if resume and self.path.exists():
+            self._reopen(DatasetError)
+            return
+        if self.path.exists() and not overwrite:
+            raise FileExistsError(f"{self.path} exists; pass overwrite=True (--overwrite) to replace it, "
+                                  "or resume=True (--resume) to continue it")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         with _sigint_deferred(), h5py.File(self.path, "w") as f:
             f.attrs["format"] = FORMAT
             f.attrs["format_version"] = FORMAT_VERSION
             f.attrs["meta"] = json.dumps(self.meta)
             f.create_group("data")
         self.n_episodes = 0
+
+    def _reopen(self, error: type[Exception]) -> None:
+        """Continue an existing dataset (resume=True): check that it is the same recording,
+        delete a half-written episode, and count the complete ones."""
+        try:
+            f = h5py.File(self.path, "a")
+        except OSError as exc:
+            raise error(f"{self.path}: cannot resume, the file does not open as HDF5 ({exc})") from None
+        with _sigint_deferred(), f:
+            if f.attrs.get("format") != FORMAT or "data" not in f:
+                raise error(f"{self.path}: cannot resume, it is not a {FORMAT} dataset")
+            stored = json.loads(f.attrs["meta"])
+            differ = sorted(k for k in set(stored) | set(self.meta)
+                            if k not in SESSION_META_KEYS and stored.get(k) != self.meta.get(k))
+            if differ:
+                raise error(f"{self.path}: cannot resume, it was recorded with other settings "
+                            f"(metadata differs in {', '.join(differ)}); record to a new file or pass --overwrite")
+            complete = _complete_episodes(f)
+            for name in set(f["data"]) - set(complete):
+                del f["data"][name]
+            if complete != [f"demo_{i}" for i in range(len(complete))]:
+                raise error(f"{self.path}: cannot resume, its episodes are not demo_0 .. demo_{len(complete) - 1}")
+            self.existing = [dict(f["data"][name].attrs) for name in complete]
+            f.flush()
+        self.n_episodes = len(self.existing)
 
     def add_episode(self, arrays: Mapping[str, np.ndarray], attrs: Mapping[str, Any]) -> int:
         """Write one episode: `arrays` keyed by their path inside the episode group (e.g.

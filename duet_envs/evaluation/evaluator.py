@@ -11,15 +11,17 @@ versions and which git commit produced it (`duet_envs.provenance`).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import multiprocessing as mp
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 
 from duet_envs.constants import CONTROL_HZ
+from duet_envs.errors import DuetValueError
 from duet_envs.io import write_json_atomic, write_text_atomic
 from duet_envs.provenance import provenance
 from duet_envs.registration import canonical_task_name, make_task
@@ -86,22 +88,59 @@ def _worker(args):
     return run_episodes(*args)
 
 
-def _run_on_ray(args_list: list[tuple], address: str | None) -> list[list[dict[str, Any]]]:
-    """Run `run_episodes(*args)` for each chunk as Ray tasks (ray.init(address=...); a local
-    cluster when address is None)."""
+# Ray has no authentication: a local Ray must listen on loopback only. On Linux a local Ray binds
+# its servers to the node's IP or the wildcard address, whatever `_node_ip_address` says; with
+# clusters disabled (Ray's behaviour on macOS and Windows, this variable read when ray is
+# imported) the node is 127.0.0.1 and every server listens there.
+RAY_LOCAL_ONLY_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+
+
+@contextlib.contextmanager
+def ray_session(address: str | None = None) -> Iterator[Any]:
+    """Ray, initialised for the block (and shut down after it, if started here).
+
+    address None: a local Ray on loopback only (DuetValueError, after shutting it down, if
+    it would listen elsewhere). An address (or a Ray
+    the caller already initialised) is the caller's cluster, and its security is theirs."""
+    import os
+    import sys
+
+    constants = sys.modules.get("ray._private.ray_constants")
+    if address is None and constants is None:
+        os.environ.setdefault(RAY_LOCAL_ONLY_ENV, "0")
     try:
         import ray
     except ImportError as err:
         raise ImportError("--backend ray needs Ray: pip install 'duet-envs[ray]'") from err
     started_here = not ray.is_initialized()
     if started_here:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False, ignore_reinit_error=True)
+        # ray imported before: the flag the variable sets, set for the start (the check below
+        # catches a Ray where this no longer works).
+        patched = address is None and constants is not None and getattr(constants, "ENABLE_RAY_CLUSTER", False)
+        if patched:
+            constants.ENABLE_RAY_CLUSTER = False
+        try:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False, ignore_reinit_error=True)
+        finally:
+            if patched:
+                constants.ENABLE_RAY_CLUSTER = True
+        if address is None and ray.util.get_node_ip_address() not in ("127.0.0.1", "::1"):
+            ray.shutdown()
+            raise DuetValueError(f"a local Ray here would listen on {ray.util.get_node_ip_address()}, not loopback "
+                                 f"only: set {RAY_LOCAL_ONLY_ENV}=0 before importing ray, "
+                                 "or pass the address of your own cluster")
     try:
-        remote = ray.remote(_worker)
-        return ray.get([remote.remote(args) for args in args_list])
+        yield ray
     finally:
         if started_here:
             ray.shutdown()
+
+
+def _run_on_ray(args_list: list[tuple], address: str | None) -> list[list[dict[str, Any]]]:
+    """Run `run_episodes(*args)` for each chunk as Ray tasks (`ray_session(address)`)."""
+    with ray_session(address) as ray:
+        remote = ray.remote(_worker)
+        return ray.get([remote.remote(args) for args in args_list])
 
 
 def evaluate_task(task: str, policy: str, episodes: int, seed: int, workers: int = 1,

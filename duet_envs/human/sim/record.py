@@ -98,7 +98,8 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
                  noise: str | EstimatorNoise = "default", keep_failures: bool = False,
                  max_attempts: int | None = None, overwrite: bool = False, progress: bool = True,
                  master_size: tuple[int, int] = (480, 640), recording_dir: str | Path | None = None,
-                 max_seconds: float | None = None, depth_noise: str = "d435") -> dict[str, Any]:
+                 max_seconds: float | None = None, depth_noise: str = "d435",
+                 resume: bool = False) -> dict[str, Any]:
     """Record `episodes` kept human episodes into `out`; returns the summary stored in the metadata.
 
     The attempt loop is the robots' (`duet_envs.datasets.record.record_attempts`): attempt i uses
@@ -112,7 +113,9 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
         the paper's depth filters); "none": exact depth.
     recording_dir: also write each kept attempt's raw recording (duet_envs.human.pipeline.recording layout)
         to recording_dir/episode_<i>, which `duet human process` reads.
-    max_seconds: cut each clip short (s; tests)."""
+    max_seconds: cut each clip short (s; tests).
+    resume: continue an interrupted (or shorter) recording in `out` made with the same settings
+        (`duet_envs.datasets.record.record`)."""
     from duet_envs.datasets.meta import human_meta
     from duet_envs.datasets.record import Attempt, record_attempts
     from duet_envs.datasets.writer import DatasetWriter
@@ -139,7 +142,11 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
         "estimator_noise": {"keypoints_3d": noise.keypoints_3d, "keypoints_2d": noise.keypoints_2d,
                             "vertices": noise.vertices, "cam_t": list(noise.cam_t),
                             "scale_range": list(noise.scale_range)}})
-    writer = DatasetWriter(out, meta, overwrite=overwrite)
+    try:
+        writer = DatasetWriter(out, meta, overwrite=overwrite, resume=resume)
+    except BaseException:
+        scene.close()
+        raise
 
     def attempt(episode_seed: int) -> Attempt:
         # The estimator runs as the frames come (the meshes of a whole clip are not kept).
@@ -161,7 +168,7 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
                 from duet_envs.human.pipeline.recording import write_recording
 
                 write_recording(Path(recording_dir) / f"episode_{index}", rec, clip_seconds=scene.clip_seconds,
-                                ground_truth={r: ep.keypoints[r] for r in ROLES}, overwrite=overwrite)
+                                ground_truth={r: ep.keypoints[r] for r in ROLES}, overwrite=overwrite or resume)
             return arrays
 
         return Attempt(bool(ep.success and not ep.info["physics_unstable"]), float(ep.info["points"]), episode)
