@@ -83,7 +83,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from duet_envs.errors import DuetValueError
+from duet_envs.errors import DuetResetNeeded, DuetValueError
 from duet_envs.fingerprint import task_fingerprint
 from duet_envs.action import ActionLayout
 from duet_envs.constants import CONTROL_HZ, CONTROL_MODES, OBS_MODES
@@ -97,6 +97,7 @@ from duet_envs.tasks.base import Physics, RootPose, Task
 from duet_envs.tasks.milestones import MilestoneLatch
 
 RENDER_SIZE = (480, 640)  # (height, width) of the third-person view
+MAX_IMAGE_SIDE = 2048  # px: a 2048 x 2048 frame is 12 MB per camera and step
 
 
 class DuetEnv(gym.Env):
@@ -123,16 +124,14 @@ class DuetEnv(gym.Env):
             raise DuetValueError(f"unknown control_mode {control_mode!r}; expected one of {CONTROL_MODES}")
         if render_mode not in (None, "rgb_array"):
             raise DuetValueError(f"unknown render_mode {render_mode!r}; expected None or 'rgb_array'")
-        if isinstance(image_size, (int, np.integer)):
-            image_size = (int(image_size), int(image_size))
-        image_size = tuple(int(v) for v in image_size)
-        if len(image_size) != 2 or min(image_size) < 8:
-            raise DuetValueError(f"image_size must be an int or (height, width) of at least 8, got {image_size}")
+        image_size = _image_size(image_size)
+        if not isinstance(terminate_on_success, (bool, np.bool_)):
+            raise DuetValueError(f"terminate_on_success must be True or False, got {terminate_on_success!r}")
         self.obs_mode = obs_mode
         self.render_mode = render_mode
         self.image_size = image_size
         self.control_mode = control_mode
-        self.terminate_on_success = terminate_on_success
+        self.terminate_on_success = bool(terminate_on_success)
 
         task_cls = make_task(task)
         self.model = compile_task_scene(
@@ -162,6 +161,7 @@ class DuetEnv(gym.Env):
         self._base_command = np.zeros(3)
         self._steps = 0
         self._unstable = False
+        self._episode = "new"  # "new" (never reset), "running" or "ended" (terminated or truncated)
 
     @property
     def fingerprint(self) -> str:
@@ -206,7 +206,16 @@ class DuetEnv(gym.Env):
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
+        """Start an episode. seed: a non-negative int (the same seed, the same episode), or None.
+        options: none are defined; None or {}."""
+        if seed is not None and (isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer))
+                                 or seed < 0):
+            raise DuetValueError(f"seed must be a non-negative int or None, got {seed!r}")
+        if options:
+            raise DuetValueError(f"DuetEnv.reset takes no options, got {options!r}; the env's configuration goes "
+                                 "to its constructor (gym.make kwargs)")
+        super().reset(seed=None if seed is None else int(seed))  # gymnasium takes Python ints only
+        self._episode = "running"
         mujoco.mj_resetData(self.model, self.data)
         for name, h in self.robots.items():
             self.set_robot_joints(name, h.robot.home_qpos())
@@ -223,6 +232,9 @@ class DuetEnv(gym.Env):
         return self._observation(), self._info()
 
     def step(self, action):
+        if self._episode != "running":
+            raise DuetResetNeeded("call reset() before step()" if self._episode == "new" else
+                                  "the episode has ended (terminated or truncated); call reset() to start another")
         action = self.validate_action(action)
         self._apply_action(action)
         before = self._bad_warnings()
@@ -249,15 +261,18 @@ class DuetEnv(gym.Env):
         success = self._latch.success
         terminated = bool(self.terminate_on_success and success and not unstable)
         truncated = bool(unstable or self._steps >= self.max_episode_steps)
+        if terminated or truncated:
+            self._episode = "ended"
         return self._observation(), float(reward), terminated, truncated, self._info()
 
     def validate_action(self, action) -> np.ndarray:
         """The action as the robots receive it: checked (shape, finite: else ValueError), clipped
         to its limits, quaternions normalised (ee mode). `step` applies exactly this."""
-        try:
-            action = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"action must be a numeric array of shape {self.action_space.shape}: {err}") from None
+        kind = np.asarray(action).dtype.kind
+        if kind not in "iuf":  # bool, complex, strings and objects are not actions
+            raise ValueError(f"action must be a real-valued numeric array of shape {self.action_space.shape}, got "
+                             f"dtype {np.asarray(action).dtype}")
+        action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ValueError(f"action has shape {action.shape}, expected {self.action_space.shape} "
                              f"(see duet_envs.action for the layout)")
@@ -397,3 +412,19 @@ class DuetEnv(gym.Env):
             if r is not None:
                 r.close()
         self._ego_renderer = self._view_renderer = None
+
+
+def _image_size(image_size) -> tuple[int, int]:
+    """(height, width) from an int (square) or a pair of ints, each 8 to MAX_IMAGE_SIDE px."""
+    def is_int(v) -> bool:
+        return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+    if is_int(image_size):
+        image_size = (image_size, image_size)
+    if (isinstance(image_size, (str, bytes)) or not hasattr(image_size, "__len__") or len(image_size) != 2
+            or not all(is_int(v) for v in image_size)):
+        raise DuetValueError(f"image_size must be an int or (height, width) of ints, got {image_size!r}")
+    height, width = int(image_size[0]), int(image_size[1])
+    if not (8 <= height <= MAX_IMAGE_SIDE and 8 <= width <= MAX_IMAGE_SIDE):
+        raise DuetValueError(f"image_size must be 8 to {MAX_IMAGE_SIDE} px per side, got {(height, width)}")
+    return height, width

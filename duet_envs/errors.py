@@ -9,6 +9,8 @@ its standard base (`ValueError`, ...), so that Python callers' `except ValueErro
 
 from __future__ import annotations
 
+from gymnasium.error import ResetNeeded
+
 
 class DuetError(Exception):
     """A user-facing error: the CLI prints its message as one line and exits 2; everything else
@@ -26,3 +28,12 @@ class DuetTypeError(DuetError, TypeError):
 class DuetImportError(DuetError, ImportError):
     """An optional dependency (one of the package's extras) that is not installed; the message
     says what to install."""
+
+
+class DatasetError(DuetError, ValueError):
+    """A dataset file that is missing, corrupt, of another format, or does not match."""
+
+
+class DuetResetNeeded(DuetError, ResetNeeded):
+    """A step where the API needs a reset first: before the first `reset`, or after the episode
+    ended (terminated or truncated)."""

@@ -9,12 +9,14 @@ the same info. `state()` is the centralised simulator state, `state_space` its s
 from __future__ import annotations
 
 import functools
+import warnings
 
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from duet_envs.env import DuetEnv
+from duet_envs.errors import DuetResetNeeded
 from duet_envs.constants import AGENTS, BASE_VELOCITY_SLICE, G1_SLICE, VEGA1_SLICE
 
 
@@ -69,11 +71,22 @@ class DuetParallelEnv(ParallelEnv):
         return agent_observations(obs)
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        obs, info = self.env.reset(seed=seed, options=options)
+        """Start an episode (seed as DuetEnv.reset). No options are defined: they are ignored with
+        a warning, not refused as DuetEnv refuses them, because PettingZoo's own API test resets
+        with options the env does not know."""
+        if options:
+            warnings.warn(f"DuetParallelEnv.reset defines no options; ignored {sorted(map(str, options))}",
+                          stacklevel=2)
+        obs, info = self.env.reset(seed=seed)
         self.agents = list(self.possible_agents)
         return self._split_obs(obs), {a: dict(info) for a in self.agents}
 
     def step(self, actions: dict):
+        if not self.agents:
+            raise DuetResetNeeded("no agent is active (before the first reset, or every agent is done); call reset()")
+        unknown = sorted(map(str, set(actions) - set(self.possible_agents)))
+        if unknown:
+            raise ValueError(f"actions for unknown agents {unknown}; the agents are {self.possible_agents}")
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(f"actions missing for agents {missing}; expected one per agent in {self.agents}")

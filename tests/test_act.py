@@ -285,3 +285,91 @@ def test_as_a_policy_it_acts_and_refuses_a_mismatch(data, tmp_path):
         run_model_path(tmp_path)
     env.close()
     big.close()
+
+
+def _saved_tiny(tmp_path):
+    model = _tiny_model(joint_dim=41)
+    stats = {"robot": {"pose_mean": np.zeros(57, np.float32), "pose_std": np.ones(57, np.float32)}}
+    return save_model(tmp_path / "m.safetensors", model, stats, {"step": 1}), model, stats
+
+
+def _rewrite(path, out, tensors=None, metadata=None):
+    """A copy of a checkpoint with some tensors or metadata entries replaced (None deletes)."""
+    from safetensors import safe_open
+    from safetensors.torch import save_file
+
+    with safe_open(str(path), framework="pt") as f:
+        meta = dict(f.metadata())
+        all_tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
+    for k, v in (tensors or {}).items():
+        all_tensors.pop(k) if v is None else all_tensors.__setitem__(k, v)
+    for k, v in (metadata or {}).items():
+        meta.pop(k) if v is None else meta.__setitem__(k, v)
+    save_file(all_tensors, str(out), metadata=meta)
+    return out
+
+
+def test_a_corrupt_checkpoint_is_refused_naming_the_tensor(tmp_path):
+    path, model, _ = _saved_tiny(tmp_path)
+    raw = bytearray(path.read_bytes())
+    header = 8 + int.from_bytes(raw[:8], "little")
+    for i in range(200):  # 200 bytes flipped well inside the weights
+        raw[header + 4096 + 37 * i] ^= 0xFF
+    bad = tmp_path / "flipped.safetensors"
+    bad.write_bytes(bytes(raw))
+    with pytest.raises(CheckpointError, match=r"tensor model/\S+ does not match its stored digest"):
+        load_model(bad)
+    key = next(iter(model.state_dict()))
+    nan = torch.full_like(model.state_dict()[key], float("nan"))
+    with pytest.raises(CheckpointError, match=f"tensor model/{key} holds NaN"):
+        load_model(_rewrite(path, tmp_path / "nan.safetensors", {f"model/{key}": nan}, {"digests": None}))
+
+
+@pytest.mark.parametrize("case, message", [
+    ("no config", "has no config"),
+    ("huge config", "do not fit its stored config"),
+    ("unknown field", "config or metadata is invalid"),
+    ("bad stats", r"stats robot/pose_std has shape \(3,\)"),
+])
+def test_odd_checkpoints_give_one_clear_error(tmp_path, case, message):
+    path, model, _ = _saved_tiny(tmp_path)
+    config = model.config.to_dict()
+    edits = {"no config": ({}, {"config": None}),
+             "huge config": ({}, {"config": json.dumps({**config, "dim_feedforward": 2**34})}),
+             "unknown field": ({}, {"config": json.dumps({**config, "warp": 9})}),
+             "bad stats": ({"stats/robot/pose_std": torch.ones(3)}, {"digests": None})}[case]
+    bad = _rewrite(path, tmp_path / "odd.safetensors", *edits)
+    with pytest.raises(CheckpointError, match=message):
+        load_model(bad)
+
+
+def test_a_run_killed_before_its_first_checkpoint_resumes_and_last_json_stays_inside(data, tmp_path):
+    from duet_policies.act.train import run_model_path
+
+    run = tmp_path / "run"
+    _trainer(data, run, extra=("--steps", "2"))  # run.json and log.csv, then a kill
+    (run / "checkpoints" / ".tmp-0000001-999").mkdir(parents=True)  # a kill during a checkpoint write
+    assert main(["--stage", "robot-only", "--data", data["robot"], "--config", data["config"], "--out", str(run),
+                 "--steps", "2", "--quiet"]) == 2  # without --resume: refused, nothing lost
+    resumed = _trainer(data, run, extra=("--steps", "2", "--resume"))
+    assert resumed.step == 0 and not list((run / "checkpoints").glob(".tmp-*"))
+    resumed.run(progress=False)
+    assert json.loads((run / "checkpoints" / "last.json").read_text())["step"] == 2
+    (run / "checkpoints" / "last.json").write_text(json.dumps({"step": 2, "dir": "../../.."}))
+    with pytest.raises(CheckpointError, match="must name a checkpoint directory"):
+        run_model_path(run)
+
+
+def test_a_full_disk_at_a_checkpoint_is_one_error_and_leaves_no_partial_write(data, tmp_path, monkeypatch):
+    import shutil as shutil_module
+    from collections import namedtuple
+
+    from duet_policies.act import train as train_module
+
+    trainer = _trainer(data, tmp_path / "run", extra=("--steps", "2"))
+    real = shutil_module.disk_usage
+    monkeypatch.setattr(train_module.shutil, "disk_usage",
+                        lambda p: namedtuple("usage", "total used free")(real(p).total, real(p).total, 1000))
+    with pytest.raises(CheckpointError, match="needs about .* MB and 0 MB are free"):
+        trainer.run(progress=False)
+    assert not list((tmp_path / "run" / "checkpoints").glob(".tmp-*"))

@@ -65,3 +65,94 @@ def test_physics_instability_truncates_with_flag(env, tmp_path, monkeypatch):
     assert truncated and not terminated
     assert info["physics_unstable"] is True
     assert all(np.isfinite(v).all() for v in obs.values())
+
+
+@pytest.mark.parametrize("dtype", [bool, complex, str])
+def test_actions_that_are_not_real_numbers_are_refused(env, dtype):
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="real-valued numeric array"):
+        env.step(hold_action(env).astype(dtype))
+
+
+@pytest.mark.parametrize("seed", [True, -1, 1.5, "3"])
+def test_seeds_must_be_non_negative_ints(env, seed):
+    with pytest.raises(ValueError, match="seed must be a non-negative int"):
+        env.reset(seed=seed)
+    env.reset(seed=np.int64(3))  # numpy integers are ints
+
+
+def test_reset_options_are_refused_not_ignored(env):
+    with pytest.raises(ValueError, match="takes no options"):
+        env.reset(seed=0, options={"difficulty": 3})
+    env.reset(seed=0, options={})
+
+
+@pytest.mark.parametrize("size, message", [(64.5, "of ints"), ("64", "of ints"), (True, "of ints"),
+                                           (10000, "8 to 2048"), ((64, 4), "8 to 2048")])
+def test_image_size_must_be_whole_pixels_in_range(size, message):
+    with pytest.raises(ValueError, match=message):
+        duet_envs.make("BoardTilting", obs_mode="rgb", image_size=size)
+
+
+def test_terminate_on_success_must_be_a_bool():
+    with pytest.raises(ValueError, match="terminate_on_success must be True or False"):
+        duet_envs.make("BoardTilting", terminate_on_success="no")
+
+
+def test_the_gymnasium_env_needs_a_reset_before_and_after_an_episode():
+    from gymnasium.error import ResetNeeded
+
+    env = gym.make("Duet/BoardTilting-v0", max_episode_steps=3)
+    with pytest.raises(ResetNeeded):  # gymnasium's own order enforcing
+        env.step(env.action_space.sample())
+    raw = duet_envs.make("BoardTilting")
+    with pytest.raises(ResetNeeded, match="call reset"):
+        raw.step(hold_action(raw))
+    raw.reset(seed=0)
+    steps = 0
+    while True:
+        _, _, terminated, truncated, _ = raw.step(hold_action(raw))
+        steps += 1
+        if terminated or truncated:
+            break
+    assert steps == raw.max_episode_steps
+    with pytest.raises(ResetNeeded, match="episode has ended"):
+        raw.step(hold_action(raw))
+    raw.reset(seed=0)
+    raw.step(hold_action(raw))  # a reset starts another
+
+
+def test_the_parallel_env_refuses_steps_without_agents_and_unknown_agents():
+    from gymnasium.error import ResetNeeded
+
+    env = duet_envs.parallel_env("BoardTilting")
+    with pytest.raises(ResetNeeded, match="no agent is active"):
+        env.step({})
+    env.reset(seed=0)
+    hold = {a: hold_action(env.env)[env.env.layout.agent_slices[a]] for a in env.agents}
+    with pytest.raises(ValueError, match=r"unknown agents \['h1'\]"):
+        env.step({**hold, "h1": np.zeros(3)})
+    env.env.max_episode_steps = 2
+    for _ in range(2):
+        _, _, _, truncated, _ = env.step(hold)
+    assert all(truncated.values()) and env.agents == []
+    with pytest.raises(ResetNeeded, match="no agent is active"):
+        env.step({})
+    assert env.env._steps == 2  # nothing ran
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"delay": {"G1": 2}}, r"unknown robots \['G1'\]"),
+    ({"drop": {"vega": 0.1}}, r"unknown robots \['vega'\]"),
+    ({"delay": {"g1": 1.5}}, "whole ticks"),
+    ({"delay": {"g1": (0.2, 2.7)}}, "whole ticks"),
+    ({"delay": {"g1": (3, 1)}}, "low <= high"),
+    ({"delay": 2}, "a dict keyed by robot"),
+    ({"drop": {"g1": 1.0}}, r"in \[0, 1\)"),
+    ({"drop": {"g1": "0.1"}}, r"in \[0, 1\)"),
+])
+def test_deployment_fault_settings_are_checked(env, kwargs, message):
+    from duet_envs.evaluation.deployment import SynchronizedDeployment
+
+    with pytest.raises(ValueError, match=message):
+        SynchronizedDeployment(env, **kwargs)

@@ -251,3 +251,34 @@ def test_retarget_is_a_subcommand_and_a_module(tmp_path, capsys):
     assert main(["retarget", str(tmp_path / "none.hdf5"), "--out", str(tmp_path / "r.hdf5")]) == 2
     assert capsys.readouterr().err.strip().endswith("none.hdf5: no such file (see `duet retarget --help`)")
 
+
+
+@pytest.mark.parametrize("argv", [
+    ["eval", "--task", "BoardTilting", "--policy", "zero", "--episodes", "1", "--out", "{file}/results"],
+    ["demos", "record", "--task", "BoardTilting", "--episodes", "1", "--out", "{file}/d.hdf5"],
+    ["action-table", "--write", "{file}/action.md"],
+])
+def test_an_output_under_a_file_is_refused_before_any_work(tmp_path, capsys, argv):
+    blocker = tmp_path / "results.json"
+    blocker.write_text("{}")
+    assert main([a.replace("{file}", str(blocker)) for a in argv]) == 2
+    assert "is a file, not a directory" in capsys.readouterr().err
+    assert blocker.read_text() == "{}"
+
+
+def _can_create_in(directory: str) -> bool:
+    import tempfile
+
+    try:
+        tempfile.TemporaryFile(dir=directory).close()
+    except OSError:
+        return False
+    return True
+
+
+@pytest.mark.skipif(not os.path.isdir("/sys") or _can_create_in("/sys"),
+                    reason="needs a directory that refuses new files even to this user (sysfs)")
+def test_an_unwritable_output_is_refused_before_any_work(capsys):
+    assert main(["eval", "--task", "BoardTilting", "--policy", "zero", "--episodes", "1",
+                 "--out", "/sys/duet_results"]) == 2
+    assert "cannot write under /sys" in capsys.readouterr().err

@@ -97,14 +97,14 @@ def test_wrong_format_or_task_is_named(recorded, tmp_path):
 
 def _arrays(n=5):
     return {"obs/pose": np.zeros((n, 57), np.float32), "action/joints": np.zeros((n, 41), np.float32),
-            "action/base_velocity": np.zeros((n, 3), np.float32), "milestones": np.zeros((n, 2), bool),
-            "obs/g1_rgb": np.zeros((n, 8, 8, 3), np.uint8), "obs/vega1_rgb": np.zeros((n, 8, 8, 3), np.uint8)}
+            "action/base_velocity": np.zeros((n, 3), np.float32), "action/full": np.zeros((n, 44)),
+            "milestones": np.zeros((n, 2), bool), "obs/g1_rgb": np.zeros((n, 8, 8, 3), np.uint8), "obs/vega1_rgb": np.zeros((n, 8, 8, 3), np.uint8)}
 
 
 def test_incomplete_episode_is_ignored_and_mismatched_lengths_named(tmp_path):
     path = tmp_path / "d.hdf5"
     writer = DatasetWriter(path, {"task": "BoardTilting", "milestones": ["a", "b"], "features": {}})
-    writer.add_episode(_arrays(), {"seed": 0})
+    writer.add_episode(_arrays(), {"seed": 0, "success": True})
     with h5py.File(path, "a") as f:  # what a hard kill in the middle of a write leaves
         f["data"].create_group("demo_1").create_dataset("obs/pose", data=np.zeros((3, 57)))
     with DemoDataset(path) as ds:
@@ -123,7 +123,7 @@ def test_ctrl_c_during_a_write_waits_for_the_episode(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         with _sigint_deferred():
             os.kill(os.getpid(), signal.SIGINT)  # arrives mid-write...
-            writer.add_episode(_arrays(), {"seed": 0})  # ...and the episode still lands
+            writer.add_episode(_arrays(), {"seed": 0, "success": True})  # ...and the episode still lands
     with DemoDataset(path) as ds:
         assert len(ds) == 1
 
@@ -198,3 +198,108 @@ def test_an_interrupted_recording_resumes_to_the_uninterrupted_one(tmp_path):
         record("BoardTilting", 3, seed=8, out=parts, resume=True, **settings)
     with DemoDataset(parts) as ds:
         assert len(ds) == 2
+
+
+def test_a_full_disk_stops_a_recording_with_one_line_and_keeps_what_was_done(tmp_path, monkeypatch, capsys):
+    """Injected: the disk reports room for the first episode only (HDF5 may crash the process
+    when a write fails for want of space, so the writer checks first)."""
+    import shutil
+    from collections import namedtuple
+
+    from duet_envs.datasets import writer
+
+    real = shutil.disk_usage
+    calls = []
+
+    def filling(path):
+        calls.append(path)
+        usage = real(path)
+        return usage if len(calls) == 1 else namedtuple("usage", "total used free")(usage.total, usage.total, 10_000)
+
+    monkeypatch.setattr(writer.shutil, "disk_usage", filling)
+    out = tmp_path / "d.hdf5"
+    assert main(["demos", "record", "--task", "BoardTilting", "--episodes", "3", "--seed", "7", "--image-size", "0",
+                 "--keep-failures", "--quiet", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "episode 1 needs up to" in err[0] and "the 1 finished episodes are kept" in err[0]
+    with DemoDataset(out) as ds:
+        assert len(ds) == 1 and ds.meta["recording"]["episodes_kept"] == 1
+    monkeypatch.setattr(writer.shutil, "disk_usage", real)  # space freed: the recording continues
+    assert main(["demos", "record", "--task", "BoardTilting", "--episodes", "2", "--seed", "7", "--image-size", "0",
+                 "--keep-failures", "--quiet", "--out", str(out), "--resume"]) in (0, 1)
+    with DemoDataset(out) as ds:
+        assert len(ds) == 2
+
+
+def test_a_full_disk_while_eval_writes_its_results_is_one_line(tmp_path, monkeypatch, capsys):
+    import errno
+
+    from duet_envs.evaluation import evaluator
+
+    def full(path, *args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(evaluator, "write_json_atomic", full)
+    assert main(["eval", "--task", "BoardTilting", "--policy", "zero", "--episodes", "1", "--out",
+                 str(tmp_path / "r"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"duet: error: {tmp_path / 'r' / 'results.json'}: No space left on device; nothing written "
+                   "before this was lost"] or (len(err) == 1 and "No space left on device" in err[0])
+
+
+def _del_meta_key(key):
+    import json
+
+    def edit(f):
+        f.attrs["meta"] = json.dumps({k: v for k, v in json.loads(f.attrs["meta"]).items() if k != key})
+    return edit
+
+
+ODD_FILES = {
+    "no data group": (lambda f: f.__delitem__("data"), "has no data group"),
+    "no image": (lambda f: f["data/demo_0/obs"].__delitem__("g1_rgb"), r"lacks \['obs/g1_rgb'\]"),
+    "no meta": (lambda f: f.attrs.__delitem__("meta"), "has no metadata"),
+    "meta a list": (lambda f: f.attrs.__setitem__("meta", "[1, 2]"), "metadata is a list, not a JSON object"),
+    "meta not JSON": (lambda f: f.attrs.__setitem__("meta", "{oops"), "metadata is not JSON"),
+    "no success": (lambda f: f["data/demo_0"].attrs.__delitem__("success"), "lacks .*attribute 'success'"),
+    "no task": (_del_meta_key("task"), "metadata names no task"),
+    "demo_x": (lambda f: f["data"].move("demo_0", "demo_x"), "data/demo_x is not an episode"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(ODD_FILES))
+def test_odd_dataset_files_give_one_line_naming_the_file(recorded, tmp_path, capsys, case):
+    import shutil
+
+    edit, message = ODD_FILES[case]
+    path = tmp_path / "odd.hdf5"
+    shutil.copy(recorded[0], path)
+    with h5py.File(path, "a") as f:
+        edit(f)
+    with pytest.raises(DatasetError, match=message):
+        DemoDataset(path)
+    assert main(["demos", "info", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0]
+
+
+def test_a_dataset_with_no_complete_episode_is_described_not_crashed_on(recorded, tmp_path, capsys):
+    import shutil
+
+    path = tmp_path / "empty.hdf5"
+    shutil.copy(recorded[0], path)
+    with h5py.File(path, "a") as f:
+        f["data/demo_0"].attrs["complete"] = False
+    assert main(["demos", "info", str(path)]) == 0
+    assert "episodes 0: no complete episode" in capsys.readouterr().out
+
+
+def test_replaying_an_episode_without_its_actions_names_what_is_missing(recorded, tmp_path, capsys):
+    import shutil
+
+    path = tmp_path / "no_actions.hdf5"
+    shutil.copy(recorded[0], path)
+    with h5py.File(path, "a") as f:
+        del f["data/demo_0/action/full"]
+    assert main(["demos", "replay", str(path), "--episode", "0"]) == 2
+    assert "lacks action/full, the actions to replay" in capsys.readouterr().err

@@ -8,6 +8,7 @@ command exits 2 before any work starts.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib.util
 import sys
 from collections.abc import Callable
@@ -48,6 +49,14 @@ def report_errors(command: Callable[[], int | None]) -> int:
         return 2
     except SystemExit as stop:
         return stop.code if isinstance(stop.code, int) else 0 if stop.code is None else 1
+    except OSError as err:
+        # A full disk or quota, or a file system that turned read-only: the user's to fix, so one
+        # line; writes are atomic, so what was written before is whole.
+        if err.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EROFS):
+            raise
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"duet: error: {where}{err.strerror or err}; nothing written before this was lost", file=sys.stderr)
+        return 2
 
 
 def standalone_main(register: Callable, name: str, argv: list[str] | None) -> int:
@@ -147,19 +156,41 @@ def task_or_all(value: str) -> str:
     return value if value == "all" else task_name(value)
 
 
+def _check_writable(value: str, directory: bool) -> None:
+    """Before any work: the output can be written. Its nearest existing ancestor (the output
+    itself, for an existing directory) must be a directory where a file can be created, so that
+    a read-only file system, a missing permission or a file in the path is an error now, not
+    after hours of work."""
+    import tempfile
+
+    path = Path(value).expanduser().absolute()
+    probe = path if directory and path.is_dir() else path.parent
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise argparse.ArgumentTypeError(f"{value}: {probe} is a file, not a directory")
+    try:
+        tempfile.TemporaryFile(dir=probe).close()
+    except OSError as err:
+        raise argparse.ArgumentTypeError(f"{value}: cannot write under {probe} ({err.strerror or err})") from None
+
+
 def output_dir(value: str) -> str:
-    """A directory to write into: an existing directory, or a path that does not exist yet."""
+    """A directory to write into: an existing directory, or a path that does not exist yet; in
+    both cases writable (`_check_writable`)."""
     if Path(value).exists() and not Path(value).is_dir():
         raise argparse.ArgumentTypeError(f"{value} exists and is not a directory; give a directory "
                                          "(it is created if missing)")
+    _check_writable(value, directory=True)
     return value
 
 
 def output_file(value: str) -> str:
     """A file to write: anything but an existing directory (an existing file needs --overwrite,
-    checked by `check_overwrite`)."""
+    checked by `check_overwrite`), in a writable place (`_check_writable`)."""
     if Path(value).is_dir():
         raise argparse.ArgumentTypeError(f"{value} is a directory; give a file name")
+    _check_writable(value, directory=False)
     return value
 
 

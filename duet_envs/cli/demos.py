@@ -73,16 +73,19 @@ def _cmd_info(args) -> int:
     with DemoDataset(args.path) as ds:
         meta = ds.meta
         rec = meta.get("recording", {})
-        print(f"{args.path}: task {meta['task']}, modality {meta['modality']}, {meta['fps']} Hz, "
+        print(f"{args.path}: task {meta['task']}, modality {ds.modality}, {meta.get('fps')} Hz, "
               f"source {meta.get('source')}")
-        print(f"episodes {len(ds)}, steps {int(ds.lengths.sum())} (lengths {ds.lengths.min()}-{ds.lengths.max()}), "
-              f"successes {sum(bool(ds.episode_attrs(i)['success']) for i in range(len(ds)))}")
+        if len(ds):
+            print(f"episodes {len(ds)}, steps {int(ds.lengths.sum())} (lengths {ds.lengths.min()}-"
+                  f"{ds.lengths.max()}), successes {sum(bool(ds.episode_attrs(i)['success']) for i in range(len(ds)))}")
+        else:
+            print("episodes 0: no complete episode (an interrupted recording? `duet demos record --resume` continues it)")
         if rec:
             at = rec.get("amortised_time_per_success_s")
             print(f"recording: attempts {rec['attempts']}, successes {rec['successes']}, "
                   f"AT {'n/a' if at is None else f'{at:.2f} s'}")
         print(_fingerprint_line(ds))
-        for name, shape in meta["features"].items():
+        for name, shape in (meta.get("features") or {}).items():
             print(f"  {name}: {shape}")
     return 0
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from duet_envs.datasets.meta import STATE_OBS_KEYS
 from duet_envs.datasets.writer import FORMAT, FORMAT_VERSION, IMAGE_KEYS, _complete_episodes
-from duet_envs.errors import DuetError
+from duet_envs.errors import DatasetError
 
 REQUIRED = {"robot": ("obs/pose", "action/joints", "action/base_velocity", "milestones"),
             "human": ("obs/pose",)}
@@ -25,8 +25,10 @@ IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
-class DatasetError(DuetError, ValueError):
-    """A dataset file that is missing, corrupt, of another format, or does not match."""
+def _is_episode_name(name: str) -> bool:
+    return name.startswith("demo_") and name[len("demo_"):].isdigit()
+
+
 
 
 class DemoDataset:
@@ -50,22 +52,32 @@ class DemoDataset:
         if int(f.attrs.get("format_version", -1)) != FORMAT_VERSION:
             raise DatasetError(f"{self.path}: format version {f.attrs.get('format_version')}, "
                                f"this reader reads {FORMAT_VERSION}")
-        self.meta: dict[str, Any] = json.loads(f.attrs["meta"])
+        self.meta: dict[str, Any] = self._meta(f)
         if task is not None:
             from duet_envs.registration import canonical_task_name
 
             if canonical_task_name(task) != self.meta.get("task"):
                 raise DatasetError(f"{self.path}: holds task {self.meta.get('task')!r}, not {task!r}")
+        if not isinstance(f.get("data"), h5py.Group):
+            raise DatasetError(f"{self.path}: has no data group (no episodes were ever written to it)")
+        odd = sorted(n for n in f["data"] if not _is_episode_name(n))
+        if odd:
+            raise DatasetError(f"{self.path}: data/{odd[0]} is not an episode (episodes are data/demo_<N>)")
         self.episode_names = _complete_episodes(f)
         self.modality = self.meta.get("modality", "robot")
         if self.modality not in REQUIRED:
             raise DatasetError(f"{self.path}: unknown modality {self.modality!r}; expected one of {sorted(REQUIRED)}")
         required = REQUIRED[self.modality]
+        # Images are expected where the metadata says they were recorded (image_size not 0 x 0).
+        images_expected = bool(self.meta.get("image_size")) and any(self.meta.get("image_size") or [])
         self._arrays: list[dict[str, np.ndarray]] = []
         self._images: list[tuple[h5py.Dataset, ...]] = []
         for name in self.episode_names:
             group = f["data"][name]
             missing = [k for k in required if k not in group]
+            if images_expected:
+                missing += [f"obs/{k}" for k in IMAGE_KEYS if f"obs/{k}" not in group]
+            missing += [f"attribute {a!r}" for a in ("success", "seed") if a not in group.attrs]
             if missing:
                 raise DatasetError(f"{self.path}: episode {name} lacks {missing}")
             arrays = {}
@@ -84,6 +96,20 @@ class DemoDataset:
         self.lengths = np.array([len(a["obs/pose"]) for a in self._arrays], dtype=int)
         self.stats = {key: {s: f["stats"][key][s][()] for s in ("mean", "std")}
                       for key in (f["stats"] if "stats" in f else [])}
+
+    def _meta(self, f: h5py.File) -> dict[str, Any]:
+        """The metadata: a JSON object with at least the task's name."""
+        if "meta" not in f.attrs:
+            raise DatasetError(f"{self.path}: has no metadata (the root's 'meta' attribute)")
+        try:
+            meta = json.loads(f.attrs["meta"])
+        except (TypeError, ValueError) as err:
+            raise DatasetError(f"{self.path}: its metadata is not JSON ({err})") from None
+        if not isinstance(meta, dict):
+            raise DatasetError(f"{self.path}: its metadata is a {type(meta).__name__}, not a JSON object")
+        if not isinstance(meta.get("task"), str):
+            raise DatasetError(f"{self.path}: its metadata names no task")
+        return meta
 
     def _read(self, array: h5py.Dataset, episode: str, index=()) -> np.ndarray:
         """`array[index]`, or a DatasetError naming the episode and array when HDF5 cannot read

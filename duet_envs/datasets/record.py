@@ -20,6 +20,7 @@ import numpy as np
 from duet_envs.datasets.meta import (STATE_OBS_KEYS, action_arrays, joint_block_indices, recording_summary,
                                      robot_meta)
 from duet_envs.datasets.reader import DemoDataset
+from duet_envs.errors import DatasetError
 from duet_envs.datasets.writer import DatasetWriter
 
 # joint_block_indices and recording_summary are re-exported: they lived here before meta.py.
@@ -242,7 +243,10 @@ def replay(path: str | Path, episode: int, *, allow_stale: bool = False) -> dict
         attrs = ds.episode_attrs(episode)
         arrays = ds.episode(episode)
         group = ds._file["data"][ds.episode_names[episode]]
-        actions = group["action/executed" if "action/executed" in group else "action/full"][()]
+        key = "action/executed" if "action/executed" in group else "action/full"
+        if key not in group:
+            raise DatasetError(f"{path}: episode {ds.episode_names[episode]} lacks action/full, the actions to replay")
+        actions = ds._read(group[key], ds.episode_names[episode])
         names = ds.meta["milestones"]
         task = ds.meta["task"]
         ds.check_fingerprint(allow_stale=allow_stale)  # against fingerprint_of(task), the env's below

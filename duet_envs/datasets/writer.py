@@ -11,7 +11,9 @@ new episodes are appended after them.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
+import shutil
 import signal
 import threading
 from pathlib import Path
@@ -20,10 +22,13 @@ from typing import Any, Mapping
 import h5py
 import numpy as np
 
+from duet_envs.errors import DatasetError, DuetError
+
 FORMAT = "duet-demos"
 FORMAT_VERSION = 1
 IMAGE_KEYS = ("g1_rgb", "vega1_rgb")
 STAT_KEYS = ("obs/pose", "action/joints")
+FREE_SPACE_RESERVE = 4_000_000  # bytes kept free after an episode: finalize's stats and metadata
 # Metadata that may differ between the sessions of one resumed recording: the software's versions
 # and provenance of the last session, and the summary that finalize writes.
 SESSION_META_KEYS = ("versions", "provenance", "recording")
@@ -45,6 +50,13 @@ def _sigint_deferred():
             raise KeyboardInterrupt
 
 
+class DiskFullError(DuetError, OSError):
+    """The dataset's disk has no room for the next episode (errno ENOSPC)."""
+
+    def __str__(self) -> str:
+        return str(self.strerror)
+
+
 class DatasetWriter:
     """Creates `path` and appends episodes to it.
 
@@ -55,13 +67,11 @@ class DatasetWriter:
     """
 
     def __init__(self, path: str | Path, meta: Mapping[str, Any], overwrite: bool = False, resume: bool = False):
-        from duet_envs.datasets.reader import DatasetError
-
         self.path = Path(path)
         self.meta = dict(meta)
         self.existing: list[dict[str, Any]] = []
         if resume and self.path.exists():
-            self._reopen(DatasetError)
+            self._reopen()
             return
         if self.path.exists() and not overwrite:
             raise FileExistsError(f"{self.path} exists; pass overwrite=True (--overwrite) to replace it, "
@@ -74,27 +84,27 @@ class DatasetWriter:
             f.create_group("data")
         self.n_episodes = 0
 
-    def _reopen(self, error: type[Exception]) -> None:
+    def _reopen(self) -> None:
         """Continue an existing dataset (resume=True): check that it is the same recording,
         delete a half-written episode, and count the complete ones."""
         try:
             f = h5py.File(self.path, "a")
         except OSError as exc:
-            raise error(f"{self.path}: cannot resume, the file does not open as HDF5 ({exc})") from None
+            raise DatasetError(f"{self.path}: cannot resume, the file does not open as HDF5 ({exc})") from None
         with _sigint_deferred(), f:
             if f.attrs.get("format") != FORMAT or "data" not in f:
-                raise error(f"{self.path}: cannot resume, it is not a {FORMAT} dataset")
+                raise DatasetError(f"{self.path}: cannot resume, it is not a {FORMAT} dataset")
             stored = json.loads(f.attrs["meta"])
             differ = sorted(k for k in set(stored) | set(self.meta)
                             if k not in SESSION_META_KEYS and stored.get(k) != self.meta.get(k))
             if differ:
-                raise error(f"{self.path}: cannot resume, it was recorded with other settings "
+                raise DatasetError(f"{self.path}: cannot resume, it was recorded with other settings "
                             f"(metadata differs in {', '.join(differ)}); record to a new file or pass --overwrite")
             complete = _complete_episodes(f)
             for name in set(f["data"]) - set(complete):
                 del f["data"][name]
             if complete != [f"demo_{i}" for i in range(len(complete))]:
-                raise error(f"{self.path}: cannot resume, its episodes are not demo_0 .. demo_{len(complete) - 1}")
+                raise DatasetError(f"{self.path}: cannot resume, its episodes are not demo_0 .. demo_{len(complete) - 1}")
             self.existing = [dict(f["data"][name].attrs) for name in complete]
             f.flush()
         self.n_episodes = len(self.existing)
@@ -106,6 +116,7 @@ class DatasetWriter:
         if len(set(lengths.values())) != 1:
             raise ValueError(f"episode arrays have different lengths: {lengths}")
         index = self.n_episodes
+        self._check_space(arrays, index)
         with _sigint_deferred(), h5py.File(self.path, "a") as f:
             group = f["data"].create_group(f"demo_{index}")
             for key, value in arrays.items():
@@ -125,6 +136,18 @@ class DatasetWriter:
             f.flush()
         self.n_episodes += 1
         return index
+
+    def _check_space(self, arrays: Mapping[str, np.ndarray], index: int) -> None:
+        """DiskFullError unless the episode's raw size (an upper bound: images are compressed)
+        and FREE_SPACE_RESERVE fit on the file's disk. HDF5 can crash the process when a write
+        fails for want of space, so a full disk is refused before the write, with every finished
+        episode kept and room left for `finalize`."""
+        need = sum(np.asarray(v).nbytes for v in arrays.values())
+        free = shutil.disk_usage(self.path.parent).free
+        if free < need + FREE_SPACE_RESERVE:
+            raise DiskFullError(errno.ENOSPC, f"{self.path}: episode {index} needs up to {need / 1e6:.1f} MB and "
+                                f"{free / 1e6:.1f} MB are free on its disk; the {index} finished episodes are kept, "
+                                "free some space and continue with --resume")
 
     def finalize(self, **meta_updates: Any) -> None:
         """Store the normalisation statistics and the final metadata (counts, AT)."""

@@ -24,6 +24,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from duet_envs.errors import DuetValueError
 from duet_envs.pose import BASE_VELOCITY_SLICE, G1_SLICE, VEGA1_SLICE
 
 ROBOTS = ("g1", "vega1")
@@ -40,16 +41,19 @@ class SynchronizedDeployment(gym.Wrapper):
     def __init__(self, env, delay: dict[str, int | tuple[int, int]] | None = None,
                  drop: dict[str, float] | None = None):
         super().__init__(env)
-        self.delay = {r: (delay or {}).get(r, 0) for r in ROBOTS}
-        self.drop = {r: float((drop or {}).get(r, 0.0)) for r in ROBOTS}
+        for name, setting in (("delay", delay), ("drop", drop)):
+            if setting is not None and not isinstance(setting, dict):
+                raise DuetValueError(f"{name} must be a dict keyed by robot ({', '.join(ROBOTS)}), got {setting!r}")
+            unknown = sorted(map(str, set(setting or {}) - set(ROBOTS)))
+            if unknown:
+                raise DuetValueError(f"{name} names unknown robots {unknown}; the robots are {list(ROBOTS)}")
+        self.delay = {r: _ticks(r, (delay or {}).get(r, 0)) for r in ROBOTS}
+        self.drop = {}
         for r in ROBOTS:
-            d = self.delay[r]
-            low, high = (d, d) if isinstance(d, (int, np.integer)) else d
-            if low < 0 or high < low:
-                raise ValueError(f"delay for {r} must be >= 0 ticks (or a range low <= high), got {d}")
-            self.delay[r] = (int(low), int(high))
-            if not 0.0 <= self.drop[r] < 1.0:
-                raise ValueError(f"drop probability for {r} must be in [0, 1), got {self.drop[r]}")
+            p = (drop or {}).get(r, 0.0)
+            if isinstance(p, bool) or not isinstance(p, (int, float, np.integer, np.floating)) or not 0.0 <= p < 1.0:
+                raise DuetValueError(f"drop probability for {r} must be a number in [0, 1), got {p!r}")
+            self.drop[r] = float(p)
         self._rng = np.random.default_rng()
 
     # ------------------------------------------------------------------ messages
@@ -118,3 +122,16 @@ class SynchronizedDeployment(gym.Wrapper):
         self._given_fresh = all(fresh.values())
         info = dict(info, fresh=fresh, observed_tick={r: self._latest[r][0] for r in ROBOTS}, held=held)
         return self._compose(obs), reward, terminated, truncated, info
+
+
+def _ticks(robot: str, d) -> tuple[int, int]:
+    """A delay setting (whole ticks, or a (low, high) range of them) as (low, high)."""
+    def whole(v) -> bool:
+        return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+    pair = (d, d) if whole(d) else d
+    if (isinstance(pair, (str, bytes)) or not hasattr(pair, "__len__") or len(pair) != 2
+            or not all(whole(v) for v in pair) or pair[0] < 0 or pair[1] < pair[0]):
+        raise DuetValueError(f"delay for {robot} must be whole ticks >= 0, or a (low, high) range of them with "
+                             f"low <= high, got {d!r}")
+    return int(pair[0]), int(pair[1])

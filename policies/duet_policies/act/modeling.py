@@ -307,7 +307,7 @@ def save_model(path: str | Path, model: DualHeadACT, stats: dict[str, dict[str, 
     tensors = {f"model/{k}": v.detach().contiguous().cpu() for k, v in model.state_dict().items()}
     tensors.update(_stats_tensors(stats))
     metadata = {"format": "duet-act", "format_version": "1", "config": json.dumps(model.config.to_dict()),
-                "meta": json.dumps(meta or {})}
+                "meta": json.dumps(meta or {}), "digests": json.dumps({k: tensor_digest(v) for k, v in tensors.items()})}
     with atomic_path(path) as tmp:
         save_file(tensors, str(tmp), metadata=metadata)
     return path
@@ -328,14 +328,69 @@ def read_checkpoint(path: str | Path) -> tuple[ACTConfig, dict[str, torch.Tensor
         raise CheckpointError(f"{path}: not a readable safetensors file (corrupt or truncated?): {err}") from None
     if metadata.get("format") != "duet-act":
         raise CheckpointError(f"{path}: not a dual-head ACT checkpoint (format {metadata.get('format')!r})")
-    config = ACTConfig.from_dict(json.loads(metadata["config"]))
+    try:
+        config = ACTConfig.from_dict(json.loads(metadata["config"]))
+        meta = json.loads(metadata.get("meta", "{}"))
+        digests = json.loads(metadata["digests"]) if "digests" in metadata else None
+    except KeyError:
+        raise CheckpointError(f"{path}: the checkpoint has no config") from None
+    except (ValueError, TypeError) as err:
+        raise CheckpointError(f"{path}: its stored config or metadata is invalid: {err}") from None
+    # Corruption: every tensor against the digest stored when it was written (checkpoints written
+    # before digests have none), then finiteness.
+    for key, tensor in tensors.items():
+        if digests is not None and digests.get(key) != tensor_digest(tensor):
+            raise CheckpointError(f"{path}: tensor {key} does not match its stored digest; the file is corrupt")
+        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+            raise CheckpointError(f"{path}: tensor {key} holds NaN or inf")
     state = {k[len("model/"):]: v for k, v in tensors.items() if k.startswith("model/")}
+    # The config must describe these weights, checked on the meta device (nothing is allocated,
+    # so a config with absurd sizes costs nothing).
+    try:
+        with torch.device("meta"):
+            expected = {k: tuple(v.shape) for k, v in DualHeadACT(config, pretrained=False).state_dict().items()}
+    except (ValueError, RuntimeError) as err:
+        raise CheckpointError(f"{path}: its stored config does not build a model: {err}") from None
+    wrong = [k for k in expected if k not in state or tuple(state[k].shape) != expected[k]]
+    extra = sorted(set(state) - set(expected))
+    if wrong or extra:
+        first = wrong[0] if wrong else extra[0]
+        got = tuple(state[first].shape) if first in state else "missing"
+        raise CheckpointError(f"{path}: its weights do not fit its stored config ({len(wrong) + len(extra)} tensors; "
+                              f"first {first}: {got}, the config gives {expected.get(first, 'none')})")
     stats: dict[str, dict[str, np.ndarray]] = {}
     for k, v in tensors.items():
         if k.startswith("stats/"):
-            _, modality, key = k.split("/", 2)
-            stats.setdefault(modality, {})[key] = v.numpy()
-    return config, state, stats, json.loads(metadata.get("meta", "{}"))
+            parts = k.split("/", 2)
+            if len(parts) != 3:
+                raise CheckpointError(f"{path}: stats tensor {k} is not named stats/<modality>/<key>")
+            stats.setdefault(parts[1], {})[parts[2]] = v.numpy()
+    for modality, entries in stats.items():
+        for key, value in entries.items():
+            dims = _stat_dims(config, key)
+            if dims is not None and value.shape != (dims,):
+                raise CheckpointError(f"{path}: stats {modality}/{key} has shape {value.shape}, the config gives "
+                                      f"({dims},)")
+    return config, state, stats, meta
+
+
+def tensor_digest(tensor: torch.Tensor) -> str:
+    """A tensor's content digest (sha256 of dtype, shape and bytes; 16 hex characters)."""
+    import hashlib
+
+    t = tensor.detach().contiguous().cpu()
+    h = hashlib.sha256(f"{t.dtype}{tuple(t.shape)}".encode())
+    h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes() if t.numel() else b"")
+    return h.hexdigest()[:16]
+
+
+def _stat_dims(config: ACTConfig, key: str) -> int | None:
+    """The length a normalisation statistic must have (None for a key not checked)."""
+    if key.startswith("pose"):
+        return config.pose_dim
+    if key.startswith("joints"):
+        return config.joint_dim
+    return None
 
 
 def load_model(path: str | Path) -> tuple[DualHeadACT, dict[str, dict[str, np.ndarray]], dict]:

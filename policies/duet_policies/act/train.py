@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from duet_envs.cli.args import output_dir
 from duet_envs.datasets.reader import DatasetError, DemoDataset
 from duet_envs.fingerprint import check_fingerprint, fingerprint_of
 from duet_envs.io import write_json_atomic, write_text_atomic
@@ -74,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", default="paper", help="paper (a GPU's), cpu, or a JSON file of ACTConfig fields (default: paper)")
     p.add_argument("--steps", type=int, help="training steps (default: the config's)")
     p.add_argument("--init", help="finetune: the stage-1 run directory (or model.safetensors) to warm-start from")
-    p.add_argument("--out", required=True, help="the run directory")
+    p.add_argument("--out", required=True, type=output_dir, help="the run directory")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--batch-size", type=int)
@@ -105,8 +106,12 @@ def run_model_path(run: str | Path) -> Path:
         raise CheckpointError(f"{run}: no checkpoint (no checkpoints/last.json); is it a `duet train --out` directory?")
     try:
         name = json.loads(last.read_text())["dir"]
-    except (ValueError, KeyError) as err:
+    except (ValueError, KeyError, TypeError) as err:
         raise CheckpointError(f"{last}: unreadable ({err})") from None
+    # A checkpoint of this run: a directory directly under checkpoints/, never a path elsewhere.
+    if not isinstance(name, str) or not name.isdigit():
+        raise CheckpointError(f"{last}: 'dir' must name a checkpoint directory under {run / 'checkpoints'} "
+                              f"(digits), got {name!r}")
     return run / "checkpoints" / name / "model.safetensors"
 
 
@@ -266,9 +271,17 @@ class Trainer:
     # ------------------------------------------------------------------ run directory
     def prepare_run_dir(self) -> None:
         last = self.out / "checkpoints" / "last.json"
+        # Checkpoint writes that a kill interrupted (they are renamed into place only when whole).
+        for stray in (self.out / "checkpoints").glob(".tmp-*"):
+            shutil.rmtree(stray, ignore_errors=True)
         if self.args.resume:
+            if not last.is_file() and not (self.out / "run.json").is_file():
+                raise CheckpointError(f"--resume: {self.out} holds no run to resume (no run.json)")
             if not last.is_file():
-                raise CheckpointError(f"--resume: {self.out} has no checkpoint to resume from")
+                # Killed before its first checkpoint: the same run, started again from step 0.
+                self._check_same_run()
+                write_text_atomic(self.out / "log.csv", ",".join(LOG_FIELDS) + "\n")
+                return
             self._resume()
         else:
             if last.is_file() or (self.out / "run.json").is_file():
@@ -277,8 +290,12 @@ class Trainer:
             write_json_atomic(self.out / "run.json", self.run_record)
             write_text_atomic(self.out / "log.csv", ",".join(LOG_FIELDS) + "\n")
 
-    def _resume(self) -> None:
-        recorded = json.loads((self.out / "run.json").read_text())
+    def _check_same_run(self) -> None:
+        """--resume: run.json must record this command's run (its stage, data, config, ...)."""
+        try:
+            recorded = json.loads((self.out / "run.json").read_text())
+        except (OSError, ValueError) as err:
+            raise CheckpointError(f"--resume: {self.out / 'run.json'} is unreadable ({err})") from None
         for key in ("stage", "data", "config_name", "seed", "init", "task", "config", "fingerprint"):
             if key == "fingerprint" and key not in recorded:
                 continue  # a run started before fingerprints
@@ -289,6 +306,9 @@ class Trainer:
                 got = {k: v for k, v in got.items() if k != "steps"}
             if want != got:
                 raise ValueError(f"--resume: {self.out} was started with {key} = {want!r}, this command gives {got!r}")
+
+    def _resume(self) -> None:
+        self._check_same_run()
         path = run_model_path(self.out)
         _, state, stats, _ = read_checkpoint(path)
         self.model.load_state_dict(state, strict=True)
@@ -316,15 +336,20 @@ class Trainer:
         tmp = root / f".tmp-{name}-{os.getpid()}"
         if tmp.exists():
             shutil.rmtree(tmp)
-        tmp.mkdir()
-        meta = {"stage": self.args.stage, "step": self.step, "task": self.task, "seed": self.args.seed,
-                "data": self.run_record["data"], "init": self.run_record["init"],
-                "fingerprint": self.run_record["fingerprint"],
-                "data_fingerprints": self.run_record["data_fingerprints"]}
-        save_model(tmp / "model.safetensors", self.model, self.stats, meta)
-        torch.save({"optimizer": self.optimizer.state_dict(), "schedule": self.schedule.state_dict(),
-                    "torch_rng": torch.get_rng_state(), "numpy_rng": json.dumps(self.rng.bit_generator.state),
-                    "step": self.step}, tmp / "train_state.pt")
+        # The weights and Adam's two moments: refuse a checkpoint that cannot fit before writing it.
+        need = 3 * sum(p.numel() * p.element_size() for p in self.model.parameters())
+        free = shutil.disk_usage(root).free
+        if free < need:
+            raise CheckpointError(f"{root}: checkpoint {name} needs about {need / 1e6:.0f} MB and {free / 1e6:.0f} MB "
+                                  f"are free; the run keeps its last checkpoint: free space, then --resume")
+        try:
+            self._write_checkpoint(tmp, name)
+        except Exception as err:
+            shutil.rmtree(tmp, ignore_errors=True)
+            if isinstance(err, OSError) or type(err).__name__ == "SafetensorError":  # safetensors' I/O error
+                raise CheckpointError(f"{root}: checkpoint {name} could not be written ({err}); the run keeps its "
+                                      "last checkpoint: free space, then --resume") from err
+            raise
         final = root / name
         if final.exists():
             shutil.rmtree(final)
@@ -334,6 +359,17 @@ class Trainer:
         for old in kept[:-KEEP_CHECKPOINTS]:
             shutil.rmtree(old)
         return final
+
+    def _write_checkpoint(self, tmp: Path, name: str) -> None:
+        tmp.mkdir()
+        meta = {"stage": self.args.stage, "step": self.step, "task": self.task, "seed": self.args.seed,
+                "data": self.run_record["data"], "init": self.run_record["init"],
+                "fingerprint": self.run_record["fingerprint"],
+                "data_fingerprints": self.run_record["data_fingerprints"]}
+        save_model(tmp / "model.safetensors", self.model, self.stats, meta)
+        torch.save({"optimizer": self.optimizer.state_dict(), "schedule": self.schedule.state_dict(),
+                    "torch_rng": torch.get_rng_state(), "numpy_rng": json.dumps(self.rng.bit_generator.state),
+                    "step": self.step}, tmp / "train_state.pt")
 
     # ------------------------------------------------------------------ steps
     def sample(self, modality: str) -> dict[str, torch.Tensor]:
