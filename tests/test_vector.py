@@ -195,6 +195,43 @@ def test_duet_vector_env_raises_when_a_worker_dies_without_a_word():
         venv.close()
 
 
+def test_a_hung_worker_is_a_timeout_not_a_hang():
+    import os
+    import signal
+    import time
+
+    venv = DuetVectorEnv([lambda: gym.make("Duet/BoardTilting-v0")] * 2, timeout_s=3)
+    worker = venv._processes[0]
+    try:
+        venv.reset(seed=0)
+        os.kill(worker.pid, signal.SIGSTOP)  # alive, but it will never answer
+        hold = np.zeros(venv.action_space.shape, np.float32)
+        start = time.perf_counter()
+        with pytest.raises(TimeoutError, match="worker 0 sent no reply within 3 s"):
+            venv.step(hold)
+        assert time.perf_counter() - start < 15
+        worker.join(5)
+        assert not worker.is_alive()  # the stopped worker was ended, not left behind
+    finally:
+        if worker.is_alive():
+            os.kill(worker.pid, signal.SIGKILL)
+        venv.close()
+    with pytest.raises(ValueError, match="timeout_s must be positive"):
+        DuetVectorEnv([lambda: gym.make("Duet/BoardTilting-v0")], timeout_s=0)
+
+
+def test_a_worker_that_dies_names_the_main_guard():
+    venv = DuetVectorEnv([lambda: gym.make("Duet/BoardTilting-v0")] * 2)
+    try:
+        venv.reset(seed=0)
+        venv._processes[0].kill()
+        venv._processes[0].join(5)
+        with pytest.raises(RuntimeError, match='if __name__ == "__main__":'):
+            venv.step(np.zeros(venv.action_space.shape, np.float32))
+    finally:
+        venv.close()
+
+
 def test_duet_vector_env_matches_sync_vector_env_on_the_pettingzoo_view():
     # Nested Dict observations and actions (keyed by agent) through shared memory.
     def make():

@@ -53,10 +53,14 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             returns the episode's last observation and info as infos["final_obs"] and
             infos["final_info"]) or DISABLED (the caller resets ended envs with
             `reset(options={"reset_mask": mask})`; stepping one it has not reset is a ValueError).
+        timeout_s: seconds the parent waits for a worker's reply before taking it as hung (a
+            stopped or deadlocked process): TimeoutError, and the vector env is closed. None
+            waits as long as the worker lives. The default is far beyond any step or reset.
     """
 
     def __init__(self, env_fns, *, num_workers: int | None = None, context: str = "spawn", copy: bool = True,
-                 spin_s: float = 0.002, autoreset_mode: str | gym.vector.AutoresetMode = "NextStep"):
+                 spin_s: float = 0.002, autoreset_mode: str | gym.vector.AutoresetMode = "NextStep",
+                 timeout_s: float | None = 600.0):
         import multiprocessing as mp
         import os
 
@@ -77,7 +81,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         # Autoreset Disabled: envs whose episode ended and that the caller has not reset yet.
         self._awaiting_reset = np.zeros(self.num_envs, dtype=bool)
         if num_workers is None:
-            num_workers = max(0, (os.cpu_count() or 1) - 1)
+            num_workers = max(0, usable_cpus() - 1)
         num_workers = max(0, min(num_workers, self.num_envs - 1))
         bounds = np.linspace(0, self.num_envs, num_workers + 2).round().astype(int)
         groups = [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
@@ -95,6 +99,9 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         # The info layout, once known (from the first step's infos); sent to the workers with the next step.
         self._info_layout, self._layout_to_send, self._layout_tried = None, None, False
         self._spin_s = float(spin_s)
+        if timeout_s is not None and not timeout_s > 0:
+            raise ValueError(f"DuetVectorEnv: timeout_s must be positive or None, got {timeout_s!r}")
+        self._timeout_s = timeout_s
         try:
             local_env = env_fns[0]()
             self.single_observation_space = local_env.observation_space
@@ -136,7 +143,9 @@ class DuetVectorEnv(gym.vector.VectorEnv):
     def _died(self, slot: int) -> RuntimeError:
         process = self._processes[slot]
         process.join(1)
-        return RuntimeError(f"DuetVectorEnv worker {slot} died (exit code {process.exitcode}; see its stderr)")
+        return RuntimeError(f"DuetVectorEnv worker {slot} died (exit code {process.exitcode}; see its stderr). Workers "
+                            "are started with spawn, which re-imports the main script: a script that makes a vector "
+                            "env needs its code under `if __name__ == \"__main__\":`")
 
     def _send(self, slot: int, message=None) -> None:
         """Tell worker `slot` to act: a step on the shared actions (no message), or a command."""
@@ -150,9 +159,13 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         # A worker that dies without replying (killed, crashed, or failed to start) may not close
         # the pipe: with spawn the parent can still hold a copy of its end. So the wait asks.
         try:
-            reply = self._conns[slot].receive(self._processes[slot].is_alive)
+            reply = self._conns[slot].receive(self._processes[slot].is_alive, timeout_s=self._timeout_s)
         except (ConnectionError, EOFError):
             raise self._died(slot) from None
+        except TimeoutError:
+            self.close(terminate=True)
+            raise TimeoutError(f"DuetVectorEnv worker {slot} sent no reply within {self._timeout_s:g} s (hung or "
+                               "stopped); the vector env is closed") from None
         if reply is None:
             return None
         status, payload = reply
@@ -276,16 +289,23 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             self._send(slot, ("call", (name, args, kwargs)))
         return tuple(itertools.chain.from_iterable(self._gather(lambda: self._local.call(name, args, kwargs))))
 
-    def close_extras(self, **kwargs) -> None:
-        for slot in range(len(self._conns)):
-            try:
-                self._send(slot, ("close", None))
-            except (RuntimeError, OSError):  # a dead worker: nothing to tell
-                pass
+    def close_extras(self, terminate: bool = False, **kwargs) -> None:
+        """Ask each worker to close (terminate: do not ask, a hung worker cannot answer), then
+        end any that is still alive: SIGTERM, and SIGKILL for one that is stopped."""
+        if not terminate:
+            for slot in range(len(self._conns)):
+                try:
+                    self._send(slot, ("close", None))
+                except (RuntimeError, OSError):  # a dead worker: nothing to tell
+                    pass
         for process in self._processes:
-            process.join(timeout=10)
+            process.join(timeout=0 if terminate else 10)
             if process.is_alive():
                 process.terminate()
+                process.join(timeout=2)
+            if process.is_alive():
+                process.kill()
+                process.join(timeout=2)
         for link in self._conns:
             link.conn.close()
         if self._local is not None:
@@ -319,3 +339,14 @@ def make_vector_env(num_envs: int = 1, *, task: str, max_episode_steps: int | No
 
     factory = _DuetEnvFactory(canonical_task_name(task), max_episode_steps, env_kwargs)
     return DuetVectorEnv([factory] * int(num_envs), num_workers=num_workers, autoreset_mode=autoreset_mode)
+
+
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity, which containers and taskset limit), not
+    the machine's count."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # no sched_getaffinity (macOS, Windows)
+        return os.cpu_count() or 1

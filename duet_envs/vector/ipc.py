@@ -299,10 +299,13 @@ class _Link:
         if sleeping:
             self.conn.send_bytes(self._WAKE)
 
-    def wait(self, alive=None, poll_s: float = 0.25) -> None:
+    def wait(self, alive=None, poll_s: float = 0.25, timeout_s: float | None = None) -> None:
         """Return once the next post on `incoming` has come. `alive`, if given, is asked every
-        `poll_s` while blocked; False raises ConnectionError (the other side died without a word)."""
+        `poll_s` while blocked; False raises ConnectionError (the other side died without a word).
+        timeout_s: TimeoutError when no post has come within it (the other side is alive but hung
+        or stopped); None waits as long as it lives."""
         signal = self.incoming
+        start = time.perf_counter()
         if signal.count.value == self.seen and self.spin_s > 0:
             deadline = time.perf_counter() + self.spin_s
             while signal.count.value == self.seen and time.perf_counter() < deadline:
@@ -316,15 +319,18 @@ class _Link:
             if not self.conn.poll(poll_s):
                 if alive is not None and not alive():
                     raise ConnectionError("the other end died")
+                if timeout_s is not None and time.perf_counter() - start > timeout_s:
+                    raise TimeoutError(f"no reply within {timeout_s:g} s")
                 continue
             data = self.conn.recv_bytes()  # EOFError when the other end is gone
             if data != self._WAKE:
                 self._stashed.append(data)
         self.seen += 1
 
-    def receive(self, alive=None):
-        """Wait for the next post (`alive` as in `wait`); its message, or None if it carries none."""
-        self.wait(alive)
+    def receive(self, alive=None, timeout_s: float | None = None):
+        """Wait for the next post (`alive`, `timeout_s` as in `wait`); its message, or None if it
+        carries none."""
+        self.wait(alive, timeout_s=timeout_s)
         return self._message() if self.incoming.with_message.value else None
 
     def _message(self):
