@@ -19,6 +19,8 @@ from duet_envs.policy import resolve_policy
 
 HAVE_LEROBOT = importlib.util.find_spec("lerobot") is not None
 needs_lerobot = pytest.mark.skipif(not HAVE_LEROBOT, reason="lerobot is not installed (the lerobot extra's env)")
+needs_plugin = pytest.mark.skipif(importlib.util.find_spec("lerobot_env_duet") is None,
+                                  reason="the lerobot env plugin (policies/lerobot_env_duet) is not installed")
 TASK = "BoardTilting"
 IMAGE = 32
 # Tiny models, a few steps: the point is the plumbing (features, normalisation, queues), not skill.
@@ -28,7 +30,8 @@ TINY = {
             "--policy.n_vae_encoder_layers=1", "--policy.latent_dim=8", "--policy.pretrained_backbone_weights=null"],
     "diffusion": ["--policy.horizon=8", "--policy.n_action_steps=4", "--policy.down_dims=[32,64]",
                   "--policy.diffusion_step_embed_dim=32", "--policy.spatial_softmax_num_keypoints=8",
-                  "--policy.num_train_timesteps=20", "--policy.num_inference_steps=4"],
+                  "--policy.num_train_timesteps=20", "--policy.num_inference_steps=4",
+                  "--policy.pretrained_backbone_weights=null", "--policy.use_group_norm=true"],
 }
 
 
@@ -37,7 +40,7 @@ def lerobot_train(dataset, out, policy_type, steps=4):
     cmd = [sys.executable, "-m", "lerobot.scripts.lerobot_train", "--dataset.repo_id=duet/boardtilting",
            f"--dataset.root={dataset}", "--dataset.video_backend=pyav", f"--policy.type={policy_type}",
            "--policy.device=cpu", "--policy.push_to_hub=false", "--wandb.enable=false", f"--output_dir={out}",
-           f"--steps={steps}", "--batch_size=2", f"--save_freq={steps}", "--num_workers=0", "--eval_freq=0",
+           f"--steps={steps}", "--batch_size=2", f"--save_freq={steps}", "--num_workers=0", "--env_eval_freq=0",
            "--seed=0", *TINY[policy_type]]
     # Offline (the dataset is local); one thread, since a few steps of a tiny model gain nothing
     # from more on shared cores.
@@ -230,3 +233,55 @@ def test_bad_checkpoints_are_named(act_run, tmp_path):
 def test_without_lerobot_the_extra_is_named(tmp_path):
     with pytest.raises(ImportError, match=r"duet-envs\[lerobot\]"):
         resolve_policy(f"lerobot:{tmp_path}", TASK)
+
+
+@needs_lerobot
+@needs_plugin
+def test_the_env_plugin_gives_lerobot_what_the_adapter_gives(act_run):
+    """lerobot-eval's path (the plugin env, lerobot's preprocess_observation, the env's own
+    pre-processor) gives the policy the same batch as `duet eval --policy lerobot:` does."""
+    import torch
+    from lerobot.envs.utils import preprocess_observation
+
+    from duet_envs.env import DuetEnv
+    from lerobot_env_duet import DuetEnvConfig
+
+    _, run = act_run
+    config = DuetEnvConfig(task=TASK, image_size=IMAGE)
+    vec = config.create_envs(n_envs=1)["duet"][0]
+    env_pre, _ = config.get_env_processors()
+    obs, _ = vec.reset(seed=[5])
+    via_plugin = env_pre(preprocess_observation(obs))
+    vec.close()
+
+    policy = resolve_policy(f"lerobot:{run}", TASK)
+    captured = {}
+    policy._preprocess_observation = lambda raw, f=policy._preprocess_observation: captured.setdefault("b", f(raw))
+    env = DuetEnv(task=TASK, **policy.env_kwargs)
+    raw, _ = env.reset(seed=5)
+    policy.reset(env=env, seed=5)
+    policy(raw)
+    env.close()
+    direct = captured["b"]
+    for key in ("observation.images.g1", "observation.images.vega1", "observation.state"):
+        assert torch.equal(via_plugin[key], direct[key]), key
+    np.testing.assert_array_equal(via_plugin["observation.pose"].numpy()[0], raw["pose"].astype(np.float32))
+
+
+@needs_lerobot
+@needs_plugin
+def test_lerobot_eval_runs_a_checkpoint_on_a_duet_task(act_run, tmp_path):
+    """lerobot's own evaluator, as a user runs it, on the env that the plugin registers."""
+    _, run = act_run
+    out = tmp_path / "eval"
+    cmd = [sys.executable, "-m", "lerobot.scripts.lerobot_eval",
+           f"--policy.path={run / 'checkpoints' / 'last' / 'pretrained_model'}", "--policy.device=cpu",
+           "--env.type=duet", f"--env.task={TASK}", f"--env.image_size={IMAGE}", "--env.episode_length=15",
+           "--eval.n_episodes=2", "--eval.batch_size=1", "--seed=3", f"--output_dir={out}"]
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": "1"}
+    done = subprocess.run(cmd, check=False, capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    info = json.loads((out / "eval_info.json").read_text())
+    overall = info["overall"]
+    assert overall["n_episodes"] == 2 and overall["pc_success"] == 0.0  # a 4-step model, 1.5 s episodes
+    assert overall["video_paths"]  # lerobot filmed an episode through the env's render()

@@ -2,8 +2,8 @@
 
     duet demos export demos/board.hdf5 --format lerobot --out lerobot/board
 
-lerobot (and with it torch) is an optional extra, `duet-envs[lerobot]`; lerobot 0.4.x supports
-Python 3.11 and pins torch < 2.11, so it usually lives in an environment of its own. duet_envs
+lerobot (and with it torch) is an optional extra, `duet-envs[lerobot]`; lerobot 0.6 needs
+Python >= 3.12 and pins torch < 2.12, so it usually lives in an environment of its own. duet_envs
 reaches this module through an import string only, so the env suite never imports torch.
 
 Features written, per frame (at the dataset's fps, the env's 10 Hz):
@@ -88,10 +88,11 @@ def export_lerobot(dataset: str | Path, out: str | Path, *, repo_id: str | None 
                    use_videos: bool = True, vcodec: str = "h264") -> Path:
     """Write `dataset` (a duet-envs HDF5 file) as a LeRobotDataset under `out`; returns `out`."""
     try:
+        from lerobot.configs.video import RGBEncoderConfig
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
     except ImportError as err:
         raise ImportError("the LeRobot export needs lerobot: pip install 'duet-envs[lerobot]' "
-                          "(lerobot 0.4.x, in its own environment: it pins torch < 2.11)") from err
+                          "(lerobot 0.6 on Python >= 3.12, in its own environment: it pins torch < 2.12)") from err
     out = Path(out)
     if out.exists():
         raise FileExistsError(f"{out} exists; LeRobotDataset.create writes a new dataset directory")
@@ -122,7 +123,7 @@ def export_lerobot(dataset: str | Path, out: str | Path, *, repo_id: str | None 
         })
         lerobot_ds = LeRobotDataset.create(repo_id=repo_id or f"duet/{task.lower()}", fps=int(meta["fps"]),
                                            features=features, root=out, robot_type="g1_vega1",
-                                           use_videos=use_videos, vcodec=vcodec)
+                                           use_videos=use_videos, rgb_encoder=RGBEncoderConfig(vcodec=vcodec))
         text = task_text(task)
         for episode in range(len(ds)):
             arrays = ds.episode(episode)

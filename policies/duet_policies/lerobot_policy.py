@@ -7,8 +7,8 @@ normalisation with the pre/post-processor pipelines saved beside the weights
 (`make_pre_post_processors(..., pretrained_path=...)`), and the env's observation is turned into
 lerobot's batch with lerobot's own `preprocess_observation`, the function `lerobot-eval` uses.
 
-Like the exporter, this needs lerobot 0.4.x (`pip install 'duet-envs[lerobot]'`), which pins
-torch < 2.11, so it usually lives in an environment of its own; duet_envs reaches this module
+Like the exporter, this needs lerobot 0.6 (`pip install 'duet-envs[lerobot]'`, Python >= 3.12), which
+pins torch < 2.12, so it usually lives in an environment of its own; duet_envs reaches this module
 through an import string only and never imports torch.
 
 ## Training
@@ -16,12 +16,14 @@ through an import string only and never imports torch.
     duet demos record --task BoardTilting --episodes 50 --out demos/board.hdf5 --image-size 96
     duet demos export demos/board.hdf5 --format lerobot --out lerobot/board
     lerobot-train --dataset.repo_id=duet/boardtilting --dataset.root=lerobot/board \\
-        --policy.type=act --policy.push_to_hub=false --wandb.enable=false \\
-        --output_dir=outputs/act_board --steps=100000 --batch_size=8
+        --dataset.video_backend=pyav --policy.type=act --policy.push_to_hub=false \\
+        --wandb.enable=false --output_dir=outputs/act_board --steps=100000 --batch_size=8
     duet eval --task BoardTilting --policy lerobot:outputs/act_board --episodes 50
 
-(`--dataset.repo_id` is the exporter's default, `duet/<task in lower case>`; with `--images` on
-the export the frames are PNGs and `--dataset.video_backend` does not matter.) PATH may be the
+(`--dataset.repo_id` is the exporter's default, `duet/<task in lower case>`; `pyav` decodes the
+export's videos where torchcodec finds no FFmpeg libraries, and with `--images` on the export the
+frames are PNGs and the backend does not matter. lerobot's own `lerobot-eval` runs the same
+checkpoint through the env plugin in policies/lerobot_env_duet.) PATH may be the
 training's `--output_dir` (its `checkpoints/last` is used), one checkpoint (`checkpoints/000100`)
 or its `pretrained_model` directory.
 
@@ -81,7 +83,7 @@ def _import_lerobot():
     except ImportError as err:
         raise ImportError(
             f"lerobot:PATH policies need lerobot ({err}): pip install 'duet-envs[lerobot]' in an environment of "
-            "its own (lerobot 0.4.x pins torch < 2.11), and run `duet eval` from there") from err
+            "its own (lerobot 0.6 needs Python >= 3.12 and pins torch < 2.12), and run `duet eval` from there") from err
     return torch, PreTrainedConfig, FeatureType, preprocess_observation, get_policy_class, make_pre_post_processors
 
 
@@ -103,7 +105,7 @@ def find_pretrained_dir(path: str | Path) -> Path:
     missing = [name for name in ("model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json")
                if not (candidate / name).is_file()]
     if missing:
-        raise ValueError(f"{str(candidate)!r} is not a complete lerobot 0.4 checkpoint: {', '.join(missing)} missing "
+        raise ValueError(f"{str(candidate)!r} is not a complete lerobot checkpoint: {', '.join(missing)} missing "
                          "(checkpoints of lerobot < 0.4 have no processor files)")
     try:
         config = json.loads((candidate / "config.json").read_text())
