@@ -28,7 +28,8 @@ import string resolved at run time, so this package never imports `duet_policies
   (`duet eval --allow-stale`) lets an older one act, with a warning.
 - "package.module:factory": any callable `factory(task=NAME) -> policy`. The current working
   directory is put at the front of sys.path (unless sys.path has it), so `my_policy:Clap` finds
-  `./my_policy.py` whichever way Python was started.
+  `./my_policy.py` whichever way Python was started. Importing a module runs its code, with
+  the user's rights: name only modules you trust (as with `python -m`).
 
 A policy may carry `env_kwargs` (a dict, e.g. `{"obs_mode": "rgb", "image_size": 96}`): the
 evaluator builds the env with them, since a learned policy can act only on what it was trained on.

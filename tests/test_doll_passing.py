@@ -149,3 +149,12 @@ def test_expert_lifts_the_doll_and_hands_it_over():
     # Latched: Vega1 has let go, and its grasp still counts.
     assert not info["vega1_holds_doll"] and info["g1_holds_doll"] and info["points"] == 1.0
     env.close()
+
+
+def test_random_actions_within_the_bounds_keep_the_doll_stable():
+    """A fast arm's strike once spun the light doll into divergence (6 of 100 random episodes);
+    the doll's damped tumbling keeps every episode finite, as the other tasks are."""
+    from duet_envs.evaluation.evaluator import evaluate_task
+
+    result = evaluate_task("DollPassing", "random", 20, seed=0, progress=False)
+    assert result["physics_unstable_episodes"] == 0

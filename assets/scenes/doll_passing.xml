@@ -34,7 +34,13 @@
     <!-- The doll sits on the stool facing -y, legs forward on the seat, arms held out for a hug.
          Torso: 5 cm thick (the grasped dimension), 6 cm wide, 15 cm tall. About 0.3 kg in all. -->
     <body name="doll" pos="0 -0.46 0.795" quat="0.7071068 0 0 -0.7071068">
-      <freejoint name="doll"/>
+      <!-- Damped tumbling (0.005 N m s per rad, and N s per m, which is nothing beside its
+           weight): plush drags in air and its stuffing rubs. At handover speeds (a few rad/s) the
+           torque is about 0.01 N m; a fast arm's strike (over 100 rad/s) dies out within tenths
+           of a second instead of diverging, which an undamped light jointed body spinning over a
+           radian per 10 ms step does (random actions: 6 of 100 episodes unstable undamped, 0 of
+           100 damped). -->
+      <joint name="doll" type="free" damping="0.005"/>
       <geom name="doll_torso" class="doll" type="box" size="0.025 0.03 0.075" mass="0.16"/>
       <geom name="doll_head" class="doll" type="sphere" size="0.04" pos="0 0 0.11" mass="0.05"
             material="felt"/>

@@ -49,6 +49,13 @@ def report_errors(command: Callable[[], int | None]) -> int:
         return 2
     except SystemExit as stop:
         return stop.code if isinstance(stop.code, int) else 0 if stop.code is None else 1
+    except BrokenPipeError:
+        # The reader of our output went away (`duet demos info ... | head`): stop quietly, as
+        # Unix tools do, with stdout pointed nowhere so that Python's exit flush cannot fail.
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except OSError as err:
         # A full disk or quota, or a file system that turned read-only: the user's to fix, so one
         # line; writes are atomic, so what was written before is whole.

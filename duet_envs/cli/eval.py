@@ -17,7 +17,8 @@ from duet_envs.errors import DuetValueError
 
 POLICY_HELP = ("'expert', 'zero', 'random', a `duet train` run directory (./expert for one named like a "
                "built-in), 'lerobot:PATH', 'g1=SPEC,vega1=SPEC', or 'module:factory' (called with task=NAME; "
-               "the module is looked up in the current directory first)")
+               "the module is looked up in the current directory first; it is imported and run, so "
+               "name only code you trust)")
 
 
 def _cmd_eval(args) -> int:

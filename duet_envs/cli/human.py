@@ -151,7 +151,8 @@ def register(subparsers) -> None:
     p.add_argument("--detector", choices=("recorded", "yolo"), default="recorded",
                    help="the recording's detections.npz, or ultralytics YOLO + ByteTrack on its colour frames")
     p.add_argument("--weights", type=existing_file, default=None,
-                   help="local YOLO weights file for --detector yolo (default: none)")
+                   help="local YOLO weights file for --detector yolo (default: none); ultralytics loads it "
+                        "with torch's pickle-based loader, which can run code: use only weights you trust")
     p.add_argument("--smooth", type=positive_odd_int, default=5, help="moving-average window (master frames, odd)")
     p.add_argument("--depth-filters", type=depth_filters, default=FILTERS, metavar="LIST",
                    help="the paper's depth filters to apply, those the recording has not been through yet "
