@@ -12,7 +12,7 @@ episode's steps before the last, so nothing autoresets while timed):
 - side by side: two processes each stepping its own env, not waiting for each other;
 - lockstep: the same two through a shared-counter barrier before every step (a spin on shared
   memory, nothing else moved: no actions, observations, rewards or infos);
-- DuetVectorEnv: 2 sub-envs (the parent steps one, a worker the other), as gym.make_vec builds.
+- DuetVectorEnv: 2 sub-envs (the parent steps one, a worker the other), as duet_envs.make_vec builds.
 
 Per phase: the median over rounds of its time per env step (per vector step for the pairs), and
 its efficiency: (mean of the two seeds' alone step times) / (its step time), round by round, the

@@ -3,6 +3,7 @@
     import gymnasium as gym, duet_envs
     env = gym.make("Duet/BoardTilting-v0", obs_mode="rgb")            # centralised
     penv = duet_envs.parallel_env("BoardTilting", obs_mode="state")    # PettingZoo, agents g1, vega1
+    venv = duet_envs.make_vec("BoardTilting", num_envs=4)              # DuetVectorEnv
 """
 
 import os
@@ -29,6 +30,15 @@ def parallel_env(task: str, **kwargs):
     return DuetParallelEnv(task=canonical_task_name(task), **kwargs)
 
 
+def make_vec(task: str, num_envs: int = 1, **kwargs):
+    """A `DuetVectorEnv` of `num_envs` envs of `task`: the parent steps a share of them, worker
+    processes the rest (keyword arguments: `duet_envs.vector.make_vector_env`, `wrappers=`
+    among them). `gym.make_vec` gives gymnasium's own vector envs."""
+    from duet_envs.vector import make_vector_env
+
+    return make_vector_env(task, num_envs, **kwargs)
+
+
 register_envs()
 
-__all__ = ["ENV_IDS", "TASKS", "make", "parallel_env", "__version__"]
+__all__ = ["ENV_IDS", "TASKS", "make", "make_vec", "parallel_env", "__version__"]

@@ -111,6 +111,10 @@ class DuetEnv(gym.Env):
         control_mode: "joint" (joint targets, the paper's action) or "ee" (hand poses in each
             robot's root frame, solved to joint targets by mink IK; see docs/action.md).
         terminate_on_success: end the episode once every milestone is achieved.
+
+    Episode length: made directly (`DuetEnv(...)`, `duet_envs.make`), the env truncates after
+    `max_episode_steps`, the task's clip; made by `gym.make`, gymnasium's TimeLimit does, at the
+    spec's `max_episode_steps` (the clip by default, `gym.make(id, max_episode_steps=N)` else).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
@@ -260,7 +264,11 @@ class DuetEnv(gym.Env):
         reward = self._latch.points - points_before
         success = self._latch.success
         terminated = bool(self.terminate_on_success and success and not unstable)
-        truncated = bool(unstable or self._steps >= self.max_episode_steps)
+        # Made by gym.make (it sets the spec), the env leaves truncation to gymnasium's TimeLimit,
+        # so that gym.make(id, max_episode_steps=N) is honoured; made directly, it ends its
+        # episodes after `max_episode_steps` (the task's clip).
+        out_of_time = self.spec is None and self._steps >= self.max_episode_steps
+        truncated = bool(unstable or out_of_time)
         if terminated or truncated:
             self._episode = "ended"
         return self._observation(), float(reward), terminated, truncated, self._info()

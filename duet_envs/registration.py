@@ -65,6 +65,7 @@ def register_envs() -> None:
     for name, env_id in ENV_IDS.items():
         if env_id in gym.registry:
             continue
+        # No vector entry point: gym.make_vec gives gymnasium's own sync / async vector envs, with
+        # every argument (wrappers=) they take; duet_envs.make_vec gives a DuetVectorEnv.
         gym.register(id=env_id, entry_point="duet_envs.env:DuetEnv", kwargs={"task": name},
-                     vector_entry_point="duet_envs.vector:make_vector_env",
                      max_episode_steps=make_task(name).clip_steps())

@@ -61,8 +61,7 @@ def _assert_same(a, b):
 
 
 def test_duet_vector_env_matches_sync_vector_env_bit_for_bit_through_autoresets():
-    # gym.make_vec's default for our ids is the registered vector entry point, DuetVectorEnv.
-    venv = gym.make_vec("Duet/BoardTilting-v0", num_envs=3, max_episode_steps=3)
+    venv = duet_envs.make_vec("Duet/BoardTilting-v0", num_envs=3, max_episode_steps=3)
     assert isinstance(venv, DuetVectorEnv) and venv.num_envs == 3
     sync = gym.vector.SyncVectorEnv([lambda: gym.make("Duet/BoardTilting-v0", max_episode_steps=3)] * 3)
     try:
@@ -460,7 +459,7 @@ def test_duet_vector_env_autoreset_disabled_and_reset_mask_errors():
 
 
 def test_duet_vector_env_renders_every_sub_env():
-    venv = gym.make_vec("Duet/BoardTilting-v0", num_envs=2, render_mode="rgb_array")
+    venv = duet_envs.make_vec("Duet/BoardTilting-v0", num_envs=2, render_mode="rgb_array")
     try:
         assert isinstance(venv, DuetVectorEnv) and venv.render_mode == "rgb_array"
         venv.reset(seed=0)
@@ -484,3 +483,41 @@ def test_duet_vector_env_gets_and_sets_sub_env_attributes():
             venv.set_attr("terminate_on_success", [True, False])
     finally:
         venv.close()
+
+
+def test_gym_make_vec_is_gymnasiums_own_and_takes_wrappers():
+    """The ids register no vector entry point: gym.make_vec's modes, wrappers= included, work as
+    for any Gymnasium env; duet_envs.make_vec gives a DuetVectorEnv, with wrappers too."""
+    from gymnasium.wrappers import FlattenObservation
+
+    venv = gym.make_vec("Duet/BoardTilting-v0", 2, wrappers=[FlattenObservation])
+    try:
+        assert isinstance(venv, gym.vector.SyncVectorEnv)
+        obs, _ = venv.reset(seed=0)
+        assert obs.ndim == 2 and obs.shape[0] == 2
+    finally:
+        venv.close()
+    ours = duet_envs.make_vec("BoardTilting", 2, wrappers=[FlattenObservation])
+    try:
+        assert isinstance(ours, DuetVectorEnv)
+        ours_obs, _ = ours.reset(seed=0)
+        np.testing.assert_array_equal(ours_obs, obs)
+    finally:
+        ours.close()
+
+
+def test_time_limit_owns_truncation_under_gym_make():
+    for steps in (3, 250):
+        env = gym.make("Duet/BoardTilting-v0", max_episode_steps=steps)
+        env.reset(seed=0)
+        from tests.conftest import hold_action
+
+        hold = hold_action(env.unwrapped)
+        n = 0
+        while True:
+            _, _, terminated, truncated, _ = env.step(hold)
+            n += 1
+            if terminated or truncated:
+                break
+        assert n == steps and env.spec.max_episode_steps == steps
+        env.close()

@@ -15,9 +15,8 @@ from a process that has already rendered inherits its EGL context and hangs.
 `DuetVectorEnv` is a `gymnasium.vector.VectorEnv` with `SyncVectorEnv`'s semantics whose parent
 process steps a share of the sub-envs itself while worker processes step the rest, so that it
 scales across cores where `AsyncVectorEnv`'s per-step round trip does not (benchmarks/vector.py
-compares them). `gym.make_vec("Duet/BoardTilting-v0", num_envs=N)` builds a DuetVectorEnv (the
-ids' vector entry point, `make_vector_env`); with `vectorization_mode="async"` or `"sync"` it
-builds gymnasium's own vector envs instead.
+compares them). `duet_envs.make_vec("Duet/BoardTilting-v0", num_envs=N, wrappers=[...])` builds
+one (`make_vector_env`); `gym.make_vec` builds gymnasium's own sync (default) or async vector envs.
 
 Modules:
     adapters: `ParallelToGym` / `parallel_to_gym`, the PettingZoo view as one Gymnasium env.

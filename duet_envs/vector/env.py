@@ -1,7 +1,7 @@
-"""DuetVectorEnv, and `make_vector_env`, the registered ids' vector entry point.
+"""DuetVectorEnv, and `make_vector_env` (`duet_envs.make_vec`), which builds one.
 
-`gym.make_vec("Duet/BoardTilting-v0", num_envs=N)` builds a DuetVectorEnv through
-`make_vector_env`; `vectorization_mode="async"` or `"sync"` gives gymnasium's own vector envs.
+`duet_envs.make_vec("Duet/BoardTilting-v0", num_envs=N, wrappers=[...])` builds a DuetVectorEnv;
+`gym.make_vec` builds gymnasium's own vector envs (the ids register no vector entry point).
 """
 
 from __future__ import annotations
@@ -314,31 +314,35 @@ class DuetVectorEnv(gym.vector.VectorEnv):
 
 
 class _DuetEnvFactory:
-    """A picklable sub-env maker: DuetEnv(task, **kwargs), time-limited like `gym.make` would."""
+    """A picklable sub-env maker: DuetEnv(task, **kwargs) time-limited as `gym.make` would (its
+    episode length the limit's), then `wrappers` applied in order."""
 
-    def __init__(self, task: str, max_episode_steps: int | None, kwargs: dict):
+    def __init__(self, task: str, max_episode_steps: int | None, kwargs: dict, wrappers=()):
         self.task, self.max_episode_steps, self.kwargs = task, max_episode_steps, dict(kwargs)
+        self.wrappers = tuple(wrappers or ())
 
     def __call__(self):
-        from duet_envs.env import DuetEnv
+        from duet_envs.registration import ENV_IDS
 
-        env = DuetEnv(task=self.task, **self.kwargs)
-        if self.max_episode_steps is not None and self.max_episode_steps != env.max_episode_steps:
-            env = gym.wrappers.TimeLimit(env, self.max_episode_steps)
+        env = gym.make(ENV_IDS[self.task], max_episode_steps=self.max_episode_steps, disable_env_checker=True,
+                       **self.kwargs)
+        for wrapper in self.wrappers:
+            env = wrapper(env)
         return env
 
 
-def make_vector_env(num_envs: int = 1, *, task: str, max_episode_steps: int | None = None,
+def make_vector_env(task: str, num_envs: int = 1, *, wrappers=None, max_episode_steps: int | None = None,
                     num_workers: int | None = None, autoreset_mode: str | gym.vector.AutoresetMode = "NextStep",
-                    **env_kwargs) -> DuetVectorEnv:
-    """The registered ids' vector entry point: `gym.make_vec("Duet/BoardTilting-v0", num_envs=2)`
-    builds a DuetVectorEnv of DuetEnv(task, **env_kwargs) (`autoreset_mode="SameStep"` among the
-    keyword arguments for same-step autoreset: gymnasium hands a custom vector env everything
-    there); `vectorization_mode="async"` or `"sync"` gives gymnasium's own vector envs instead."""
+                    timeout_s: float | None = 600.0, **env_kwargs) -> DuetVectorEnv:
+    """A DuetVectorEnv of `num_envs` envs of `task` (a name or an id: "Duet/BoardTilting-v0"),
+    each `gym.make(id, max_episode_steps=..., **env_kwargs)` with `wrappers` (callables taking
+    and returning an env, as `gym.make_vec`'s) applied in order. Also `duet_envs.make_vec`.
+    `gym.make_vec(id, ...)` gives gymnasium's own SyncVectorEnv / AsyncVectorEnv instead."""
     from duet_envs.registration import canonical_task_name
 
-    factory = _DuetEnvFactory(canonical_task_name(task), max_episode_steps, env_kwargs)
-    return DuetVectorEnv([factory] * int(num_envs), num_workers=num_workers, autoreset_mode=autoreset_mode)
+    factory = _DuetEnvFactory(canonical_task_name(task), max_episode_steps, env_kwargs, wrappers)
+    return DuetVectorEnv([factory] * int(num_envs), num_workers=num_workers, autoreset_mode=autoreset_mode,
+                         timeout_s=timeout_s)
 
 
 def usable_cpus() -> int:
