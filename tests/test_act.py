@@ -373,3 +373,24 @@ def test_a_full_disk_at_a_checkpoint_is_one_error_and_leaves_no_partial_write(da
     with pytest.raises(CheckpointError, match="needs about .* MB and 0 MB are free"):
         trainer.run(progress=False)
     assert not list((tmp_path / "run" / "checkpoints").glob(".tmp-*"))
+
+
+def test_the_paper_config_without_imagenet_weights_is_an_error_unless_random_init(data, tmp_path, capsys):
+    from duet_policies.act.modeling import imagenet_weights_file
+
+    if imagenet_weights_file().is_file():
+        pytest.skip("ImageNet weights are in this machine's torch hub cache")
+    argv = ["--stage", "robot-only", "--data", data["few"], "--config", "paper", "--steps", "1", "--quiet"]
+    assert main([*argv, "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert "ImageNet weights" in err and "--random-init" in err and not (tmp_path / "a").exists()
+    trainer = _trainer(data, tmp_path / "b", source="few", extra=("--config", "paper", "--random-init"))
+    assert not trainer.config.pretrained_backbone and trainer.device.type in ("cpu", "cuda")  # recorded in the run
+
+
+def test_device_cuda_without_a_gpu_is_named(data, tmp_path, capsys):
+    if torch.cuda.is_available():
+        pytest.skip("this machine has a GPU")
+    assert main(["--stage", "robot-only", "--data", data["few"], "--config", data["config"], "--steps", "1",
+                 "--device", "cuda", "--out", str(tmp_path / "c"), "--quiet"]) == 2
+    assert "--device cuda: torch sees no CUDA GPU" in capsys.readouterr().err

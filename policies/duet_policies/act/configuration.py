@@ -143,7 +143,8 @@ def cpu_config(task: str) -> ACTConfig:
     paper's K pose history stays, it is one token and carries the motion); D 256, 4 heads, FFN
     1024, 2 encoder layers, 2 CVAE layers, heads 256 wide (the transformer is not the bottleneck,
     but a narrower one fits in fewer steps); chunk 20 instead of 40 with temporal ensembling;
-    trainable BatchNorm, since offline the ResNet starts from random init; batch 16 and lr 2e-4
+    random init with trainable BatchNorm (no ImageNet weights: they cannot be downloaded on an
+    offline machine, and a JSON config with pretrained_backbone true asks for them); batch 16 and lr 2e-4
     (ACT's 1e-5 is meant for 100k+ steps; this config's budget is 3000).
     ValueError for a task that is not registered.
     """
@@ -154,7 +155,7 @@ def cpu_config(task: str) -> ACTConfig:
     except ValueError:
         raise ValueError(f"unknown task {task!r}; known: {sorted(TASKS)}") from None
     return ACTConfig(task=task, image_size=64, history=history, image_history=1, horizon=20,
-                     backbone_norm="batch", dim_model=256, n_heads=4, dim_feedforward=1024,
+                     backbone_norm="batch", pretrained_backbone=False, dim_model=256, n_heads=4, dim_feedforward=1024,
                      n_encoder_layers=2, n_decoder_layers=1, n_vae_encoder_layers=2, head_hidden=256,
                      batch_size=16, lr=2e-4, lr_backbone=2e-4, warmup_steps=100, steps=3000,
                      checkpoint_every=250, log_every=10)

@@ -60,6 +60,18 @@ class CheckpointError(DuetError, ValueError):
 
 
 # ---------------------------------------------------------------------------------- backbone
+def imagenet_weights_file() -> Path:
+    """Where torchvision keeps ResNet-18's ImageNet weights (the torch hub cache); it downloads
+    them there the first time `resnet18(weights="IMAGENET1K_V1")` runs online."""
+    from torchvision.models import ResNet18_Weights
+
+    return Path(torch.hub.get_dir()) / "checkpoints" / os.path.basename(ResNet18_Weights.IMAGENET1K_V1.url)
+
+
+IMAGENET_HOWTO = ("run once online: python -c \"import torchvision; torchvision.models.resnet18(weights='IMAGENET1K_V1')\" "
+                  "(or copy resnet18-f37072fd.pth into the torch hub cache's checkpoints/)")
+
+
 def _imagenet_resnet18(norm_layer) -> nn.Module:
     """torchvision's ResNet-18 with its ImageNet weights when they are in the torch hub cache;
     otherwise (offline, never downloaded) one clear message and random init. Never downloads:
@@ -68,7 +80,7 @@ def _imagenet_resnet18(norm_layer) -> nn.Module:
     from torchvision.models import ResNet18_Weights, resnet18
 
     weights = ResNet18_Weights.IMAGENET1K_V1
-    cached = Path(torch.hub.get_dir()) / "checkpoints" / os.path.basename(weights.url)
+    cached = imagenet_weights_file()
     if cached.is_file():
         try:
             return resnet18(weights=weights, norm_layer=norm_layer)
@@ -78,8 +90,7 @@ def _imagenet_resnet18(norm_layer) -> nn.Module:
         reason = f"not in the torch hub cache ({cached})"
     if not IMAGENET_NOTE_SHOWN:
         print(f"ACT: ImageNet weights for ResNet-18 {reason}; the backbones start from random init. "
-              "To use them, run once online: python -c \"import torchvision; "
-              "torchvision.models.resnet18(weights='IMAGENET1K_V1')\"", file=sys.stderr)
+              f"To use them, {IMAGENET_HOWTO}", file=sys.stderr)
         IMAGENET_NOTE_SHOWN = True
     return resnet18(weights=None, norm_layer=norm_layer)
 

@@ -55,8 +55,10 @@ from duet_envs.io import write_json_atomic, write_text_atomic
 from duet_envs.provenance import provenance
 from duet_policies.act.configuration import ACTConfig, architecture_mismatch, named_config
 from duet_policies.act.modeling import (
+    IMAGENET_HOWTO,
     CheckpointError,
     DualHeadACT,
+    imagenet_weights_file,
     kl_divergence,
     read_checkpoint,
     save_model,
@@ -86,7 +88,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="execution: steps of each chunk executed before predicting anew (no temporal ensembling)")
     p.add_argument("--temporal-ensemble", type=float, help="execution: temporal ensembling with this coefficient")
     p.add_argument("--horizon", type=int, help="chunk length H (default: the config's)")
-    p.add_argument("--no-pretrained", action="store_true", help="random-init the ResNets (no ImageNet weights)")
+    p.add_argument("--random-init", "--no-pretrained", dest="no_pretrained", action="store_true",
+                   help="random-init the ResNets where the config asks for ImageNet weights (the paper config "
+                        "does; without the weights on disk, that is an error unless this is given)")
+    p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"),
+                   help="where to train: auto (CUDA if there is a GPU, else the CPU), cpu or cuda; on CUDA with "
+                        "mixed precision. Checkpoints load on either")
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
     p.add_argument("--allow-stale", action="store_true",
                    help="train on datasets (or --init a run) whose task fingerprint is not the current env's "
@@ -200,6 +207,15 @@ class _Stopper:
             signal.signal(sig, old)
 
 
+def _device(name: str) -> torch.device:
+    """--device: "auto" (CUDA if torch sees a GPU, else the CPU), "cpu" or "cuda"."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise CheckpointError("--device cuda: torch sees no CUDA GPU here (use --device cpu or auto)")
+    return torch.device(name)
+
+
 # ---------------------------------------------------------------------------------- training
 class Trainer:
     def __init__(self, args):
@@ -239,9 +255,14 @@ class Trainer:
         self.normalizers = {m: Normalizer(self.stats, m) for m in self.by_modality}
         self.order = list(self.by_modality)
 
+        self.device = _device(getattr(args, "device", "cpu"))
         torch.manual_seed(args.seed)
         self.rng = np.random.default_rng(args.seed)
         pretrained = self.config.pretrained_backbone and init_state is None
+        if pretrained and not imagenet_weights_file().is_file():
+            raise CheckpointError(f"--config {args.config} starts its ResNets from ImageNet weights, which are not at "
+                                  f"{imagenet_weights_file()}: {IMAGENET_HOWTO}; or pass --random-init to train "
+                                  "from random init")
         self.model = DualHeadACT(self.config, pretrained=pretrained)
         if init_state is not None:
             fresh = {k for k in self.model.state_dict() if k.startswith("joint_head.")}
@@ -251,6 +272,13 @@ class Trainer:
                 raise CheckpointError(f"{self.init_path}: does not fit this model (missing {sorted(set(missing) - fresh)}, "
                                       f"unexpected {sorted(unexpected)})")
             self.model.init_joint_head(args.seed)
+        self.model.to(self.device)
+        # Mixed precision on CUDA: bfloat16 where the GPU has it (no loss scaling), else float16
+        # with a GradScaler. The CPU trains in float32, bit for bit reproducible.
+        self.amp_dtype = None
+        if self.device.type == "cuda":
+            self.amp_dtype = torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
+        self.scaler = torch.amp.GradScaler("cuda", enabled=self.amp_dtype == torch.float16)
         backbone = {id(p) for p in self.model.backbone_parameters()}
         groups = [{"params": [p for p in self.model.parameters() if id(p) not in backbone], "lr": self.config.lr},
                   {"params": list(self.model.backbone_parameters()), "lr": self.config.lr_backbone}]
@@ -314,10 +342,12 @@ class Trainer:
         self.model.load_state_dict(state, strict=True)
         self.stats = stats
         self.normalizers = {m: Normalizer(self.stats, m) for m in self.by_modality}
-        train_state = torch.load(path.parent / "train_state.pt", weights_only=True)
-        self.optimizer.load_state_dict(train_state["optimizer"])
+        train_state = torch.load(path.parent / "train_state.pt", weights_only=True, map_location="cpu")
+        self.optimizer.load_state_dict(train_state["optimizer"])  # moves its state to the parameters' device
         self.schedule.load_state_dict(train_state["schedule"])
         torch.set_rng_state(train_state["torch_rng"])
+        if self.device.type == "cuda" and "cuda_rng" in train_state:
+            torch.cuda.set_rng_state(train_state["cuda_rng"], self.device)
         self.rng.bit_generator.state = json.loads(train_state["numpy_rng"])
         self.step = int(train_state["step"])
         # Log rows past the checkpoint were of steps that are now redone.
@@ -367,9 +397,12 @@ class Trainer:
                 "fingerprint": self.run_record["fingerprint"],
                 "data_fingerprints": self.run_record["data_fingerprints"]}
         save_model(tmp / "model.safetensors", self.model, self.stats, meta)
-        torch.save({"optimizer": self.optimizer.state_dict(), "schedule": self.schedule.state_dict(),
-                    "torch_rng": torch.get_rng_state(), "numpy_rng": json.dumps(self.rng.bit_generator.state),
-                    "step": self.step}, tmp / "train_state.pt")
+        state = {"optimizer": self.optimizer.state_dict(), "schedule": self.schedule.state_dict(),
+                 "torch_rng": torch.get_rng_state(), "numpy_rng": json.dumps(self.rng.bit_generator.state),
+                 "step": self.step}
+        if self.device.type == "cuda":
+            state["cuda_rng"] = torch.cuda.get_rng_state(self.device)
+        torch.save(state, tmp / "train_state.pt")
 
     # ------------------------------------------------------------------ steps
     def sample(self, modality: str) -> dict[str, torch.Tensor]:
@@ -380,21 +413,27 @@ class Trainer:
         return collate(windows, self.config, self.normalizers[modality])
 
     def train_step(self, modality: str) -> dict[str, float]:
-        batch = self.sample(modality)
+        batch = {k: v.to(self.device, non_blocking=True) if isinstance(v, torch.Tensor) else v
+                 for k, v in self.sample(modality).items()}
         robot = modality == "robot"
-        out = self.model(batch["images"], batch["pose"], batch["action_pose"], batch["action_mask"],
-                         heads=("pose", "joints") if robot else ("pose",))
+        with torch.autocast(self.device.type, dtype=self.amp_dtype, enabled=self.amp_dtype is not None):
+            out = self.model(batch["images"], batch["pose"], batch["action_pose"], batch["action_mask"],
+                             heads=("pose", "joints") if robot else ("pose",))
+        out = {k: v.float() for k, v in out.items()}  # the losses in float32
         l1_pose = masked_l1(out["pose"], batch["action_pose"], batch["action_mask"])
-        l1_joints = masked_l1(out["joints"], batch["action_joints"], batch["action_mask"]) if robot else torch.zeros(())
+        l1_joints = (masked_l1(out["joints"], batch["action_joints"], batch["action_mask"]) if robot
+                     else torch.zeros((), device=self.device))
         kl = kl_divergence(out["mu"], out["log_var"])
         loss = l1_pose + l1_joints + self.config.kl_weight * kl
         if not torch.isfinite(loss):
             raise FloatingPointError(f"step {self.step}: the loss is {loss.item()} (diverged); lower --lr")
         self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        self.scaler.scale(loss).backward()
         if self.config.grad_clip:
+            self.scaler.unscale_(self.optimizer)
             torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.config.grad_clip)
-        self.optimizer.step()
+        self.scaler.step(self.optimizer)
+        self.scaler.update()
         self.schedule.step()
         return {"loss": loss.item(), "l1_pose": l1_pose.item(), "l1_joints": l1_joints.item(), "kl": kl.item()}
 
