@@ -34,7 +34,7 @@ def make_vec(task: str, num_envs: int = 1, **kwargs):
     """A `DuetVectorEnv` of `num_envs` envs of `task`: the parent steps a share of them, worker
     processes the rest (keyword arguments: `duet_envs.vector.make_vector_env`, `wrappers=`
     among them). `gym.make_vec` gives gymnasium's own vector envs."""
-    from duet_envs.vector import make_vector_env
+    from duet_envs.vector.env import make_vector_env
 
     return make_vector_env(task, num_envs, **kwargs)
 
