@@ -194,7 +194,7 @@ def test_an_interrupted_recording_resumes_to_the_uninterrupted_one(tmp_path):
     # Another recording's settings are refused, naming what differs; nothing is lost.
     with pytest.raises(DatasetError, match="image_size"):
         record("BoardTilting", 3, seed=7, out=parts, resume=True, **{**settings, "image_size": 16})
-    with pytest.raises(ValueError, match="seed"):
+    with pytest.raises(DatasetError, match="below --seed 8"):
         record("BoardTilting", 3, seed=8, out=parts, resume=True, **settings)
     with DemoDataset(parts) as ds:
         assert len(ds) == 2
@@ -243,8 +243,7 @@ def test_a_full_disk_while_eval_writes_its_results_is_one_line(tmp_path, monkeyp
     assert main(["eval", "--task", "BoardTilting", "--policy", "zero", "--episodes", "1", "--out",
                  str(tmp_path / "r"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [f"duet: error: {tmp_path / 'r' / 'results.json'}: No space left on device; nothing written "
-                   "before this was lost"] or (len(err) == 1 and "No space left on device" in err[0])
+    assert len(err) == 1 and err[0].startswith("duet: error: ") and "No space left on device" in err[0]
 
 
 def _del_meta_key(key):

@@ -62,7 +62,8 @@ def report_errors(command: Callable[[], int | None]) -> int:
         if err.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EROFS):
             raise
         where = f"{err.filename}: " if err.filename else ""
-        print(f"duet: error: {where}{err.strerror or err}; nothing written before this was lost", file=sys.stderr)
+        print(f"duet: error: {where}{err.strerror or err}; files written before are whole (writes are atomic)",
+              file=sys.stderr)
         return 2
 
 

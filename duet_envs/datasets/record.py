@@ -20,8 +20,8 @@ import numpy as np
 from duet_envs.datasets.meta import (STATE_OBS_KEYS, action_arrays, joint_block_indices, recording_summary,
                                      robot_meta)
 from duet_envs.datasets.reader import DemoDataset
-from duet_envs.errors import DatasetError
 from duet_envs.datasets.writer import DatasetWriter
+from duet_envs.errors import DatasetError
 
 # joint_block_indices and recording_summary are re-exported: they lived here before meta.py.
 __all__ = ["Attempt", "joint_block_indices", "record", "record_attempts", "recording_summary", "replay"]
@@ -65,7 +65,7 @@ def record_attempts(writer: DatasetWriter, attempt: Callable[[int], Attempt], *,
     if prior:
         seeds = [int(a["seed"]) for a in prior]
         if min(seeds) < seed:
-            raise ValueError(f"{writer.path} holds episodes of seed {min(seeds)}, below --seed {seed}: "
+            raise DatasetError(f"{writer.path} holds episodes of seed {min(seeds)}, below --seed {seed}: "
                              "resume it with the seed it was recorded with")
         attempts = max(seeds) - seed + 1
         successes = sum(bool(a["success"]) for a in prior)

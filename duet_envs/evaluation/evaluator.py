@@ -99,14 +99,15 @@ RAY_LOCAL_ONLY_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
 def ray_session(address: str | None = None) -> Iterator[Any]:
     """Ray, initialised for the block (and shut down after it, if started here).
 
-    address None: a local Ray on loopback only (DuetValueError, after shutting it down, if
-    it would listen elsewhere). An address (or a Ray
-    the caller already initialised) is the caller's cluster, and its security is theirs."""
+    address None: a local Ray on loopback only (DuetValueError, after shutting it down, if it
+    would listen elsewhere). An address (or RAY_ADDRESS, or a Ray the caller already initialised)
+    is the caller's cluster, and its security is theirs."""
     import os
     import sys
 
+    local = address is None and not os.environ.get("RAY_ADDRESS")
     constants = sys.modules.get("ray._private.ray_constants")
-    if address is None and constants is None:
+    if local and constants is None:
         os.environ.setdefault(RAY_LOCAL_ONLY_ENV, "0")
     try:
         import ray
@@ -116,7 +117,7 @@ def ray_session(address: str | None = None) -> Iterator[Any]:
     if started_here:
         # ray imported before: the flag the variable sets, set for the start (the check below
         # catches a Ray where this no longer works).
-        patched = address is None and constants is not None and getattr(constants, "ENABLE_RAY_CLUSTER", False)
+        patched = local and constants is not None and getattr(constants, "ENABLE_RAY_CLUSTER", False)
         if patched:
             constants.ENABLE_RAY_CLUSTER = False
         try:
@@ -124,7 +125,7 @@ def ray_session(address: str | None = None) -> Iterator[Any]:
         finally:
             if patched:
                 constants.ENABLE_RAY_CLUSTER = True
-        if address is None and ray.util.get_node_ip_address() not in ("127.0.0.1", "::1"):
+        if local and ray.util.get_node_ip_address() not in ("127.0.0.1", "::1"):
             ray.shutdown()
             raise DuetValueError(f"a local Ray here would listen on {ray.util.get_node_ip_address()}, not loopback "
                                  f"only: set {RAY_LOCAL_ONLY_ENV}=0 before importing ray, "
