@@ -9,6 +9,7 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import duet_envs
 from duet_envs.human.sim import body as B
 
 # Exact depth: these tests hold the pipeline to the truth (tests/test_depth.py has the noisy kind).
@@ -268,6 +269,14 @@ def test_demos_record_source_human_reports_at(tmp_path, capsys):
         assert ds.meta["modality"] == "human" and ds.meta["recording"]["attempts"] == 1
         assert ds.episode(0)["milestones"].shape == (10, 2)
         assert ds.lengths.tolist() == [10]
+        # The objects' poses per step, as a robot dataset stores them: at step 0 the layout that
+        # the robot env draws for the same seed.
+        objects = ds.episode(0)["obs/objects"]
+        assert ds.meta["features"]["obs/objects"] == [objects.shape[1]] and objects.shape[0] == 10
+    robot = duet_envs.make("BoardTilting")
+    robot_obs, _ = robot.reset(seed=0)
+    np.testing.assert_allclose(objects[0], robot_obs["objects"], atol=1e-6)
+    robot.close()
     with pytest.raises(ValueError, match="unknown task"):
         record_human("NoSuchTask", 1, 0, tmp_path / "z.hdf5")
 

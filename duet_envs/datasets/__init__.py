@@ -14,6 +14,8 @@ Layout (format version 1):
                              env's proprioception (g1_qpos, g1_qvel, g1_grasp, vega1_qpos,
                              vega1_qvel, vega1_grasp, vega1_base; units as the env's observation)
         obs/objects          (T, 7 n) float64: each task object's position (m) and quaternion
+                             (robot datasets, and human ones recorded from the simulated people;
+                             a real human recording has none)
         states               (T, S) float64: MuJoCo's integration state (mj_getState,
                              mjSTATE_INTEGRATION) before the step: restore it with
                              `duet_envs.datasets.record.restore_physics_state`, step the recorded

@@ -72,12 +72,13 @@ def action_arrays(full: np.ndarray, layout) -> dict[str, np.ndarray]:
             "action/base_velocity": full[:, base_velocity_indices(layout)].astype(np.float32)}
 
 
-def human_features(image_size: Sequence[int]) -> dict[str, list[int]]:
+def human_features(image_size: Sequence[int], objects_size: int | None = None) -> dict[str, list[int]]:
     """Per-frame shapes of a human episode's arrays: the two egocentric images
-    (height, width, 3; none when image_size is (0, 0)) and the pose (POSE_SIZE)."""
+    (height, width, 3; none when image_size is (0, 0)), the pose (POSE_SIZE), and obs/objects
+    (objects_size) for a simulated recording, which knows its objects' poses."""
     height, width = (int(v) for v in image_size)
     images = {"obs/g1_rgb": [height, width, 3], "obs/vega1_rgb": [height, width, 3]} if height and width else {}
-    return {**images, "obs/pose": [POSE_SIZE]}
+    return {**images, "obs/pose": [POSE_SIZE], **({"obs/objects": [int(objects_size)]} if objects_size else {})}
 
 
 def robot_features(image_size: Sequence[int], layout, n_milestones: int, *,
@@ -127,14 +128,14 @@ def robot_meta(task: str, source: str, image_size: Sequence[int], milestones: Se
 
 def human_meta(task: str, image_size: Sequence[int], milestones: Sequence[str] | None = None, *,
                source: str = "human-pipeline", fps: float = CONTROL_HZ, fingerprint: str | None = None,
-               extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+               objects_size: int | None = None, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The metadata of a human dataset (modality "human", no joint block; keys in the module
     docstring). image_size: (height, width) px. fingerprint: the robots' env fingerprint of
     `task` (default: the current one, `duet_envs.fingerprint.fingerprint_of`). extra: the
     writer's own keys; they may also replace a common one (a caller's "source" or "milestones")."""
     height, width = (int(v) for v in image_size)
     meta = {"task": task, "fps": fps, "modality": "human", "source": source, "image_size": [height, width],
-            "features": human_features((height, width)), "milestones": list(milestones or []),
+            "features": human_features((height, width), objects_size), "milestones": list(milestones or []),
             "versions": versions(), "provenance": provenance(),
             "fingerprint": fingerprint or _current_fingerprint(task)}
     meta.update(extra or {})

@@ -22,7 +22,7 @@ from duet_envs.datasets.writer import DatasetWriter
 
 def episode_arrays(ep: Mapping[str, np.ndarray], index: int = 0) -> dict[str, np.ndarray]:
     """The dataset arrays of one human episode ({"pose", "g1_rgb", "vega1_rgb"}, optional
-    "milestones"), checked."""
+    "milestones" and "objects"), checked."""
     pose = np.asarray(ep["pose"], np.float32)
     if pose.ndim != 2 or pose.shape[1] != POSE_SIZE:
         raise ValueError(f"episode {index}: pose has shape {pose.shape}, expected (T, {POSE_SIZE})")
@@ -32,6 +32,8 @@ def episode_arrays(ep: Mapping[str, np.ndarray], index: int = 0) -> dict[str, np
               "obs/vega1_rgb": np.asarray(ep["vega1_rgb"], np.uint8)}
     if "milestones" in ep:
         arrays["milestones"] = np.asarray(ep["milestones"], bool)
+    if "objects" in ep:  # simulated recordings: the objects' poses per step
+        arrays["obs/objects"] = np.asarray(ep["objects"], np.float64)
     return arrays
 
 

@@ -134,7 +134,7 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
     names = [m.name for m in scene.task.milestones]
     rotation = simulated_role_rotation_deg(task, scene.master_pose()[1])
     meta = human_meta(task, (image_size, image_size), names, source="simulated-humans",
-                      fingerprint=fingerprint_of(task), extra={
+                      fingerprint=fingerprint_of(task), objects_size=scene.task.object_observation_size, extra={
         "clip_seconds": scene.clip_seconds,
         "role_rotation_deg": {"g1": [float(a) for a in rotation[0]], "vega1": [float(a) for a in rotation[1]],
                               "source": "master camera extrinsics"},
@@ -164,6 +164,9 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
             steps = ep.milestones
             idx = np.clip(np.arange(n), 0, len(steps) - 1)
             arrays["milestones"] = steps[idx] if len(steps) else np.zeros((n, len(names)), bool)
+            # The objects' poses at the start of each step, as the robot datasets' obs/objects
+            # (a real recording has none: nothing measures them).
+            arrays["obs/objects"] = ep.objects[np.clip(np.arange(n), 0, len(ep.objects) - 1)]
             if recording_dir is not None:
                 from duet_envs.human.pipeline.recording import write_recording
 

@@ -111,6 +111,8 @@ class Episode:
     control_keypoints: {role: (steps, 70, 3)} the same at the 10 Hz steps, t = k / 10
     vertices:   {role: list of (V, 3)} world mesh vertices at the master frames (if kept)
     milestones: (steps, n) bool latched per 0.1 s step; info: the last step's milestone info
+    objects:    (steps, n) the task's object observation (`Task.object_observation`, as the robot
+                datasets' obs/objects) at the start of each 0.1 s step, t = k / 10
     """
 
     task: str
@@ -126,6 +128,7 @@ class Episode:
     control_keypoints: dict[str, np.ndarray]
     milestones: np.ndarray
     milestone_names: list[str]
+    objects: np.ndarray
     info: dict[str, Any]
     master_intrinsics: Intrinsics
     master_pose: tuple[np.ndarray, np.ndarray]   # camera position (3,) and optical rotation (3, 3), world
@@ -360,10 +363,12 @@ class HumanScene:
         unstable = False
         warnings_before = self._bad_warnings()
         control_keypoints = {role: [] for role in ROLES}
+        objects = []
         while step_count < n_steps:
             if substep % self.n_substeps == 0:
                 for role, sk in self.skeletons(self.t).items():
                     control_keypoints[role].append(sk.keypoints)
+                objects.append(self.task.object_observation(self.data))
             while render and k_event < len(events) and events[k_event][0] <= self.t + 1e-9:
                 t_ev, kind, role = events[k_event]
                 k_event += 1
@@ -419,6 +424,7 @@ class HumanScene:
             keypoints={r: np.asarray(keypoints[r]).reshape(n, 70, 3) for r in ROLES}, vertices=vertices,
             control_keypoints={r: np.asarray(control_keypoints[r]).reshape(-1, 70, 3) for r in ROLES},
             milestones=np.asarray(milestones, bool).reshape(len(milestones), len(names)), milestone_names=names,
+            objects=np.asarray(objects, np.float64).reshape(len(objects), self.task.object_observation_size),
             info=info, master_intrinsics=self.master_intrinsics, master_pose=self.master_pose(),
             head_intrinsics=self.head_intrinsics)
 
