@@ -4,6 +4,7 @@ images, one recorded episode; random init (no ImageNet download)."""
 
 import csv
 import json
+import time
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ torch.set_num_threads(1)
 from duet_policies.act.configuration import ACTConfig, cpu_config, paper_config
 from duet_policies.act.modeling import CheckpointError, DualHeadACT, load_model, save_model
 from duet_policies.act.processing import Normalizer, collate
+from duet_envs.datasets import DatasetError
 from duet_policies.act.train import Trainer, build_parser, main, run_model_path
 
 TINY = {"image_size": 32, "history": 2, "image_history": 2, "horizon": 8, "dim_model": 32, "n_heads": 2,
@@ -394,3 +396,36 @@ def test_device_cuda_without_a_gpu_is_named(data, tmp_path, capsys):
     assert main(["--stage", "robot-only", "--data", data["few"], "--config", data["config"], "--steps", "1",
                  "--device", "cuda", "--out", str(tmp_path / "c"), "--quiet"]) == 2
     assert "--device cuda: torch sees no CUDA GPU" in capsys.readouterr().err
+
+
+def test_the_state_track_trains_fast_and_acts_on_the_state_observation(tmp_path):
+    """The dual-head ACT without images: tokens from the pose history and the objects' poses,
+    trained on a state-only dataset (recorded with --image-size 0), acting on obs_mode="state"."""
+    from duet_envs.datasets.record import record
+    from duet_envs.env import DuetEnv
+    from duet_policies.act.policy import make_policy
+
+    data = tmp_path / "state.hdf5"
+    record("BoardTilting", 1, seed=0, out=data, image_size=0, progress=False)
+    run = tmp_path / "run"
+    trainer = _trainer({"robot": str(data), "config": "state"}, run,
+                       extra=("--steps", "30", "--batch-size", "16", "--checkpoint-every", "100", "--lr", "1e-3"))
+    assert not trainer.config.cameras and trainer.config.object_dim == 35 and not trainer.model.backbones
+    start = time.perf_counter()
+    trainer.run(progress=False)
+    rate = 30 * 16 / (time.perf_counter() - start)
+    print(f"state track: {rate:.0f} samples/s")
+    losses = [float(r["loss"]) for r in csv.DictReader((run / "log.csv").open())]
+    assert losses[-1] < losses[0]
+    policy = make_policy("BoardTilting", run)
+    assert policy.env_kwargs == {"obs_mode": "state"}
+    env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
+    obs, _ = env.reset(seed=3)
+    policy.reset(env=env, seed=3)
+    for _ in range(5):
+        action = policy(obs)
+        assert action.shape == env.action_space.shape and np.isfinite(action).all()
+        obs, *_ = env.step(action)
+    env.close()
+    with pytest.raises(DatasetError, match="reads the egocentric images"):
+        _trainer({"robot": str(data), "config": "cpu"}, tmp_path / "cpu")

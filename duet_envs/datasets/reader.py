@@ -174,11 +174,13 @@ class DemoDataset:
         return self._read(group["states"], self.episode_names[episode])
 
     # ---------------------------------------------------------------- windows
-    def window(self, episode: int, t: int, history: int, horizon: int) -> dict[str, np.ndarray]:
-        """The training sample at step t of an episode, as ACT takes it.
+    def window(self, episode: int, t: int, history: int, horizon: int, images: bool = True) -> dict[str, np.ndarray]:
+        """The training sample at step t of an episode, as ACT takes it (images=False: without
+        the images, which the state track does not read).
 
         Returns:
             images:        (K, 2, H, W, 3) uint8, steps t-K+1 .. t, cameras (G1, Vega1)
+            objects:       (7 n,) the objects' poses at step t, where the episode stores them
             pose:          (K, 57) the pose at the same steps
             history_mask:  (K,) False for steps before the episode's start (padded with step 0)
             action_pose:   (H, 57) the pose at steps t+1 .. t+H (the future chunk)
@@ -203,6 +205,10 @@ class DemoDataset:
         }
         if "action/joints" in arrays:
             out["action_joints"] = arrays["action/joints"][np.clip(future, 0, length - 1)]
+        if "obs/objects" in arrays:
+            out["objects"] = arrays["obs/objects"][t]
+        if not images:
+            return out
         # One contiguous slice per camera (fast in h5py, unlike fancy indexing); the history's
         # padded steps before the start repeat step 0.
         lo = int(past[0])
@@ -211,12 +217,13 @@ class DemoDataset:
                                   for images in self._camera_frames(episode)], axis=1)
         return out
 
-    def sample_window(self, rng: np.random.Generator, history: int, horizon: int) -> dict[str, np.ndarray]:
-        """A window at a uniformly drawn step of the whole dataset."""
+    def sample_window(self, rng: np.random.Generator, history: int, horizon: int,
+                      images: bool = True) -> dict[str, np.ndarray]:
+        """A window at a uniformly drawn step of the whole dataset (images as `window`)."""
         flat = int(rng.integers(int(self.lengths.sum())))
         episode = int(np.searchsorted(np.cumsum(self.lengths), flat, side="right"))
         t = flat - int(self.lengths[:episode].sum())
-        return self.window(episode, t, history, horizon)
+        return self.window(episode, t, history, horizon, images=images)
 
     def close(self) -> None:
         self._file.close()

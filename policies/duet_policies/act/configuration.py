@@ -39,6 +39,10 @@ class ACTConfig:
     (K) is the number of pose steps (t-K+1 .. t), image_history the number of those latest steps
     whose images enter (K in the paper; image_history <= history); horizon (H) the chunk length in
     10 Hz steps.
+
+    The state track (`state_config`): no cameras, and object_dim > 0, the size of the objects'
+    poses (`obs/objects`, the task's object observation) that enter as one more token beside the
+    pose history. A real recording has no object poses, so the state track is simulation's.
     """
 
     task: str | None = None  # the task the run is trained for; None until data is chosen
@@ -49,6 +53,7 @@ class ACTConfig:
     pose_dim: int = POSE_DIM
     joint_dim: int = 41  # set from the robot dataset's joint block (41 here, the paper's 23 + 18)
     cameras: tuple[str, ...] = ("g1_rgb", "vega1_rgb")
+    object_dim: int = 0  # the objects token's input size (set from the data); 0: no such token
 
     # Backbone: torchvision's ResNet-18 per camera.
     pretrained_backbone: bool = True  # ImageNet weights from the torch hub cache when present
@@ -97,8 +102,10 @@ class ACTConfig:
             problems.append(f"backbone_norm {self.backbone_norm!r}: expected 'frozen' or 'batch'")
         if self.temporal_ensemble_coeff is None and not 1 <= self.n_action_steps <= self.horizon:
             problems.append(f"n_action_steps {self.n_action_steps} must be in 1..horizon ({self.horizon})")
-        if self.image_size < 32:
+        if self.cameras and self.image_size < 32:
             problems.append(f"image_size {self.image_size} is below ResNet-18's 32 px stride")
+        if not self.cameras and self.object_dim < 0:
+            problems.append(f"object_dim must be >= 0, got {self.object_dim}")
         for name in ("history", "horizon", "batch_size", "latent_dim", "n_encoder_layers", "n_decoder_layers"):
             if getattr(self, name) < 1:
                 problems.append(f"{name} must be at least 1, got {getattr(self, name)}")
@@ -122,7 +129,7 @@ class ACTConfig:
         return dataclasses.replace(self, **changes)
 
     # Fields that fix the weights' shapes (and meaning): a stage-2 init or a resume must agree.
-    ARCHITECTURE = ("image_size", "history", "image_history", "horizon", "pose_dim", "cameras",
+    ARCHITECTURE = ("image_size", "history", "image_history", "horizon", "pose_dim", "cameras", "object_dim",
                     "backbone_norm", "dim_model", "n_heads", "dim_feedforward", "n_encoder_layers",
                     "n_decoder_layers", "n_vae_encoder_layers", "latent_dim", "head_hidden")
 
@@ -161,7 +168,26 @@ def cpu_config(task: str) -> ACTConfig:
                      checkpoint_every=250, log_every=10)
 
 
-CONFIGS = {"paper": paper_config, "cpu": cpu_config}
+def state_config(task: str) -> ACTConfig:
+    """The state track: the dual-head ACT without images, its encoder tokens the latent, the pose
+    history and the objects' poses at the current step (object_dim from the data); the paper's K
+    and H per task; a transformer of width 128 (FFN 512, 2 encoder layers, 1 decoder and 1 CVAE
+    layer: three input tokens need no more), batch 32. Trains in minutes on a CPU; the image
+    configs keep the paper's architecture."""
+    from duet_envs.registration import TASKS
+
+    try:
+        _, history, horizon = paper_task_params(task)
+    except ValueError:
+        raise ValueError(f"unknown task {task!r}; known: {sorted(TASKS)}") from None
+    return ACTConfig(task=task, cameras=(), image_history=1, history=history, horizon=horizon,
+                     pretrained_backbone=False, dim_model=128, n_heads=4, dim_feedforward=512,
+                     n_encoder_layers=2, n_decoder_layers=1, n_vae_encoder_layers=1, head_hidden=256,
+                     batch_size=32, lr=3e-4, lr_backbone=3e-4, warmup_steps=100, steps=3000,
+                     checkpoint_every=250, log_every=20)
+
+
+CONFIGS = {"paper": paper_config, "cpu": cpu_config, "state": state_config}
 
 
 def named_config(name: str, task: str) -> ACTConfig:

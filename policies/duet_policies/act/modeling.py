@@ -186,11 +186,14 @@ class DualHeadACT(nn.Module):
         d = c.dim_model
         n_cams = len(c.cameras)
         self.backbones = nn.ModuleList(make_backbone(c, pretrained) for _ in c.cameras)
-        self.input_proj = nn.Conv2d(512, d, kernel_size=1)
+        if n_cams:
+            self.input_proj = nn.Conv2d(512, d, kernel_size=1)
+            self.view_embed = nn.Embedding(c.image_history * n_cams, d)  # (history step, camera)
         self.pose_proj = nn.Linear(c.history * c.pose_dim, d)
         self.latent_proj = nn.Linear(c.latent_dim, d)
-        self.token_pos = nn.Embedding(2, d)  # latent token, pose token
-        self.view_embed = nn.Embedding(c.image_history * n_cams, d)  # (history step, camera)
+        if c.object_dim:
+            self.object_proj = nn.Linear(c.object_dim, d)
+        self.token_pos = nn.Embedding(2 + bool(c.object_dim), d)  # latent token, pose token (, objects token)
         self.encoder = nn.ModuleList(EncoderLayer(d, c.n_heads, c.dim_feedforward, c.dropout)
                                      for _ in range(c.n_encoder_layers))
         self.decoder = nn.ModuleList(DecoderLayer(d, c.n_heads, c.dim_feedforward, c.dropout)
@@ -254,20 +257,26 @@ class DualHeadACT(nn.Module):
         positions = torch.stack(positions, dim=1).flatten(0, 2)[None]
         return tokens, positions
 
-    def forward(self, images: torch.Tensor, pose: torch.Tensor, action_pose: torch.Tensor | None = None,
+    def forward(self, images: torch.Tensor | None, pose: torch.Tensor, action_pose: torch.Tensor | None = None,
                 action_mask: torch.Tensor | None = None, heads: tuple[str, ...] = ("pose", "joints"),
-                z: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+                z: torch.Tensor | None = None, objects: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """The chunk. In training mode with the chunk's pose given, z is sampled from the CVAE
         (mu and log_var returned for the KL); otherwise (eval mode: inference) z = 0, or the z
         passed. `heads` names the heads to run: a human batch runs only "pose", so that no
-        gradient reaches the joint head."""
+        gradient reaches the joint head. images: None in the state track (no cameras); objects:
+        (B, object_dim), the objects' poses at the current step, where the config has them."""
         c = self.config
         b = pose.shape[0]
-        expected = (c.image_history, len(c.cameras), 3, c.image_size, c.image_size)
-        if tuple(images.shape[1:]) != expected or images.shape[0] != b:
-            raise ValueError(f"images have shape {tuple(images.shape)}, expected (B={b}, {', '.join(map(str, expected))})")
+        if c.cameras:
+            expected = (c.image_history, len(c.cameras), 3, c.image_size, c.image_size)
+            if images is None or tuple(images.shape[1:]) != expected or images.shape[0] != b:
+                got = None if images is None else tuple(images.shape)
+                raise ValueError(f"images have shape {got}, expected (B={b}, {', '.join(map(str, expected))})")
         if tuple(pose.shape[1:]) != (c.history, c.pose_dim):
             raise ValueError(f"pose has shape {tuple(pose.shape)}, expected (B, {c.history}, {c.pose_dim})")
+        if c.object_dim and (objects is None or tuple(objects.shape) != (b, c.object_dim)):
+            got = None if objects is None else tuple(objects.shape)
+            raise ValueError(f"objects have shape {got}, expected (B={b}, {c.object_dim})")
         out: dict[str, torch.Tensor] = {}
         if z is None:
             if self.training and action_pose is not None:
@@ -278,9 +287,13 @@ class DualHeadACT(nn.Module):
                 out["mu"], out["log_var"] = mu, log_var
             else:
                 z = torch.zeros(b, c.latent_dim, dtype=pose.dtype, device=pose.device)
-        img_tokens, img_pos = self.image_tokens(images)
-        tokens = torch.cat([self.latent_proj(z)[:, None], self.pose_proj(pose.flatten(1))[:, None], img_tokens], dim=1)
-        pos = torch.cat([self.token_pos.weight[None], img_pos], dim=1)
+        state = [self.latent_proj(z)[:, None], self.pose_proj(pose.flatten(1))[:, None]]
+        if c.object_dim:
+            state.append(self.object_proj(objects)[:, None])
+        tokens, pos = torch.cat(state, dim=1), self.token_pos.weight[None]
+        if c.cameras:
+            img_tokens, img_pos = self.image_tokens(images)
+            tokens, pos = torch.cat([tokens, img_tokens], dim=1), torch.cat([pos, img_pos], dim=1)
         for layer in self.encoder:
             tokens = layer(tokens, pos=pos)
         x = torch.zeros(b, c.horizon, c.dim_model, dtype=tokens.dtype, device=tokens.device)
@@ -401,6 +414,8 @@ def _stat_dims(config: ACTConfig, key: str) -> int | None:
         return config.pose_dim
     if key.startswith("joints"):
         return config.joint_dim
+    if key.startswith("objects"):
+        return config.object_dim
     return None
 
 

@@ -68,7 +68,9 @@ class ACTPolicy:
         if self.ensemble_coeff is None and not 1 <= self.n_action_steps <= self.config.horizon:
             raise ValueError(f"n_action_steps {self.n_action_steps} must be in 1..{self.config.horizon}")
         self.normalizer = Normalizer(self.stats, "robot")
-        self.env_kwargs = {"obs_mode": "rgb", "image_size": self.config.image_size}
+        # The state track acts on the state observation (it has the objects' poses).
+        self.env_kwargs = ({"obs_mode": "rgb", "image_size": self.config.image_size} if self.config.cameras
+                           else {"obs_mode": "state"})
 
     # ------------------------------------------------------------------ protocol
     def reset(self, *, env, seed: int | None) -> None:
@@ -102,6 +104,12 @@ class ACTPolicy:
         pose = np.asarray(obs["pose"])
         if pose.shape != (self.config.pose_dim,) or not np.isfinite(pose).all():
             raise ValueError(f"the pose must be {self.config.pose_dim} finite numbers, got shape {pose.shape}")
+        if self.config.object_dim:
+            if "objects" not in obs:
+                raise ValueError("the observation has no 'objects': this state-track policy needs obs_mode='state'")
+            if np.shape(obs["objects"]) != (self.config.object_dim,):
+                raise ValueError(f"objects has shape {np.shape(obs['objects'])}, the model was trained on "
+                                 f"({self.config.object_dim},)")
 
     @torch.no_grad()
     def predict_chunk(self) -> np.ndarray:
@@ -109,10 +117,13 @@ class ACTPolicy:
         repeat its first observation (as the training windows pad)."""
         k, ki = self.config.history, self.config.image_history
         poses = [self.poses[0]] * (k - len(self.poses)) + list(self.poses)
-        frames = [self.frames[0]] * (ki - len(self.frames)) + list(self.frames)
+        frames = [self.frames[0]] * (ki - len(self.frames)) + list(self.frames) if self.config.cameras else []
         pose = torch.from_numpy(self.normalizer.pose(np.stack(poses).astype(np.float32)))[None]
-        images = images_to_tensor(np.stack(frames)[None], self.config.image_size)
-        out = self.model(images, pose, heads=("pose", "joints"))
+        images = images_to_tensor(np.stack(frames)[None], self.config.image_size) if self.config.cameras else None
+        objects = None
+        if self.config.object_dim:
+            objects = torch.from_numpy(self.normalizer.objects(self.objects.astype(np.float32)))[None]
+        out = self.model(images, pose, heads=("pose", "joints"), objects=objects)
         pose_chunk = self.normalizer.unpose(out["pose"][0].numpy())
         joint_chunk = self.normalizer.unjoints(out["joints"][0].numpy())
         actions = np.tile(self.hold, (self.config.horizon, 1))
@@ -123,7 +134,10 @@ class ACTPolicy:
     def __call__(self, obs) -> np.ndarray:
         self._check(obs)
         self.poses.append(np.asarray(obs["pose"], np.float32))
-        self.frames.append(np.stack([obs[cam] for cam in self.config.cameras]))
+        if self.config.cameras:
+            self.frames.append(np.stack([obs[cam] for cam in self.config.cameras]))
+        if self.config.object_dim:
+            self.objects = np.asarray(obs["objects"], np.float64)
         if self.ensemble_coeff is not None:
             self.chunks.append((self.t, self.predict_chunk()))
             preds = np.stack([chunk[self.t - start] for start, chunk in self.chunks])  # oldest first

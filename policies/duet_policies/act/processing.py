@@ -23,13 +23,15 @@ from duet_policies.act.configuration import ACTConfig
 Stats = dict[str, dict[str, np.ndarray]]
 
 
-def compute_stats(datasets: Sequence[DemoDataset], std_floor: float) -> Stats:
-    """Per-modality mean and std of the pose ("pose_*") and, for robot data, the joint block
-    ("joints_*"), over every frame of the given datasets (the training split)."""
+def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bool = False) -> Stats:
+    """Per-modality mean and std of the pose ("pose_*"), for robot data the joint block
+    ("joints_*"), and with `objects` the objects' poses ("objects_*"), over every frame of the
+    given datasets (the training split)."""
     out: Stats = {}
     for modality in sorted({ds.modality for ds in datasets}):
         mine = [ds for ds in datasets if ds.modality == modality]
-        keys = [("pose", "obs/pose")] + ([("joints", "action/joints")] if modality == "robot" else [])
+        keys = ([("pose", "obs/pose")] + ([("joints", "action/joints")] if modality == "robot" else [])
+                + ([("objects", "obs/objects")] if objects else []))
         entry = {}
         for name, key in keys:
             values = np.concatenate([ds.episode(i)[key] for ds in mine for i in range(len(ds))]).astype(np.float64)
@@ -66,6 +68,9 @@ class Normalizer:
     def unjoints(self, x):
         return x * self._get("joints_std", x) + self._get("joints_mean", x)
 
+    def objects(self, x):
+        return (x - self._get("objects_mean", x)) / self._get("objects_std", x)
+
 
 def images_to_tensor(images: np.ndarray, size: int) -> torch.Tensor:
     """uint8 (..., H, W, 3) -> float (..., 3, size, size), ImageNet-normalised."""
@@ -82,14 +87,19 @@ def images_to_tensor(images: np.ndarray, size: int) -> torch.Tensor:
 
 
 def collate(windows: Sequence[dict[str, np.ndarray]], config: ACTConfig, normalizer: Normalizer) -> dict[str, torch.Tensor]:
-    """Reader windows (DemoDataset.window) of one modality -> the model's normalised batch."""
-    images = np.stack([w["images"][-config.image_history:] for w in windows])  # latest Ki steps
-    batch = {
-        "images": images_to_tensor(images, config.image_size),
+    """Reader windows (DemoDataset.window) of one modality -> the model's normalised batch
+    (no "images" in the state track; "objects" where the config has an objects token)."""
+    batch = {}
+    if config.cameras:
+        images = np.stack([w["images"][-config.image_history:] for w in windows])  # latest Ki steps
+        batch["images"] = images_to_tensor(images, config.image_size)
+    if config.object_dim:
+        batch["objects"] = torch.from_numpy(normalizer.objects(np.stack([w["objects"] for w in windows]).astype(np.float32)))
+    batch.update({
         "pose": torch.from_numpy(normalizer.pose(np.stack([w["pose"] for w in windows]).astype(np.float32))),
         "action_pose": torch.from_numpy(normalizer.pose(np.stack([w["action_pose"] for w in windows]).astype(np.float32))),
         "action_mask": torch.from_numpy(np.stack([w["action_mask"] for w in windows])),
-    }
+    })
     if normalizer.modality == "robot":
         batch["action_joints"] = torch.from_numpy(
             normalizer.joints(np.stack([w["action_joints"] for w in windows]).astype(np.float32)))

@@ -249,8 +249,29 @@ class Trainer:
                 check_run_fingerprint(init_meta, self.task, args.init, allow_stale)
             self.init_path = str(init_path)
         self.config = _config_for(args, self.task, joint_dim, init_config)
+        if not self.config.cameras:
+            # The state track: the objects token's size from the data, which must store them.
+            lacking = [str(ds.path) for ds in self.datasets if "obs/objects" not in ds.episode(0)]
+            if lacking:
+                raise DatasetError(f"the state track needs the objects' poses per step (obs/objects), which {lacking} "
+                                   "lack: record them with this version (`duet demos record`, either --source)")
+            widths = {ds.episode(0)["obs/objects"].shape[1] for ds in self.datasets}
+            if len(widths) != 1:
+                raise DatasetError(f"the datasets' obs/objects have different sizes {sorted(widths)}")
+            width = widths.pop()
+            if init_config is not None and init_config.object_dim != width:
+                raise ValueError(f"the --init run's objects token takes {init_config.object_dim} numbers, the data "
+                                 f"{width}")
+            self.config = self.config.replace(object_dim=width)
+        elif not self.config.object_dim:
+            # An image dataset needs images; the state track reads none.
+            lacking = [str(ds.path) for ds in self.datasets if not ds.has_images]
+            if lacking:
+                raise DatasetError(f"--config {args.config} reads the egocentric images, which {lacking} lack "
+                                   "(recorded with --image-size 0): record with images, or train --config state")
         # Stats of this run's data per modality; a stage-1 run's other modalities are carried along.
-        self.stats = {**init_stats, **compute_stats(self.datasets, self.config.std_floor)}
+        self.stats = {**init_stats, **compute_stats(self.datasets, self.config.std_floor,
+                                                     objects=bool(self.config.object_dim))}
         self.by_modality = {m: [ds for ds in self.datasets if ds.modality == m] for m in sorted({ds.modality for ds in self.datasets})}
         self.normalizers = {m: Normalizer(self.stats, m) for m in self.by_modality}
         self.order = list(self.by_modality)
@@ -409,7 +430,9 @@ class Trainer:
         datasets = self.by_modality[modality]
         frames = np.array([ds.lengths.sum() for ds in datasets], float)
         picks = self.rng.choice(len(datasets), size=self.config.batch_size, p=frames / frames.sum())
-        windows = [datasets[i].sample_window(self.rng, self.config.history, self.config.horizon) for i in picks]
+        images = bool(self.config.cameras)
+        windows = [datasets[i].sample_window(self.rng, self.config.history, self.config.horizon, images=images)
+                   for i in picks]
         return collate(windows, self.config, self.normalizers[modality])
 
     def train_step(self, modality: str) -> dict[str, float]:
@@ -417,8 +440,8 @@ class Trainer:
                  for k, v in self.sample(modality).items()}
         robot = modality == "robot"
         with torch.autocast(self.device.type, dtype=self.amp_dtype, enabled=self.amp_dtype is not None):
-            out = self.model(batch["images"], batch["pose"], batch["action_pose"], batch["action_mask"],
-                             heads=("pose", "joints") if robot else ("pose",))
+            out = self.model(batch.get("images"), batch["pose"], batch["action_pose"], batch["action_mask"],
+                             heads=("pose", "joints") if robot else ("pose",), objects=batch.get("objects"))
         out = {k: v.float() for k, v in out.items()}  # the losses in float32
         l1_pose = masked_l1(out["pose"], batch["action_pose"], batch["action_mask"])
         l1_joints = (masked_l1(out["joints"], batch["action_joints"], batch["action_mask"]) if robot
