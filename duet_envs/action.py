@@ -116,8 +116,17 @@ def action_doc(robots: Iterable[Robot]) -> str:
         "`ValueError`.\n\n## `control_mode=\"joint\"` (default, the paper's action)\n\n"
         + ActionLayout(robots, "joint").markdown_table()
         + "\n\n## `control_mode=\"ee\"`\n\n" + EE_DOC + "\n\n"
-        + ActionLayout(robots, "ee").markdown_table() + "\n"
+        + ActionLayout(robots, "ee").markdown_table()
+        + "\n\n## `control_mode=\"joint_delta\"`\n\n" + JOINT_DELTA_DOC + "\n"
     )
+
+
+JOINT_DELTA_DOC = """For learners: the joint mode's 44 indices, every one in [-1, 1] (a symmetric, normalised Box;
+values outside are clipped). A joint's number is a change of its held target: a = 1 moves it by
+`duet_envs.constants.JOINT_DELTA_RAD` (0.1 rad, 1 rad/s at 10 Hz), within the joint's limits
+above; the targets start at the reset posture. A grasp's number maps [-1, 1] onto its [0, 1]
+command (absolute, not a change), and Vega1's base command's onto its limits. `hold_action()`
+keeps everything where it is. ManiSkill's `pd_joint_delta_pos` is the model."""
 
 
 EE_DOC = """Per hand a target pose of the grasp site (the point between the finger pads) in the robot's

@@ -34,6 +34,9 @@ ROBOT_DEMO_SEED = 0
 TEST_SEED = 100_000
 HUMAN_DEMO_SEED = 200_000
 
-# The observation and control modes every env accepts.
+# The observation and control modes every env accepts. "joint_delta": normalised actions in
+# [-1, 1] for learners (ManiSkill's pd_joint_delta_pos): joint targets move by at most
+# JOINT_DELTA_RAD per step, grasps and the base command are their ranges mapped onto [-1, 1].
 OBS_MODES = ("state", "pose", "rgb")
-CONTROL_MODES = ("joint", "ee")
+CONTROL_MODES = ("joint", "ee", "joint_delta")
+JOINT_DELTA_RAD = 0.1  # rad per 10 Hz step at |a| = 1: 1 rad/s, within both robots' joint speeds

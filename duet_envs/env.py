@@ -86,7 +86,7 @@ from gymnasium import spaces
 from duet_envs.errors import DuetResetNeeded, DuetValueError
 from duet_envs.fingerprint import task_fingerprint
 from duet_envs.action import ActionLayout
-from duet_envs.constants import CONTROL_HZ, CONTROL_MODES, OBS_MODES
+from duet_envs.constants import CONTROL_HZ, CONTROL_MODES, JOINT_DELTA_RAD, OBS_MODES
 from duet_envs.robots.ik import ArmIK
 from duet_envs.pose import POSE_SIZE, pose_vector
 from duet_envs.registration import make_task
@@ -108,8 +108,11 @@ class DuetEnv(gym.Env):
         obs_mode: "state", "pose" or "rgb" (see the module docstring).
         render_mode: None or "rgb_array" (a third-person view, 480 x 640).
         image_size: egocentric image size, an int (square) or (height, width). Default 224.
-        control_mode: "joint" (joint targets, the paper's action) or "ee" (hand poses in each
-            robot's root frame, solved to joint targets by mink IK; see docs/action.md).
+        control_mode: "joint" (joint targets, the paper's action), "ee" (hand poses in each
+            robot's root frame, solved to joint targets by mink IK; see docs/action.md), or
+            "joint_delta" (for learners: every number in [-1, 1]; the joint targets move by at
+            most `JOINT_DELTA_RAD` a step from the held ones, grasps and base command are their
+            ranges mapped onto [-1, 1]; out-of-range values are clipped).
         terminate_on_success: end the episode once every milestone is achieved.
 
     Episode length: made directly (`DuetEnv(...)`, `duet_envs.make`), the env truncates after
@@ -151,13 +154,18 @@ class DuetEnv(gym.Env):
         self.robots = {name: RobotHandles(self.model, name) for name in ROBOTS}
         self.physics = Physics(self.model, self.data, self.robots)
         self._latch = MilestoneLatch(self.task.milestones)
-        self.layout = ActionLayout.from_robots(ROBOTS.values(), control_mode)
+        # joint_delta keeps the joint mode's layout (names, blocks, agent slices) with [-1, 1] bounds.
+        self.layout = ActionLayout.from_robots(ROBOTS.values(), "joint" if control_mode == "joint_delta" else control_mode)
         # End-effector mode: one IK per robot on the arms; waist, torso and head hold still.
         self._ik = ({name: ArmIK(r, frozen=tuple(j for j in r.joints if j not in r.arm_joints))
                      for name, r in ROBOTS.items()} if control_mode == "ee" else {})
         low, high = self.layout.bounds()
+        self._target_low, self._target_high = low, high  # the joint mode's limits
+        if control_mode == "joint_delta":
+            low, high = -np.ones_like(low), np.ones_like(high)
         self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self._action_low, self._action_high = low, high
+        self._targets = np.zeros(self.layout.size)  # joint_delta: the absolute joint-mode action held
         self.observation_space = self._make_observation_space()
 
         self._ego_renderer: mujoco.Renderer | None = None
@@ -226,6 +234,8 @@ class DuetEnv(gym.Env):
         self._base_command[:] = 0.0
         self.task.initialize_episode(self.physics, self.np_random)
         mujoco.mj_forward(self.model, self.data)
+        if self.control_mode == "joint_delta":
+            self._targets = self._absolute_hold()
         for name, ik in self._ik.items():
             ik.reset(self.data.qpos[self.robots[name].joint_qpos])
         self._steps = 0
@@ -240,7 +250,7 @@ class DuetEnv(gym.Env):
             raise DuetResetNeeded("call reset() before step()" if self._episode == "new" else
                                   "the episode has ended (terminated or truncated); call reset() to start another")
         action = self.validate_action(action)
-        self._apply_action(action)
+        self._apply_action(self._from_delta(action) if self.control_mode == "joint_delta" else action)
         before = self._bad_warnings()
         if self.task.watches_physics_steps:
             for _ in range(self.n_substeps):
@@ -299,6 +309,30 @@ class DuetEnv(gym.Env):
                     pose[3:] /= norm
         return action
 
+    def _from_delta(self, action: np.ndarray) -> np.ndarray:
+        """joint_delta: the normalised action -> the absolute joint-mode action it commands (the
+        held joint targets moved by action x JOINT_DELTA_RAD within the joint limits; grasp and
+        base command mapped from [-1, 1] onto their ranges)."""
+        low, high = self._target_low, self._target_high
+        target = self._targets.copy()
+        for s in self.layout.segments:
+            part = slice(s.start, s.stop)
+            if s.kind == "joints":
+                target[part] = np.clip(target[part] + JOINT_DELTA_RAD * action[part], low[part], high[part])
+            else:
+                target[part] = low[part] + (action[part] + 1.0) * 0.5 * (high[part] - low[part])
+        self._targets = target
+        return target
+
+    def _absolute_hold(self) -> np.ndarray:
+        """The joint-mode action that holds both robots where they are."""
+        action = np.zeros(self.layout.size)
+        parts = self.layout.split(action)
+        for name, h in self.robots.items():
+            parts[name]["joints"][:] = self.data.qpos[h.joint_qpos]
+            parts[name]["grasp"][:] = self.proprioception(name)[f"{name}_grasp"]
+        return action
+
     def _apply_action(self, action: np.ndarray) -> None:
         parts = self.layout.split(action)
         for name, h in self.robots.items():
@@ -333,6 +367,14 @@ class DuetEnv(gym.Env):
     def hold_action(self) -> np.ndarray:
         """The action (in this env's control mode) that holds both robots where they are, hands
         as they are, base still."""
+        if self.control_mode == "joint_delta":  # no joint change; grasps as they are; base 0
+            low, high = self._target_low, self._target_high
+            absolute, action = self._absolute_hold(), np.zeros(self.layout.size)
+            for s in self.layout.segments:
+                if s.kind != "joints":
+                    part = slice(s.start, s.stop)
+                    action[part] = 2.0 * (absolute[part] - low[part]) / (high[part] - low[part]) - 1.0
+            return action
         action = np.zeros(self.action_space.shape)
         parts = self.layout.split(action)
         for name, h in self.robots.items():

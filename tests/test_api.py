@@ -153,3 +153,39 @@ def test_reset_never_recompiles_the_model(task, monkeypatch):
     assert len(compiles) == made and env.model is model and env.data is data
     np.testing.assert_array_equal(obs["objects"], first["objects"])  # the same seed, the same episode
     env.close()
+
+
+def test_joint_delta_control_is_normalised_and_moves_targets_by_bounded_steps():
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env
+
+    from duet_envs.constants import JOINT_DELTA_RAD
+
+    env = duet_envs.make("BoardTilting", control_mode="joint_delta")
+    assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    assert not [w for w in caught if "symmetric and normalized" in str(w.message)]
+    env.reset(seed=0)
+    hold = env.hold_action()
+    joints = env.layout.segments[0]  # G1's joint block
+    act = env.robots["g1"].joint_act
+    before = env.data.ctrl[act].copy()
+    env.step(hold)
+    np.testing.assert_allclose(env.data.ctrl[act], before, atol=1e-12)  # zero deltas hold the targets
+    push = hold.copy()
+    push[joints.start] = 5.0  # clipped to 1: one JOINT_DELTA_RAD step
+    for k in range(1, 3):
+        env.step(push)
+        expected = min(before[0] + k * JOINT_DELTA_RAD, env._target_high[joints.start])
+        assert env.data.ctrl[act][0] == pytest.approx(expected)
+    base = [s for s in env.layout.segments if s.kind == "base"][0]
+    full = hold.copy()
+    full[base.start] = 1.0
+    env.step(full)
+    vega1 = env.robots["vega1"]
+    assert env.data.ctrl[vega1.base_act][0] == pytest.approx(vega1.robot.base_velocity_limits[0])
+    with pytest.raises(ValueError, match="joint_delta"):
+        duet_envs.make("BoardTilting", control_mode="delta")
