@@ -38,5 +38,8 @@ HUMAN_DEMO_SEED = 200_000
 # [-1, 1] for learners (ManiSkill's pd_joint_delta_pos): joint targets move by at most
 # JOINT_DELTA_RAD per step, grasps and the base command are their ranges mapped onto [-1, 1].
 OBS_MODES = ("state", "pose", "rgb")
+# "sparse": the points gained at the step (the paper's 0 / 0.5 / 1 score, summed over an episode);
+# "dense": a staged, shaped reward in [0, 1] per step (duet_envs.tasks.shaping).
+REWARD_MODES = ("sparse", "dense")
 CONTROL_MODES = ("joint", "ee", "joint_delta")
 JOINT_DELTA_RAD = 0.1  # rad per 10 Hz step at |a| = 1: 1 rad/s, within both robots' joint speeds

@@ -86,7 +86,7 @@ from gymnasium import spaces
 from duet_envs.errors import DuetResetNeeded, DuetValueError
 from duet_envs.fingerprint import task_fingerprint
 from duet_envs.action import ActionLayout
-from duet_envs.constants import CONTROL_HZ, CONTROL_MODES, JOINT_DELTA_RAD, OBS_MODES
+from duet_envs.constants import CONTROL_HZ, CONTROL_MODES, JOINT_DELTA_RAD, OBS_MODES, REWARD_MODES
 from duet_envs.robots.ik import ArmIK
 from duet_envs.pose import POSE_SIZE, pose_vector
 from duet_envs.registration import make_task
@@ -95,6 +95,7 @@ from duet_envs.robots.handles import RobotHandles
 from duet_envs.scene import compile_task_scene
 from duet_envs.tasks.base import Physics, RootPose, Task
 from duet_envs.tasks.milestones import MilestoneLatch
+from duet_envs.tasks.shaping import staged
 
 RENDER_SIZE = (480, 640)  # (height, width) of the third-person view
 MAX_IMAGE_SIDE = 2048  # px: a 2048 x 2048 frame is 12 MB per camera and step
@@ -114,6 +115,10 @@ class DuetEnv(gym.Env):
             most `JOINT_DELTA_RAD` a step from the held ones, grasps and base command are their
             ranges mapped onto [-1, 1]; out-of-range values are clipped).
         terminate_on_success: end the episode once every milestone is achieved.
+        reward_mode: "sparse" (the points gained at the step: the paper's score, summed over an
+            episode) or "dense" (a staged, shaped reward in [0, 1] per step, each milestone
+            raising its floor; `duet_envs.tasks.shaping`, terms in each task's `progress`).
+            `info["points"]` is the paper's score in both.
 
     Episode length: made directly (`DuetEnv(...)`, `duet_envs.make`), the env truncates after
     `max_episode_steps`, the task's clip; made by `gym.make`, gymnasium's TimeLimit does, at the
@@ -124,11 +129,13 @@ class DuetEnv(gym.Env):
 
     def __init__(self, task: str = "BoardTilting", obs_mode: str = "state",
                  render_mode: str | None = None, image_size: int | tuple[int, int] = 224,
-                 control_mode: str = "joint", terminate_on_success: bool = False):
+                 control_mode: str = "joint", terminate_on_success: bool = False, reward_mode: str = "sparse"):
         if obs_mode not in OBS_MODES:
             raise DuetValueError(f"unknown obs_mode {obs_mode!r}; expected one of {OBS_MODES}")
         if control_mode not in CONTROL_MODES:
             raise DuetValueError(f"unknown control_mode {control_mode!r}; expected one of {CONTROL_MODES}")
+        if reward_mode not in REWARD_MODES:
+            raise DuetValueError(f"unknown reward_mode {reward_mode!r}; expected one of {REWARD_MODES}")
         if render_mode not in (None, "rgb_array"):
             raise DuetValueError(f"unknown render_mode {render_mode!r}; expected None or 'rgb_array'")
         image_size = _image_size(image_size)
@@ -139,6 +146,7 @@ class DuetEnv(gym.Env):
         self.image_size = image_size
         self.control_mode = control_mode
         self.terminate_on_success = bool(terminate_on_success)
+        self.reward_mode = reward_mode
 
         task_cls = make_task(task)
         self.model = compile_task_scene(
@@ -272,6 +280,10 @@ class DuetEnv(gym.Env):
             self.task.update(self.data)
             self._latch.update(self.task, self.data)
         reward = self._latch.points - points_before
+        if self.reward_mode == "dense":
+            achieved = sum(self._latch.achieved.values())
+            reward = 0.0 if unstable else staged(achieved, len(self.task.milestones),
+                                                 self.task.progress(self.data, achieved))
         success = self._latch.success
         terminated = bool(self.terminate_on_success and success and not unstable)
         # Made by gym.make (it sets the spec), the env leaves truncation to gymnasium's TimeLimit,

@@ -227,3 +227,43 @@ def test_a_local_ray_listens_on_loopback_only():
         ours = [listening[i] for i in _socket_inodes_of_children() if i in listening]
     assert len(ours) >= 3  # the GCS, the raylet, the workers: the check saw Ray's servers
     assert all(address in LOOPBACK_HEX for address, _ in ours), ours
+
+
+@pytest.mark.parametrize("task", sorted(duet_envs.TASKS))
+def test_dense_reward_ranks_the_expert_above_random_and_zero_and_rises_with_each_milestone(task):
+    """reward_mode="dense": per step in [0, 1], never below k / n once k of n milestones are
+    achieved, and the expert's return beats doing nothing and acting at random (seed 0 here; seeds
+    0-2 in benchmarks/RESULTS.md)."""
+    returns = {}
+    for name in ("expert", "random", "zero"):
+        env = duet_envs.make(task, reward_mode="dense")
+        policy = resolve_policy(name, task)
+        obs, _ = env.reset(seed=0)
+        policy.reset(env=env, seed=0)
+        total, n = 0.0, len(env.task.milestones)
+        while True:
+            obs, reward, terminated, truncated, info = env.step(policy(obs))
+            achieved = sum(info["milestones"].values())
+            assert 0.0 <= reward <= 1.0 and reward >= achieved / n - 1e-12
+            total += reward
+            if terminated or truncated:
+                break
+        returns[name] = total
+        env.close()
+    assert returns["expert"] > returns["random"] and returns["expert"] > returns["zero"], returns
+
+
+def test_reward_modes_are_named_and_sparse_is_the_points():
+    with pytest.raises(ValueError, match=r"unknown reward_mode 'shaped'; expected one of \('sparse', 'dense'\)"):
+        duet_envs.make("BoardTilting", reward_mode="shaped")
+    env = duet_envs.make("BoardTilting")
+    expert = resolve_policy("expert", "BoardTilting")
+    obs, _ = env.reset(seed=0)
+    expert.reset(env=env, seed=0)
+    total = 0.0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(expert(obs))
+        total += reward
+        if terminated or truncated:
+            break
+    assert total == info["points"]  # sparse: the points gained, summed, are the paper's score

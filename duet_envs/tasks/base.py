@@ -164,6 +164,11 @@ class Task(abc.ABC):
         """The milestone predicates on the current state, by milestone name."""
         return {m.name: bool(m.predicate(self, data)) for m in self.milestones}
 
+    def progress(self, data: mujoco.MjData, stage: int) -> float:
+        """Shaped progress in [0, 1] toward milestone `stage` + 1 (stage = milestones achieved so
+        far), for `reward_mode="dense"` (`duet_envs.tasks.shaping`). Each task tables its terms."""
+        return 0.0
+
     def diagnostics(self, data: mujoco.MjData) -> dict[str, float | int | bool]:
         """Extra task facts for `info` (counts, flags)."""
         return {}

@@ -49,6 +49,7 @@ import math
 import numpy as np
 
 from duet_envs.tasks.milestones import Milestone
+from duet_envs.tasks.shaping import mean, near
 from duet_envs.tasks.motion import axis_angle, rot_z
 from duet_envs.tasks.base import (RootPose, Task, UniformBox, free_dof, home_with_arm_noise, perturbed,
                                   set_free_body, yaw_quat)
@@ -190,6 +191,19 @@ class BoardTilting(Task):
     def forfeited(self, data) -> bool:
         """The board must stay on the table to the end of the episode for any point."""
         return not self.board_stayed_on_table
+
+    def progress(self, data, stage: int) -> float:
+        """| stage | term | weight |
+        |---|---|---|
+        | 0 (to partial containment) | the nearest item's horizontal distance to the bin: 1 within 5 cm, tail over 0.8 m | 1 |
+        | 1 (to full containment) | each item's horizontal distance to the bin, as above | 1/3 each |
+
+        0 once the board has left the table (it can score nothing more)."""
+        if not self.board_stayed_on_table:
+            return 0.0
+        centre = data.mocap_pos[self.bin_mocap][:2]
+        terms = [near(float(np.linalg.norm(p[:2] - centre)), margin=0.8, within=0.05) for p in data.xpos[self.item_ids]]
+        return max(terms) if stage == 0 else mean(terms)
 
     def diagnostics(self, data) -> dict:
         # The angle between the board's normal and the vertical: acos of its rotation's (z, z) entry.

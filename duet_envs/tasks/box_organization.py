@@ -65,6 +65,7 @@ import numpy as np
 
 from duet_envs.tasks.contacts import body_geoms, finger_pad_geoms, hand_holds, robot_geoms, touching
 from duet_envs.tasks.milestones import Milestone
+from duet_envs.tasks.shaping import at_least, mean, near, pad_distance
 from duet_envs.tasks.base import (RootPose, Task, UniformBox, free_dof, home_with_arm_noise, perturbed,
                                   set_free_body, yaw_quat)
 
@@ -245,6 +246,24 @@ class BoxOrganization(Task):
     def update(self, data) -> None:
         if not self.g1_cleared and not self.vega1_interfered and object_cleared(self, data):
             self.g1_cleared = True
+
+    def progress(self, data, stage: int) -> float:
+        """| stage | term | weight |
+        |---|---|---|
+        | 0 (to clear and secure) | G1's object's distance out of the region (its centre beyond the nearest edge): 1 from 6 cm, tail over 0.15 m | 1/3 |
+        | | Vega1's nearer hand to the box: tail over 0.5 m | 1/3 |
+        | | the box's height above its rest: 1 from LIFT_CLEARANCE + 6 cm, tail over 0.1 m | 1/3 |
+        | 1 (to in-bound placement) | the box's horizontal distance to the region's centre: 1 within 2 cm, tail over 0.6 m | 1 |"""
+        low, high = np.asarray(REGION_LOW), np.asarray(REGION_HIGH)
+        box = data.xpos[self.box_id]
+        if stage >= 1:
+            return near(float(np.linalg.norm(box[:2] - (low + high) / 2)), margin=0.6, within=0.02)
+        obj = data.xpos[self.object_id][:2]
+        inside_by = np.minimum(obj - low, high - obj)  # > 0 on both axes when inside
+        out = -float(inside_by.min())  # how far the centre is beyond the nearest edge (< 0 inside)
+        lowest = _corners_of(self, data, self.box_geoms)[:, 2].min()
+        return mean([at_least(out, 0.06, margin=0.15), near(pad_distance(data, self.vega1_pads, box), margin=0.5),
+                     at_least(lowest - STAND_TOP_Z, LIFT_CLEARANCE + 0.06, margin=0.1)])
 
     def diagnostics(self, data) -> dict:
         lowest_x = _corners_of(self, data, self.box_geoms)[:, 0].min()

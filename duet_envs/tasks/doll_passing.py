@@ -42,6 +42,7 @@ import numpy as np
 
 from duet_envs.tasks.contacts import body_geoms, finger_pad_geoms, hand_holds, robot_geoms, touching
 from duet_envs.tasks.milestones import Milestone
+from duet_envs.tasks.shaping import at_least, mean, near, pad_distance
 from duet_envs.robots import ROBOTS
 from duet_envs.tasks.base import RootPose, Task, UniformBox, home_with_arm_noise, perturbed, set_free_body, yaw_quat
 
@@ -136,6 +137,20 @@ class DollPassing(Task):
         physics.place_robot("vega1", perturbed(VEGA1_START, VEGA1_START_OFFSET, rng))
         for name, handles in physics.robots.items():
             physics.set_robot_joints(name, home_with_arm_noise(handles.robot, rng, JOINT_NOISE))
+
+    def progress(self, data, stage: int) -> float:
+        """| stage | term | weight |
+        |---|---|---|
+        | 0 (to the initial grasp) | Vega1's nearer hand to the doll's torso: tail over 0.5 m | 1/2 |
+        | | the torso's height: 1 from LIFT_HEIGHT + 5 cm above its rest, tail over 0.1 m | 1/2 |
+        | 1 (to the handover) | G1's nearer hand to the torso: tail over 0.5 m | 1/2 |
+        | | the torso's height: 1 from HELD_MIN_Z, tail over 0.2 m | 1/2 |"""
+        doll = data.xpos[self.doll_id]
+        if stage == 0:
+            return mean([near(pad_distance(data, self.finger_pads["vega1"], doll), margin=0.5),
+                         at_least(float(doll[2]), DOLL_REST_Z + LIFT_HEIGHT + 0.05, margin=0.1)])
+        return mean([near(pad_distance(data, self.finger_pads["g1"], doll), margin=0.5),
+                     at_least(float(doll[2]), HELD_MIN_Z, margin=0.2)])
 
     def diagnostics(self, data) -> dict:
         return {"doll_height": float(data.xpos[self.doll_id][2]),

@@ -37,6 +37,7 @@ import numpy as np
 
 from duet_envs.tasks.contacts import body_geoms, finger_pad_geoms, hand_holds
 from duet_envs.tasks.milestones import Milestone
+from duet_envs.tasks.shaping import mean, near, pad_distance
 from duet_envs.robots.vega1 import VEGA1
 from duet_envs.tasks.base import (RootPose, Task, UniformBox, free_dof, home_with_arm_noise, perturbed,
                                   set_free_body, yaw_quat)
@@ -183,6 +184,18 @@ class TrashCollection(Task):
             dx, yaw = TRASH_DX.sample(rng)
             pos = np.array([SWEEP_LINE_X + dx, y, TABLE_TOP_Z + TRASH_HALF[2]])
             set_free_body(model, data, name, pos, yaw_quat(yaw))
+
+    def progress(self, data, stage: int) -> float:
+        """| stage | term | weight |
+        |---|---|---|
+        | 0 (to one piece in the bin) | Vega1's nearer hand to the bin: tail over 0.5 m | 1/2 |
+        | | the nearest piece of trash to the bin: 1 within 5 cm, tail over 0.6 m | 1/2 |
+        | 1 (to both pieces) | Vega1's nearer hand to the bin | 1/2 |
+        | | each piece to the bin, as above | 1/4 each |"""
+        centre = data.xpos[self.bin_id]
+        hold = near(pad_distance(data, self.vega1_pads, centre), margin=0.5)
+        trash = [near(float(np.linalg.norm(data.xpos[b] - centre)), margin=0.6, within=0.05) for b in self.trash_ids]
+        return mean([hold, max(trash) if stage == 0 else mean(trash)])
 
     def diagnostics(self, data) -> dict:
         return {"items_in_bin": trash_in_bin(self, data), "bin_upright": bin_upright(self, data),
