@@ -62,7 +62,6 @@ class DuetVectorEnv(gym.vector.VectorEnv):
                  spin_s: float = 0.002, autoreset_mode: str | gym.vector.AutoresetMode = "NextStep",
                  timeout_s: float | None = 600.0):
         import multiprocessing as mp
-        import os
 
         env_fns = list(env_fns)
         if not env_fns:
