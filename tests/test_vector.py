@@ -199,16 +199,18 @@ def test_a_hung_worker_is_a_timeout_not_a_hang():
     import signal
     import time
 
-    venv = DuetVectorEnv([lambda: gym.make("Duet/BoardTilting-v0")] * 2, timeout_s=3)
+    # The worker's start is allowed STARTUP_TIMEOUT_S whatever timeout_s says (a loaded machine
+    # takes seconds to spawn and import); steps and resets get timeout_s.
+    venv = DuetVectorEnv([lambda: gym.make("Duet/BoardTilting-v0")] * 2, timeout_s=5)
     worker = venv._processes[0]
     try:
         venv.reset(seed=0)
         os.kill(worker.pid, signal.SIGSTOP)  # alive, but it will never answer
         hold = np.zeros(venv.action_space.shape, np.float32)
         start = time.perf_counter()
-        with pytest.raises(TimeoutError, match="worker 0 sent no reply within 3 s"):
+        with pytest.raises(TimeoutError, match="worker 0 sent no reply within 5 s"):
             venv.step(hold)
-        assert time.perf_counter() - start < 15
+        assert time.perf_counter() - start < 20
         worker.join(5)
         assert not worker.is_alive()  # the stopped worker was ended, not left behind
     finally:

@@ -17,6 +17,9 @@ from duet_envs.vector.infos import concatenate_infos
 from duet_envs.vector.ipc import _copy_tree, _InfoLayout, _Link, _Signal, _StepResults, _transport_space, _write_batch
 
 
+STARTUP_TIMEOUT_S = 300.0  # s: a worker's first reply (spawned, imported, envs built) on a loaded machine
+
+
 class DuetVectorEnv(gym.vector.VectorEnv):
     """A `gymnasium.vector.VectorEnv` whose parent process steps a share of the sub-envs itself.
 
@@ -55,7 +58,8 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             `reset(options={"reset_mask": mask})`; stepping one it has not reset is a ValueError).
         timeout_s: seconds the parent waits for a worker's reply before taking it as hung (a
             stopped or deadlocked process): TimeoutError, and the vector env is closed. None
-            waits as long as the worker lives. The default is far beyond any step or reset.
+            waits as long as the worker lives. The default is far beyond any step or reset; a
+            worker's start (imports, scene compilation) is allowed at least STARTUP_TIMEOUT_S.
     """
 
     def __init__(self, env_fns, *, num_workers: int | None = None, context: str = "spawn", copy: bool = True,
@@ -133,7 +137,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
                                     self._shm, self.num_envs, shared_results, transport, action_shm, mode)
             self._results = self._local.results
             for slot in range(len(self._conns)):
-                self._receive(slot)
+                self._receive(slot, startup=True)
         except BaseException:
             self.close()
             raise
@@ -153,17 +157,22 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         except (BrokenPipeError, ConnectionResetError):
             raise self._died(slot) from None
 
-    def _receive(self, slot: int):
-        """Worker `slot`'s reply: its payload, or None (a step whose results are all in shared memory)."""
+    def _receive(self, slot: int, startup: bool = False):
+        """Worker `slot`'s reply: its payload, or None (a step whose results are all in shared memory).
+        startup: the worker's first reply, after it has imported and built its envs, which on a
+        loaded machine takes far longer than a step: at least STARTUP_TIMEOUT_S is allowed."""
         # A worker that dies without replying (killed, crashed, or failed to start) may not close
         # the pipe: with spawn the parent can still hold a copy of its end. So the wait asks.
+        timeout = self._timeout_s
+        if startup and timeout is not None:
+            timeout = max(timeout, STARTUP_TIMEOUT_S)
         try:
-            reply = self._conns[slot].receive(self._processes[slot].is_alive, timeout_s=self._timeout_s)
+            reply = self._conns[slot].receive(self._processes[slot].is_alive, timeout_s=timeout)
         except (ConnectionError, EOFError):
             raise self._died(slot) from None
         except TimeoutError:
             self.close(terminate=True)
-            raise TimeoutError(f"DuetVectorEnv worker {slot} sent no reply within {self._timeout_s:g} s (hung or "
+            raise TimeoutError(f"DuetVectorEnv worker {slot} sent no reply within {timeout:g} s (hung or "
                                "stopped); the vector env is closed") from None
         if reply is None:
             return None
