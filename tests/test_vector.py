@@ -523,3 +523,17 @@ def test_time_limit_owns_truncation_under_gym_make():
                 break
         assert n == steps and env.spec.max_episode_steps == steps
         env.close()
+
+
+def test_no_spinning_when_the_processes_outnumber_the_usable_cpus(monkeypatch):
+    from duet_envs.vector import env as vector_env
+
+    monkeypatch.setattr(vector_env, "usable_cpus", lambda: 1)
+    crowded = DuetVectorEnv([lambda: gym.make("CartPole-v1")] * 2, num_workers=1)
+    monkeypatch.setattr(vector_env, "usable_cpus", lambda: 4)
+    roomy = DuetVectorEnv([lambda: gym.make("CartPole-v1")] * 2, num_workers=1)
+    try:
+        assert crowded._spin_s == 0.0 and roomy._spin_s == vector_env.SPIN_S
+    finally:
+        crowded.close()
+        roomy.close()

@@ -17,6 +17,7 @@ from duet_envs.vector.infos import concatenate_infos
 from duet_envs.vector.ipc import _copy_tree, _InfoLayout, _Link, _Signal, _StepResults, _transport_space, _write_batch
 
 
+SPIN_S = 0.002  # s a waiting process busy-waits, where the processes fit the CPUs
 STARTUP_TIMEOUT_S = 300.0  # s: a worker's first reply (spawned, imported, envs built) on a loaded machine
 
 
@@ -49,8 +50,9 @@ class DuetVectorEnv(gym.vector.VectorEnv):
             the next step).
         spin_s: seconds a waiting process busy-waits before blocking in the pipe (workers between
             steps, the parent for their results), which spares it the cost of being woken from a
-            blocking read; 0 disables spinning (use that with more processes than cores, where a
-            spinning process takes a core from an env).
+            blocking read; 0 disables spinning. Default: 0.002 s when the processes (parent and
+            workers) fit the CPUs this process may use, else 0, since a spinning process would
+            take a core from an env (or from a learner beside it).
         autoreset_mode: gymnasium's `AutoresetMode` (or its name): NEXT_STEP (the default: the
             step after an episode ends resets that env), SAME_STEP (the ending step resets it and
             returns the episode's last observation and info as infos["final_obs"] and
@@ -63,7 +65,7 @@ class DuetVectorEnv(gym.vector.VectorEnv):
     """
 
     def __init__(self, env_fns, *, num_workers: int | None = None, context: str = "spawn", copy: bool = True,
-                 spin_s: float = 0.002, autoreset_mode: str | gym.vector.AutoresetMode = "NextStep",
+                 spin_s: float | None = None, autoreset_mode: str | gym.vector.AutoresetMode = "NextStep",
                  timeout_s: float | None = 600.0):
         import multiprocessing as mp
 
@@ -101,6 +103,8 @@ class DuetVectorEnv(gym.vector.VectorEnv):
         self._sizes = [b - a for a, b in groups]
         # The info layout, once known (from the first step's infos); sent to the workers with the next step.
         self._info_layout, self._layout_to_send, self._layout_tried = None, None, False
+        if spin_s is None:
+            spin_s = SPIN_S if num_workers + 1 <= usable_cpus() else 0.0
         self._spin_s = float(spin_s)
         if timeout_s is not None and not timeout_s > 0:
             raise ValueError(f"DuetVectorEnv: timeout_s must be positive or None, got {timeout_s!r}")
