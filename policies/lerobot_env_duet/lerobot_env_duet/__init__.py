@@ -74,7 +74,9 @@ class LeRobotDuetEnv(gym.Wrapper):
                 "environment_state": np.asarray(obs["pose"], np.float32)}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        obs, info = self.env.reset(seed=seed, options=options)
+        # lerobot-eval passes its own rollout options (lerobot_new_rollout); DuetEnv defines
+        # none and refuses unknown ones, so they stop here.
+        obs, info = self.env.reset(seed=seed)
         self._steps = 0
         return self._convert(obs), info
 
