@@ -83,7 +83,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from duet_envs.errors import DuetResetNeeded, DuetValueError
+from duet_envs.errors import DuetResetNeeded, DuetValueError, is_whole_number
 from duet_envs.fingerprint import task_fingerprint
 from duet_envs.action import ActionLayout
 from duet_envs.constants import CONTROL_HZ, CONTROL_MODES, JOINT_DELTA_RAD, OBS_MODES, REWARD_MODES
@@ -228,8 +228,7 @@ class DuetEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode. seed: a non-negative int (the same seed, the same episode), or None.
         options: none are defined; None or {}."""
-        if seed is not None and (isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer))
-                                 or seed < 0):
+        if seed is not None and (not is_whole_number(seed) or seed < 0):
             raise DuetValueError(f"seed must be a non-negative int or None, got {seed!r}")
         if options:
             raise DuetValueError(f"DuetEnv.reset takes no options, got {options!r}; the env's configuration goes "
@@ -243,7 +242,7 @@ class DuetEnv(gym.Env):
         self.task.initialize_episode(self.physics, self.np_random)
         mujoco.mj_forward(self.model, self.data)
         if self.control_mode == "joint_delta":
-            self._targets = self._absolute_hold()
+            self._targets = self._layout_hold()
         for name, ik in self._ik.items():
             ik.reset(self.data.qpos[self.robots[name].joint_qpos])
         self._steps = 0
@@ -298,11 +297,11 @@ class DuetEnv(gym.Env):
     def validate_action(self, action) -> np.ndarray:
         """The action as the robots receive it: checked (shape, finite: else ValueError), clipped
         to its limits, quaternions normalised (ee mode). `step` applies exactly this."""
-        kind = np.asarray(action).dtype.kind
-        if kind not in "iuf":  # bool, complex, strings and objects are not actions
+        action = np.asarray(action)
+        if action.dtype.kind not in "iuf":  # bool, complex, strings and objects are not actions
             raise ValueError(f"action must be a real-valued numeric array of shape {self.action_space.shape}, got "
-                             f"dtype {np.asarray(action).dtype}")
-        action = np.asarray(action, dtype=np.float64)
+                             f"dtype {action.dtype}")
+        action = action.astype(np.float64, copy=False)
         if action.shape != self.action_space.shape:
             raise ValueError(f"action has shape {action.shape}, expected {self.action_space.shape} "
                              f"(see duet_envs.action for the layout)")
@@ -335,15 +334,6 @@ class DuetEnv(gym.Env):
                 target[part] = low[part] + (action[part] + 1.0) * 0.5 * (high[part] - low[part])
         self._targets = target
         return target
-
-    def _absolute_hold(self) -> np.ndarray:
-        """The joint-mode action that holds both robots where they are."""
-        action = np.zeros(self.layout.size)
-        parts = self.layout.split(action)
-        for name, h in self.robots.items():
-            parts[name]["joints"][:] = self.data.qpos[h.joint_qpos]
-            parts[name]["grasp"][:] = self.proprioception(name)[f"{name}_grasp"]
-        return action
 
     def _apply_action(self, action: np.ndarray) -> None:
         parts = self.layout.split(action)
@@ -379,15 +369,18 @@ class DuetEnv(gym.Env):
     def hold_action(self) -> np.ndarray:
         """The action (in this env's control mode) that holds both robots where they are, hands
         as they are, base still."""
+        action = self._layout_hold()
         if self.control_mode == "joint_delta":  # no joint change; grasps as they are; base 0
             low, high = self._target_low, self._target_high
-            absolute, action = self._absolute_hold(), np.zeros(self.layout.size)
             for s in self.layout.segments:
-                if s.kind != "joints":
-                    part = slice(s.start, s.stop)
-                    action[part] = 2.0 * (absolute[part] - low[part]) / (high[part] - low[part]) - 1.0
-            return action
-        action = np.zeros(self.action_space.shape)
+                part = slice(s.start, s.stop)
+                action[part] = 0.0 if s.kind == "joints" else (
+                    2.0 * (action[part] - low[part]) / (high[part] - low[part]) - 1.0)
+        return action
+
+    def _layout_hold(self) -> np.ndarray:
+        """The hold action in the layout's own mode (joint targets, or ee poses), unnormalised."""
+        action = np.zeros(self.layout.size)
         parts = self.layout.split(action)
         for name, h in self.robots.items():
             if "joints" in parts[name]:
@@ -478,13 +471,10 @@ class DuetEnv(gym.Env):
 
 def _image_size(image_size) -> tuple[int, int]:
     """(height, width) from an int (square) or a pair of ints, each 8 to MAX_IMAGE_SIDE px."""
-    def is_int(v) -> bool:
-        return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
-
-    if is_int(image_size):
+    if is_whole_number(image_size):
         image_size = (image_size, image_size)
     if (isinstance(image_size, (str, bytes)) or not hasattr(image_size, "__len__") or len(image_size) != 2
-            or not all(is_int(v) for v in image_size)):
+            or not all(is_whole_number(v) for v in image_size)):
         raise DuetValueError(f"image_size must be an int or (height, width) of ints, got {image_size!r}")
     height, width = int(image_size[0]), int(image_size[1])
     if not (8 <= height <= MAX_IMAGE_SIDE and 8 <= width <= MAX_IMAGE_SIDE):

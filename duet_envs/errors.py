@@ -9,6 +9,8 @@ its standard base (`ValueError`, ...), so that Python callers' `except ValueErro
 
 from __future__ import annotations
 
+import numbers
+
 from gymnasium.error import ResetNeeded
 
 
@@ -37,3 +39,9 @@ class DatasetError(DuetError, ValueError):
 class DuetResetNeeded(DuetError, ResetNeeded):
     """A step where the API needs a reset first: before the first `reset`, or after the episode
     ended (terminated or truncated)."""
+
+
+def is_whole_number(value) -> bool:
+    """An int (Python's or numpy's) that is not a bool: what input checks accept as a count, a
+    size or a seed (a bool is an int in Python, and True is no seed)."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)  # numpy's bool_ is no Integral

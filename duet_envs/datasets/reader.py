@@ -69,7 +69,7 @@ class DemoDataset:
             raise DatasetError(f"{self.path}: unknown modality {self.modality!r}; expected one of {sorted(REQUIRED)}")
         required = REQUIRED[self.modality]
         # Images are expected where the metadata says they were recorded (image_size not 0 x 0).
-        images_expected = bool(self.meta.get("image_size")) and any(self.meta.get("image_size") or [])
+        images_expected = any(self.meta.get("image_size") or [])
         self._arrays: list[dict[str, np.ndarray]] = []
         self._images: list[tuple[h5py.Dataset, ...]] = []
         for name in self.episode_names:

@@ -24,7 +24,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from duet_envs.errors import DuetValueError
+from duet_envs.errors import DuetValueError, is_whole_number
 from duet_envs.pose import BASE_VELOCITY_SLICE, G1_SLICE, VEGA1_SLICE
 
 ROBOTS = ("g1", "vega1")
@@ -126,12 +126,9 @@ class SynchronizedDeployment(gym.Wrapper):
 
 def _ticks(robot: str, d) -> tuple[int, int]:
     """A delay setting (whole ticks, or a (low, high) range of them) as (low, high)."""
-    def whole(v) -> bool:
-        return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
-
-    pair = (d, d) if whole(d) else d
+    pair = (d, d) if is_whole_number(d) else d
     if (isinstance(pair, (str, bytes)) or not hasattr(pair, "__len__") or len(pair) != 2
-            or not all(whole(v) for v in pair) or pair[0] < 0 or pair[1] < pair[0]):
+            or not all(is_whole_number(v) for v in pair) or pair[0] < 0 or pair[1] < pair[0]):
         raise DuetValueError(f"delay for {robot} must be whole ticks >= 0, or a (low, high) range of them with "
                              f"low <= high, got {d!r}")
     return int(pair[0]), int(pair[1])

@@ -33,12 +33,12 @@ from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from duet_envs.constants import CONTROL_HZ, POSE_SIZE
 from duet_envs.registration import canonical_task_name
+from duet_policies.lerobot_policy import IMAGE_KEYS, POSE_KEY, STATE_SIZE
 
 __all__ = ["DuetEnvConfig", "LeRobotDuetEnv"]
 
-CAMERAS = {"g1": "g1_rgb", "vega1": "vega1_rgb"}  # lerobot camera name -> DuetEnv observation key
-POSE_KEY = "observation.pose"
-STATE_SIZE = 41
+# lerobot camera name ("g1", from the exported feature observation.images.g1) -> DuetEnv observation key
+CAMERAS = {key[len(f"{OBS_IMAGES}."):]: obs_key for key, obs_key in IMAGE_KEYS.items()}
 
 
 class LeRobotDuetEnv(gym.Wrapper):
