@@ -26,6 +26,7 @@ from typing import Iterable
 
 import numpy as np
 
+from duet_envs.constants import EE_DELTA_M, EE_DELTA_RAD
 from duet_envs.robots.robot import Robot
 
 
@@ -37,12 +38,18 @@ class Segment:
     stop: int
 
 
+EE_DELTA_AXES = ("dx", "dy", "dz", "drx", "dry", "drz")
+
+
 class ActionLayout:
-    """Index map of the centralised action for one control mode ("joint" or "ee")."""
+    """Index map of the centralised action for one control mode: "joint", "ee" or "ee_delta"
+    (joint_delta has the joint layout; the env scales its bounds to [-1, 1]). The limits are those
+    of the absolute commands (joint targets, poses, grasps, base velocity), except ee_delta's pose
+    changes, which are [-1, 1] already."""
 
     def __init__(self, robots: Iterable[Robot], control_mode: str = "joint"):
-        if control_mode not in ("joint", "ee"):
-            raise ValueError(f"unknown control_mode {control_mode!r}; expected 'joint' or 'ee'")
+        if control_mode not in ("joint", "ee", "ee_delta"):
+            raise ValueError(f"unknown control_mode {control_mode!r}; expected 'joint', 'ee' or 'ee_delta'")
         self.control_mode = control_mode
         self.robots = tuple(robots)
         self.segments: list[Segment] = []
@@ -54,6 +61,10 @@ class ActionLayout:
             if control_mode == "joint":
                 first = ("joints", [f"{r.name}/{j}" for j in r.joints], ["rad"] * r.n_joints,
                          r.joint_limits[:, 0], r.joint_limits[:, 1])
+            elif control_mode == "ee_delta":
+                n = len(EE_DELTA_AXES) * len(r.grippers)
+                first = ("ee_delta", [f"{r.name}/{hand}_{a}" for hand in r.grippers for a in EE_DELTA_AXES],
+                         ["1"] * n, -np.ones(n), np.ones(n))
             else:
                 names, units, lo, hi = [], [], [], []
                 for hand in r.grippers:
@@ -90,18 +101,33 @@ class ActionLayout:
         return self._low.copy(), self._high.copy()
 
     def split(self, action: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
-        """{robot: {"joints" or "ee": ..., "grasp": ..., "base": ...}} views into `action`."""
+        """{robot: {"joints", "ee" or "ee_delta": ..., "grasp": ..., "base": ...}} views into `action`."""
         out: dict[str, dict[str, np.ndarray]] = {r.name: {} for r in self.robots}
         for s in self.segments:
             out[s.robot][s.kind] = action[s.start:s.stop]
         return out
 
-    def markdown_table(self) -> str:
-        """Every index of the action with its name, units and limits (docs/action.md)."""
-        lines = ["| index | agent | name | units | low | high |", "|---|---|---|---|---|---|"]
+    def markdown_table(self, normalised: bool = False) -> str:
+        """Every index of the action with its name, units and limits (docs/action.md).
+        normalised: the action's own bounds are [-1, 1]; the table also gives the range each
+        number is mapped onto."""
+        if not normalised:
+            lines = ["| index | agent | name | units | low | high |", "|---|---|---|---|---|---|"]
+            for i, name in enumerate(self.names):
+                agent, short = name.split("/", 1)
+                lines.append(f"| {i} | {agent} | {short} | {self.units[i]} | {self._low[i]:.4g} | {self._high[i]:.4g} |")
+            return "\n".join(lines)
+        lines = ["| index | agent | name | low | high | maps -1 .. 1 onto |", "|---|---|---|---|---|---|"]
+        kinds = {i: s.kind for s in self.segments for i in range(s.start, s.stop)}
         for i, name in enumerate(self.names):
             agent, short = name.split("/", 1)
-            lines.append(f"| {i} | {agent} | {short} | {self.units[i]} | {self._low[i]:.4g} | {self._high[i]:.4g} |")
+            if kinds[i] == "ee_delta":
+                axis = short.rsplit("_", 1)[1]
+                onto = (f"a change of -{EE_DELTA_M:g} .. {EE_DELTA_M:g} m" if axis in ("dx", "dy", "dz") else
+                        f"a rotation of -{EE_DELTA_RAD:g} .. {EE_DELTA_RAD:g} rad")
+            else:
+                onto = f"{self._low[i]:.4g} .. {self._high[i]:.4g} {self.units[i]}"
+            lines.append(f"| {i} | {agent} | {short} | -1 | 1 | {onto} |")
         return "\n".join(lines)
 
 
@@ -117,7 +143,9 @@ def action_doc(robots: Iterable[Robot]) -> str:
         + ActionLayout(robots, "joint").markdown_table()
         + "\n\n## `control_mode=\"ee\"`\n\n" + EE_DOC + "\n\n"
         + ActionLayout(robots, "ee").markdown_table()
-        + "\n\n## `control_mode=\"joint_delta\"`\n\n" + JOINT_DELTA_DOC + "\n"
+        + "\n\n## `control_mode=\"joint_delta\"`\n\n" + JOINT_DELTA_DOC
+        + "\n\n## `control_mode=\"ee_delta\"`\n\n" + EE_DELTA_DOC + "\n\n"
+        + ActionLayout(robots, "ee_delta").markdown_table(normalised=True) + "\n"
     )
 
 
@@ -127,6 +155,18 @@ values outside are clipped). A joint's number is a change of its held target: a 
 above; the targets start at the reset posture. A grasp's number maps [-1, 1] onto its [0, 1]
 command (absolute, not a change), and Vega1's base command's onto its limits. `hold_action()`
 keeps everything where it is. ManiSkill's `pd_joint_delta_pos` is the model."""
+
+
+EE_DELTA_DOC = """For learners: per hand a change of its grasp site's target pose, in the robot's root frame as in
+the ee mode, then the grasps and Vega1's base command; every number in [-1, 1] (values outside are
+clipped). (dx, dy, dz) = 1 moves the target `duet_envs.constants.EE_DELTA_M` along that root
+axis, within the workspace box of the ee mode; (drx, dry, drz) is a rotation vector (axis times
+angle, root frame) turning the target by up to `EE_DELTA_RAD` about its own position. The targets
+start at the hands' reset poses and are held between steps (a target the arm cannot reach stays
+where it was sent, and the IK gives the closest pose), then solved by the ee mode's mink IK.
+Grasps and the base map [-1, 1] onto their ranges as in joint_delta; `hold_action()` keeps
+everything where it is. ManiSkill's `pd_ee_delta_pose` (root-frame translation and rotation) is
+the model."""
 
 
 EE_DOC = """Per hand a target pose of the grasp site (the point between the finger pads) in the robot's

@@ -37,6 +37,11 @@ index, units and limits). Targets out of range are clipped to the joint limits, 
 | `objects` | (7 n,) | `state` | each task object's position (m, world) and quaternion (w, x, y, z) |
 | `g1_rgb`, `vega1_rgb` | (H, W, 3) uint8 | `rgb` | G1 head RealSense, Vega1 ZED left eye; 224 x 224 by default (`image_size`) |
 
+Every Box is finite: joint positions within their limits widened by 0.2 rad, keypoints within
+2.5 m of the head, the base command within its limits, quaternions within [-1, 1], and the rest
+far beyond what a stable episode reaches (`duet_envs.constants`' `OBS_*`: world positions 20 m,
+yaw 100 rad, speeds 50 rad/s and 10 m/s); each observation is clipped to its bounds.
+
 `pose` frames: for each robot, the keypoints minus its head keypoint, expressed in the robot's
 root frame (G1 pelvis, Vega1 base; x forward, y left, z up), in metres. The head entry is
 therefore zero. The last three numbers are the base velocity command (vx, vy, wz) last sent to
@@ -72,6 +77,9 @@ the task's diagnostics.
     trained on and when a run is evaluated (`--allow-stale` to use an older one anyway);
   - the third-person view (`render_mode="rgb_array"`) frames both robots in every task (a
     camera pose per task, `Task.overview_camera`).
+- Later, for learners, with the physics and so the fingerprints unchanged: `reward_mode="dense"`,
+  the normalised control modes `joint_delta` and `ee_delta`, and finite observation bounds (each
+  observation clipped to them; before, every Box but the images was unbounded).
 """
 
 from __future__ import annotations
@@ -86,7 +94,9 @@ from gymnasium import spaces
 from duet_envs.errors import DuetResetNeeded, DuetValueError, is_whole_number
 from duet_envs.fingerprint import task_fingerprint
 from duet_envs.action import ActionLayout
-from duet_envs.constants import CONTROL_HZ, CONTROL_MODES, JOINT_DELTA_RAD, OBS_MODES, REWARD_MODES
+from duet_envs.constants import (CONTROL_HZ, CONTROL_MODES, EE_DELTA_M, EE_DELTA_RAD, JOINT_DELTA_RAD, OBS_BASE_SPEED,
+                                 OBS_JOINT_MARGIN_RAD, OBS_JOINT_SPEED, OBS_KEYPOINT_M, OBS_MODES, OBS_WORLD_M,
+                                 OBS_YAW_RAD, REWARD_MODES)
 from duet_envs.robots.ik import ArmIK
 from duet_envs.pose import POSE_SIZE, pose_vector
 from duet_envs.registration import make_task
@@ -113,7 +123,10 @@ class DuetEnv(gym.Env):
             robot's root frame, solved to joint targets by mink IK; see docs/action.md), or
             "joint_delta" (for learners: every number in [-1, 1]; the joint targets move by at
             most `JOINT_DELTA_RAD` a step from the held ones, grasps and base command are their
-            ranges mapped onto [-1, 1]; out-of-range values are clipped).
+            ranges mapped onto [-1, 1]; out-of-range values are clipped), or "ee_delta" (for
+            learners too: per hand a change of the ee mode's target pose, at most `EE_DELTA_M`
+            and `EE_DELTA_RAD` a step, grasps and base as in joint_delta). docs/action.md has
+            every index of every mode.
         terminate_on_success: end the episode once every milestone is achieved.
         reward_mode: "sparse" (the points gained at the step: the paper's score, summed over an
             episode) or "dense" (a staged, shaped reward in [0, 1] per step, each milestone
@@ -162,18 +175,22 @@ class DuetEnv(gym.Env):
         self.robots = {name: RobotHandles(self.model, name) for name in ROBOTS}
         self.physics = Physics(self.model, self.data, self.robots)
         self._latch = MilestoneLatch(self.task.milestones)
-        # joint_delta keeps the joint mode's layout (names, blocks, agent slices) with [-1, 1] bounds.
+        # The normalised modes command the absolute ones: joint_delta the joint mode (same layout,
+        # [-1, 1] bounds), ee_delta the ee mode (its own layout, a pose change per hand).
+        self._absolute_mode = {"joint_delta": "joint", "ee_delta": "ee"}.get(control_mode, control_mode)
         self.layout = ActionLayout.from_robots(ROBOTS.values(), "joint" if control_mode == "joint_delta" else control_mode)
-        # End-effector mode: one IK per robot on the arms; waist, torso and head hold still.
+        self._absolute_layout = (self.layout if control_mode != "ee_delta" else
+                                 ActionLayout.from_robots(ROBOTS.values(), "ee"))
+        # End-effector modes: one IK per robot on the arms; waist, torso and head hold still.
         self._ik = ({name: ArmIK(r, frozen=tuple(j for j in r.joints if j not in r.arm_joints))
-                     for name, r in ROBOTS.items()} if control_mode == "ee" else {})
-        low, high = self.layout.bounds()
-        self._target_low, self._target_high = low, high  # the joint mode's limits
-        if control_mode == "joint_delta":
-            low, high = -np.ones_like(low), np.ones_like(high)
+                     for name, r in ROBOTS.items()} if self._absolute_mode == "ee" else {})
+        low, high = self._absolute_layout.bounds()
+        self._target_low, self._target_high = low, high  # the absolute mode's limits
+        if control_mode in ("joint_delta", "ee_delta"):
+            low, high = -np.ones(self.layout.size), np.ones(self.layout.size)
         self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self._action_low, self._action_high = low, high
-        self._targets = np.zeros(self.layout.size)  # joint_delta: the absolute joint-mode action held
+        self._targets = np.zeros(self._absolute_layout.size)  # delta modes: the absolute action held
         self.observation_space = self._make_observation_space()
 
         self._ego_renderer: mujoco.Renderer | None = None
@@ -192,19 +209,30 @@ class DuetEnv(gym.Env):
 
     # ------------------------------------------------------------------ spaces
     def _make_observation_space(self) -> spaces.Dict:
-        inf = np.inf
-        box = lambda n: spaces.Box(-inf, inf, shape=(n,), dtype=np.float64)  # noqa: E731
+        """The Dict space, every Box finite (the bounds' reasons are in duet_envs.constants);
+        `_observation` clips to them."""
+        def box(low, high):
+            low, high = np.asarray(low, float), np.asarray(high, float)
+            return spaces.Box(low, high, shape=low.shape, dtype=np.float64)
+
         entries: dict[str, spaces.Space] = {}
         for name, h in self.robots.items():
-            n = h.robot.n_joints
-            entries[f"{name}_qpos"] = box(n)
-            entries[f"{name}_qvel"] = box(n)
-            entries[f"{name}_grasp"] = box(h.robot.n_grasp)
-            if h.robot.base_velocity_limits is not None:
-                entries[f"{name}_base"] = box(6)
-        entries["pose"] = box(POSE_SIZE)
+            r, n = h.robot, h.robot.n_joints
+            entries[f"{name}_qpos"] = box(r.joint_limits[:, 0] - OBS_JOINT_MARGIN_RAD, r.joint_limits[:, 1] + OBS_JOINT_MARGIN_RAD)
+            entries[f"{name}_qvel"] = box(np.full(n, -OBS_JOINT_SPEED), np.full(n, OBS_JOINT_SPEED))
+            entries[f"{name}_grasp"] = box(np.zeros(r.n_grasp), np.ones(r.n_grasp))
+            if r.base_velocity_limits is not None:
+                limit = np.array([OBS_WORLD_M, OBS_WORLD_M, OBS_YAW_RAD] + [OBS_BASE_SPEED] * 3)
+                entries[f"{name}_base"] = box(-limit, limit)
+        command = np.asarray(ROBOTS["vega1"].base_velocity_limits, float)
+        pose_limit = np.concatenate([np.full(POSE_SIZE - 3, OBS_KEYPOINT_M), command])
+        entries["pose"] = box(-pose_limit, pose_limit)
         if self.obs_mode == "state":
-            entries["objects"] = box(self.task.object_observation_size)
+            per_object = np.array([OBS_WORLD_M] * 3 + [1.0] * 4)
+            limit = np.tile(per_object, self.task.object_observation_size // 7)
+            entries["objects"] = box(-limit, limit)
+        # The numeric entries' bounds, for the clip in _observation.
+        self._obs_bounds = {key: (space.low, space.high) for key, space in entries.items()}
         if self.obs_mode == "rgb":
             for name in self.robots:
                 entries[f"{name}_rgb"] = spaces.Box(0, 255, shape=(*self.image_size, 3), dtype=np.uint8)
@@ -241,8 +269,8 @@ class DuetEnv(gym.Env):
         self._base_command[:] = 0.0
         self.task.initialize_episode(self.physics, self.np_random)
         mujoco.mj_forward(self.model, self.data)
-        if self.control_mode == "joint_delta":
-            self._targets = self._layout_hold()
+        if self.control_mode in ("joint_delta", "ee_delta"):
+            self._targets = self._hold_in(self._absolute_layout)
         for name, ik in self._ik.items():
             ik.reset(self.data.qpos[self.robots[name].joint_qpos])
         self._steps = 0
@@ -257,7 +285,7 @@ class DuetEnv(gym.Env):
             raise DuetResetNeeded("call reset() before step()" if self._episode == "new" else
                                   "the episode has ended (terminated or truncated); call reset() to start another")
         action = self.validate_action(action)
-        self._apply_action(self._from_delta(action) if self.control_mode == "joint_delta" else action)
+        self._apply_action(self._from_delta(action) if self.control_mode in ("joint_delta", "ee_delta") else action)
         before = self._bad_warnings()
         if self.task.watches_physics_steps:
             for _ in range(self.n_substeps):
@@ -321,22 +349,30 @@ class DuetEnv(gym.Env):
         return action
 
     def _from_delta(self, action: np.ndarray) -> np.ndarray:
-        """joint_delta: the normalised action -> the absolute joint-mode action it commands (the
-        held joint targets moved by action x JOINT_DELTA_RAD within the joint limits; grasp and
-        base command mapped from [-1, 1] onto their ranges)."""
+        """The delta modes: the normalised action -> the absolute action it commands, held for the
+        next step. joint_delta: the joint targets moved by action x JOINT_DELTA_RAD within the joint
+        limits. ee_delta: each hand's target moved by EE_DELTA_M x (dx, dy, dz) within the
+        workspace box and turned by EE_DELTA_RAD x (drx, dry, drz) (a rotation vector, root frame).
+        Both: grasps and base command mapped from [-1, 1] onto their ranges."""
         low, high = self._target_low, self._target_high
         target = self._targets.copy()
-        for s in self.layout.segments:
-            part = slice(s.start, s.stop)
+        for s, a in zip(self.layout.segments, self._absolute_layout.segments):
+            part, held = action[s.start:s.stop], slice(a.start, a.stop)
             if s.kind == "joints":
-                target[part] = np.clip(target[part] + JOINT_DELTA_RAD * action[part], low[part], high[part])
+                target[held] = np.clip(target[held] + JOINT_DELTA_RAD * part, low[held], high[held])
+            elif s.kind == "ee_delta":
+                poses = target[held].reshape(-1, 7)  # view: written in place
+                for pose, change in zip(poses, part.reshape(-1, 6)):
+                    _move_pose(pose, EE_DELTA_M * change[:3], EE_DELTA_RAD * change[3:],
+                               low[held][:3], high[held][:3])
             else:
-                target[part] = low[part] + (action[part] + 1.0) * 0.5 * (high[part] - low[part])
+                target[held] = low[held] + (part + 1.0) * 0.5 * (high[held] - low[held])
         self._targets = target
         return target
 
     def _apply_action(self, action: np.ndarray) -> None:
-        parts = self.layout.split(action)
+        """Command an action of the absolute mode (joint targets, or ee poses)."""
+        parts = self._absolute_layout.split(action)
         for name, h in self.robots.items():
             part = parts[name]
             self.data.ctrl[h.joint_act] = part["joints"] if "joints" in part else self._solve_ik(name, part["ee"])
@@ -369,19 +405,22 @@ class DuetEnv(gym.Env):
     def hold_action(self) -> np.ndarray:
         """The action (in this env's control mode) that holds both robots where they are, hands
         as they are, base still."""
-        action = self._layout_hold()
-        if self.control_mode == "joint_delta":  # no joint change; grasps as they are; base 0
-            low, high = self._target_low, self._target_high
-            for s in self.layout.segments:
-                part = slice(s.start, s.stop)
-                action[part] = 0.0 if s.kind == "joints" else (
-                    2.0 * (action[part] - low[part]) / (high[part] - low[part]) - 1.0)
+        held = self._hold_in(self._absolute_layout)
+        if self.control_mode not in ("joint_delta", "ee_delta"):
+            return held
+        # Delta modes: no joint or pose change; grasps as they are and base 0, normalised.
+        low, high = self._target_low, self._target_high
+        action = np.zeros(self.layout.size)
+        for s, a in zip(self.layout.segments, self._absolute_layout.segments):
+            if s.kind in ("grasp", "base"):
+                part = slice(a.start, a.stop)
+                action[s.start:s.stop] = 2.0 * (held[part] - low[part]) / (high[part] - low[part]) - 1.0
         return action
 
-    def _layout_hold(self) -> np.ndarray:
-        """The hold action in the layout's own mode (joint targets, or ee poses), unnormalised."""
-        action = np.zeros(self.layout.size)
-        parts = self.layout.split(action)
+    def _hold_in(self, layout: ActionLayout) -> np.ndarray:
+        """The hold action in an absolute layout (joint targets, or ee poses)."""
+        action = np.zeros(layout.size)
+        parts = layout.split(action)
         for name, h in self.robots.items():
             if "joints" in parts[name]:
                 parts[name]["joints"][:] = self.data.qpos[h.joint_qpos]
@@ -436,6 +475,8 @@ class DuetEnv(gym.Env):
         obs["pose"] = self.pose()
         if self.obs_mode == "state":
             obs["objects"] = self.task.object_observation(self.data)
+        for key, (low, high) in self._obs_bounds.items():  # in place: every entry is a fresh array
+            np.minimum(np.maximum(obs[key], low, out=obs[key]), high, out=obs[key])
         if self.obs_mode == "rgb":
             for name in self.robots:
                 obs[f"{name}_rgb"] = self.egocentric_image(name)
@@ -480,3 +521,17 @@ def _image_size(image_size) -> tuple[int, int]:
     if not (8 <= height <= MAX_IMAGE_SIDE and 8 <= width <= MAX_IMAGE_SIDE):
         raise DuetValueError(f"image_size must be 8 to {MAX_IMAGE_SIDE} px per side, got {(height, width)}")
     return height, width
+
+
+def _move_pose(pose: np.ndarray, shift: np.ndarray, turn: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
+    """Move a target pose (x, y, z, qw, qx, qy, qz; written in place) by `shift` (m), clipped to
+    the box [low, high], and turn it by the rotation vector `turn` (rad) about its own position;
+    both in the pose's frame (the robot's root frame)."""
+    pose[:3] = np.clip(pose[:3] + shift, low, high)
+    angle = float(np.linalg.norm(turn))
+    if angle > 0.0:
+        change = np.zeros(4)
+        mujoco.mju_axisAngle2Quat(change, turn / angle, angle)
+        turned = np.zeros(4)
+        mujoco.mju_mulQuat(turned, change, pose[3:])  # change first in the root frame: left-multiplied
+        pose[3:] = turned / np.linalg.norm(turned)

@@ -37,6 +37,19 @@ def agent_observations(obs: dict) -> dict[str, dict]:
     return out
 
 
+def agent_observation_space(space: spaces.Dict, agent: str) -> spaces.Dict:
+    """The space of `agent_observations(obs)[agent]`, from the centralised env's space."""
+    full = space.spaces
+    entries = {k[len(agent) + 1:]: v for k, v in full.items() if k.startswith(f"{agent}_")}
+    pose = full["pose"]
+    bounds = [(b[G1_SLICE] if agent == "g1" else np.concatenate([b[VEGA1_SLICE], b[BASE_VELOCITY_SLICE]]))
+              for b in (pose.low, pose.high)]  # as agent_observations splits the pose
+    entries["pose"] = spaces.Box(*bounds, dtype=np.float64)
+    if "objects" in full:
+        entries["objects"] = full["objects"]
+    return spaces.Dict(entries)
+
+
 class DuetParallelEnv(ParallelEnv):
     metadata = {"render_modes": ["rgb_array"], "name": "duet_v0", "render_fps": 10}
 
@@ -52,14 +65,7 @@ class DuetParallelEnv(ParallelEnv):
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> spaces.Dict:
-        full = self.env.observation_space.spaces
-        keys = [k for k in full if k.startswith(f"{agent}_")]
-        entries = {k[len(agent) + 1:]: full[k] for k in keys}
-        n_pose = 27 + (3 if agent == "vega1" else 0)
-        entries["pose"] = spaces.Box(-np.inf, np.inf, shape=(n_pose,), dtype=np.float64)
-        if "objects" in full:
-            entries["objects"] = full["objects"]
-        return spaces.Dict(entries)
+        return agent_observation_space(self.env.observation_space, agent)
 
     @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> spaces.Box:

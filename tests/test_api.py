@@ -167,7 +167,8 @@ def test_joint_delta_control_is_normalised_and_moves_targets_by_bounded_steps():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env, skip_render_check=True)
-    assert not [w for w in caught if "symmetric and normalized" in str(w.message)]
+    # Neither the action's nor the observation's bounds draw a warning (normalised, finite).
+    assert not [w for w in caught if "symmetric and normalized" in str(w.message) or "infinity" in str(w.message)]
     env.reset(seed=0)
     hold = env.hold_action()
     joints = env.layout.segments[0]  # G1's joint block
@@ -189,3 +190,99 @@ def test_joint_delta_control_is_normalised_and_moves_targets_by_bounded_steps():
     assert env.data.ctrl[vega1.base_act][0] == pytest.approx(vega1.robot.base_velocity_limits[0])
     with pytest.raises(ValueError, match="joint_delta"):
         duet_envs.make("BoardTilting", control_mode="delta")
+
+
+@pytest.mark.parametrize("task", ["DollPassing", "BoxOrganization"])
+def test_ee_delta_control_moves_and_turns_the_held_hand_targets(task):
+    import warnings
+
+    from duet_envs.constants import EE_DELTA_M, EE_DELTA_RAD
+
+    env = duet_envs.make(task, control_mode="ee_delta")
+    assert env.action_space.shape == (31,)  # 2 hands x 6 + 2 grasps per robot, and Vega1's base
+    assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    assert not [w for w in caught if "symmetric and normalized" in str(w.message) or "infinity" in str(w.message)]
+    env.reset(seed=0)
+    hold = env.hold_action()
+    start = env.hand_poses("vega1").copy()
+    for _ in range(5):
+        env.step(hold)
+    np.testing.assert_allclose(env.hand_poses("vega1"), start, atol=2e-3)  # zero changes hold the hands
+    seg = next(s for s in env.layout.segments if s.robot == "vega1" and s.kind == "ee_delta")
+    assert env.layout.names[seg.start:seg.start + 6] == [f"vega1/left_{a}" for a in ("dx", "dy", "dz", "drx", "dry", "drz")]
+    lift = hold.copy()
+    lift[seg.start + 2] = 3.0  # clipped to 1: EE_DELTA_M up per step
+    for _ in range(4):
+        env.step(lift)
+    for _ in range(10):  # the arm settles on the held target
+        env.step(hold)
+    moved = env.hand_poses("vega1")[0, :3] - start[0, :3]
+    assert moved[2] == pytest.approx(4 * EE_DELTA_M, abs=0.01)
+    assert np.abs(moved[:2]).max() < 0.01
+    assert np.abs(env.hand_poses("vega1")[1, :3] - start[1, :3]).max() < 0.01  # the other hand stays
+    before = env.hand_poses("vega1")[0, 3:].copy()
+    turn = hold.copy()
+    turn[seg.start + 5] = 1.0  # about the root's z: EE_DELTA_RAD per step
+    for _ in range(2):
+        env.step(turn)
+    for _ in range(10):
+        env.step(hold)
+    after = env.hand_poses("vega1")[0, 3:]
+    angle = 2 * np.arccos(min(1.0, abs(float(before @ after))))
+    assert angle == pytest.approx(2 * EE_DELTA_RAD, abs=0.05)
+    base = next(s for s in env.layout.segments if s.kind == "base")
+    full = hold.copy()
+    full[base.start] = 1.0
+    env.step(full)
+    vega1 = env.robots["vega1"]
+    assert env.data.ctrl[vega1.base_act][0] == pytest.approx(vega1.robot.base_velocity_limits[0])
+
+
+@pytest.mark.parametrize("task", ALL_TASKS)
+def test_observation_bounds_are_finite_and_far_from_what_episodes_reach(task):
+    """Every Box is finite, and the raw (unclipped) state of an expert and of a random episode
+    stays well inside the bounds, so the clip changes nothing a stable episode sees."""
+    from duet_envs.policy import resolve_policy
+
+    env = duet_envs.make(task, control_mode="joint_delta")
+    for key, space in env.observation_space.spaces.items():
+        assert np.isfinite(space.low).all() and np.isfinite(space.high).all(), key
+    expert = duet_envs.make(task)
+    worst = {}
+
+    def raw(e):
+        out = {}
+        for name in e.robots:
+            out.update(e.proprioception(name))
+        # The parts whose bounds are not exact: keypoints (not the base command, bounded by its
+        # limits) and object positions (not their quaternions, within [-1, 1] by definition).
+        out["keypoints"] = e.pose()[:-3]
+        out["object_positions"] = e.task.object_observation(e.data).reshape(-1, 7)[:, :3].ravel()
+        return out
+
+    for e, policy in ((expert, resolve_policy("expert", task)), (env, resolve_policy("random", task))):
+        obs, _ = e.reset(seed=3)
+        policy.reset(env=e, seed=3)
+        for _ in range(80):
+            obs, *_ = e.step(policy(obs))
+            for key, value in raw(e).items():
+                if key == "object_positions":
+                    space = env.observation_space["objects"]
+                    low, high = (b.reshape(-1, 7)[:, :3].ravel() for b in (space.low, space.high))
+                else:
+                    space = env.observation_space["pose" if key == "keypoints" else key]
+                    low, high = space.low[:value.size], space.high[:value.size]
+                span = high - low
+                # The fraction of the way into the margin beyond the middle: 1 at the bound.
+                worst[key] = max(worst.get(key, 0.0), float(np.max(np.abs(value - (low + high) / 2) / (span / 2))))
+    assert worst["keypoints"] < 0.9 and worst["object_positions"] < 0.5, worst
+    assert worst["vega1_qvel"] < 0.5 and worst["g1_qvel"] < 0.5, worst
+    assert worst["vega1_base"] < 0.5, worst
+    # Joint positions may press on their limits (the margin's job), never through the margin.
+    for name, robot in ((n, env.robots[n].robot) for n in env.robots):
+        limits = robot.joint_limits
+        q = raw(env)[f"{name}_qpos"]
+        assert np.all(q >= limits[:, 0] - 0.1) and np.all(q <= limits[:, 1] + 0.1), name
