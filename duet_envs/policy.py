@@ -21,6 +21,8 @@ import string resolved at run time, so this package never imports `duet_policies
   the agent observation is what the PettingZoo env gives that agent.
 - "lerobot:PATH": a checkpoint trained with lerobot's own trainer on an exported dataset, loaded
   by `duet_policies.lerobot_policy:make_policy(task=NAME, path=PATH)` (in the lerobot environment).
+- "sb3:RUN" and "rllib:RUN": a run of the RL baselines (benchmarks/rl), trained with
+  Stable-Baselines3 or RLlib, loaded by `duet_policies.rl` (the `rl` or `rllib` extra).
 - a directory: a trained dual-head ACT run (`duet train --out RUN`), loaded by
   `duet_policies.act.policy:make_policy(task=NAME, path=RUN, allow_stale=...)`. A run directory
   named like a built-in is given with a path: `./expert`. The run must have been trained on data
@@ -58,6 +60,7 @@ BUILTIN_POLICIES = {
 }
 ACT_RUN_LOADER = "duet_policies.act.policy:make_policy"
 LEROBOT_LOADER = "duet_policies.lerobot_policy:make_policy"
+RL_LOADERS = {"sb3:": "duet_policies.rl:make_sb3_policy", "rllib:": "duet_policies.rl:make_rllib_policy"}
 
 
 @runtime_checkable
@@ -160,7 +163,8 @@ def _load_factory(entry: str, label: str, *, ours: bool = False):
     working directory first, and an ImportError inside the user's module keeps its traceback."""
     if ":" not in entry:
         raise DuetValueError(f"unknown policy {label}: not one of {sorted(BUILTIN_POLICIES)}, a directory "
-                             "(a `duet train` run), 'lerobot:PATH', or an import string 'package.module:factory'")
+                             "(a `duet train` run), 'lerobot:PATH', 'sb3:RUN', 'rllib:RUN', or an import string "
+                             "'package.module:factory'")
     if not ours:
         _cwd_on_path()
     try:
@@ -194,7 +198,7 @@ def _decentralised_specs(name: str) -> dict[str, str]:
 def resolve_policy(name: str, task: str, *, allow_stale: bool = False) -> Policy:
     """Build the policy that `name` stands for, for `task` (the forms and their order are in the
     module's docstring). allow_stale: let a trained run whose task fingerprint is not the current
-    env's act, with a warning (passed to the ACT run loader only; other policies store none)."""
+    env's act, with a warning (passed to the ACT and RL run loaders only; other policies store none)."""
     task = canonical_task_name(task)
     ours = True
     if name in BUILTIN_POLICIES:
@@ -203,6 +207,10 @@ def resolve_policy(name: str, task: str, *, allow_stale: bool = False) -> Policy
         return DecentralisedPolicy(task, _decentralised_specs(name))
     elif name.startswith("lerobot:"):
         entry, kwargs = LEROBOT_LOADER, {"path": name[len("lerobot:"):]}
+    elif name.startswith(tuple(RL_LOADERS)):
+        prefix = name[:name.index(":") + 1]
+        entry = RL_LOADERS[prefix]
+        kwargs = {"path": name[len(prefix):], **({"allow_stale": True} if allow_stale else {})}
     elif os.path.isdir(name):
         entry, kwargs = ACT_RUN_LOADER, {"path": name, **({"allow_stale": True} if allow_stale else {})}
     else:

@@ -16,7 +16,8 @@ from duet_envs.cli.args import (
 from duet_envs.errors import DuetValueError
 
 POLICY_HELP = ("'expert', 'zero', 'random', a `duet train` run directory (./expert for one named like a "
-               "built-in), 'lerobot:PATH', 'g1=SPEC,vega1=SPEC', or 'module:factory' (called with task=NAME; "
+               "built-in), 'lerobot:PATH', 'sb3:RUN' or 'rllib:RUN' (benchmarks/rl), 'g1=SPEC,vega1=SPEC', or "
+               "'module:factory' (called with task=NAME; "
                "the module is looked up in the current directory first; it is imported and run, so "
                "name only code you trust)")
 

@@ -1,0 +1,171 @@
+"""What the RL baselines share: the env they train on, the run directory, the learning curve, and
+the dense-return evaluation that their floor is measured with.
+
+The env: the Gymnasium id with `obs_mode="state"` (joints, grasps, Vega1's base, the pose, the
+objects), `reward_mode="dense"` (duet_envs.tasks.shaping, at most 1 per step) and a normalised
+control mode ("joint_delta" by default: every action number in [-1, 1]), its observation
+flattened to one float vector by gymnasium's `FlattenObservation` (`spaces.flatten` of the Dict
+space, the order the policy adapters in `duet_policies.rl` use too).
+
+A run directory (`--out`) holds `run.json` (library, task, env kwargs, task fingerprint,
+observation size, hyperparameters, seed, env steps done, wall time, provenance), the library's
+checkpoint, `curve.csv` (one row per finished training episode: env steps, wall seconds, dense
+return, points, success, each milestone) and `curve.png` (dense return and milestone rates
+against env steps). Every file is written atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.wrappers import FlattenObservation
+
+import duet_envs
+from duet_envs.constants import TEST_SEED
+from duet_envs.io import atomic_path, write_json_atomic, write_text_atomic
+
+ENV_KWARGS = {"obs_mode": "state", "reward_mode": "dense", "control_mode": "joint_delta"}
+RL_CONTROL_MODES = ("joint_delta", "ee_delta")
+
+
+def env_kwargs(control_mode: str) -> dict:
+    if control_mode not in RL_CONTROL_MODES:
+        raise SystemExit(f"error: --control-mode must be one of {RL_CONTROL_MODES} (normalised actions), "
+                         f"got {control_mode!r}")
+    return {**ENV_KWARGS, "control_mode": control_mode}
+
+
+def make_env(task: str, kwargs: dict) -> gym.Env:
+    """One training env: the registered id (so TimeLimit ends episodes at the task's clip),
+    flattened."""
+    return FlattenObservation(gym.make(f"Duet/{duet_envs.canonical_task_name(task)}-v0", **kwargs))
+
+
+class Curve:
+    """The learning curve: one row per finished training episode, appended and rewritten
+    atomically (a run resumed from its checkpoint keeps the rows up to that checkpoint)."""
+
+    def __init__(self, path: Path, milestones: list[str]):
+        self.path = Path(path)
+        self.milestones = list(milestones)
+        self.columns = ["env_steps", "wall_s", "episode_return", "points", "success"] + \
+            [f"milestone_{m}" for m in self.milestones]
+        self.rows: list[dict] = []
+
+    def load(self, upto_steps: int) -> None:
+        """Rows of an earlier run up to `upto_steps` env steps (its last checkpoint)."""
+        if not self.path.exists():
+            return
+        with open(self.path, newline="") as f:
+            reader = csv.DictReader(f)
+            if reader.fieldnames != self.columns:
+                raise SystemExit(f"error: {self.path}: columns {reader.fieldnames} are not this run's {self.columns}")
+            rows = [{k: int(v) if k == "env_steps" else float(v) for k, v in row.items()} for row in reader]
+        self.rows = [row for row in rows if row["env_steps"] <= upto_steps]
+
+    def add(self, env_steps: int, wall_s: float, episode_return: float, info: dict) -> None:
+        row = {"env_steps": env_steps, "wall_s": round(wall_s, 2), "episode_return": episode_return,
+               "points": float(info["points"]), "success": float(info["is_success"])}
+        for m in self.milestones:
+            row[f"milestone_{m}"] = float(info["milestones"][m])
+        self.rows.append(row)
+
+    def write(self, title: str) -> None:
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=self.columns, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(self.rows)
+        write_text_atomic(self.path, buf.getvalue())
+        self.plot(title)
+
+    def plot(self, title: str, window: int = 20) -> None:
+        """curve.png: the dense return (each episode, and a running mean over `window`) and each
+        milestone's rate (running mean) against env steps."""
+        if not self.rows:
+            return
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        steps = np.array([r["env_steps"] for r in self.rows])
+        returns = np.array([r["episode_return"] for r in self.rows])
+        fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+        top.plot(steps, returns, ".", alpha=0.3, color="tab:blue", label="episode")
+        top.plot(steps, running_mean(returns, window), color="tab:blue", label=f"mean of {window}")
+        top.set_ylabel("dense return")
+        top.legend(loc="upper left")
+        top.set_title(title)
+        for m in self.milestones:
+            bottom.plot(steps, running_mean(np.array([r[f"milestone_{m}"] for r in self.rows]), window), label=m)
+        bottom.set_ylim(-0.05, 1.05)
+        bottom.set_ylabel(f"milestone rate (mean of {window})")
+        bottom.set_xlabel("env steps")
+        bottom.legend(loc="upper left")
+        fig.tight_layout()
+        with atomic_path(self.path.with_suffix(".png")) as tmp:
+            fig.savefig(tmp, format="png", dpi=100)
+        plt.close(fig)
+
+
+def running_mean(values: np.ndarray, window: int) -> np.ndarray:
+    out = np.empty(len(values))
+    for i in range(len(values)):
+        out[i] = values[max(0, i + 1 - window):i + 1].mean()
+    return out
+
+
+def write_run(out: Path, payload: dict) -> None:
+    write_json_atomic(Path(out) / "run.json", payload)
+
+
+def dense_returns(task: str, policy, kwargs: dict, episodes: int, seed: int = TEST_SEED) -> dict:
+    """Score `policy` (the `duet_envs.policy` protocol) on `episodes` seeds from `seed` (the held-out
+    test range by default) in the env of `kwargs`: per episode the dense return, points, success
+    and milestones. The same seeds for every policy, so rows of one table are paired."""
+    env = duet_envs.make(task, **kwargs)
+    rows = []
+    for i in range(episodes):
+        obs, info = env.reset(seed=seed + i)
+        policy.reset(env=env, seed=seed + i)
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(policy(obs))
+            total += reward
+            done = terminated or truncated
+        rows.append({"seed": seed + i, "return": total, "points": info["points"], "success": bool(info["is_success"]),
+                     "milestones": dict(info["milestones"]), "unstable": bool(info["physics_unstable"])})
+    env.close()
+    returns = np.array([r["return"] for r in rows])
+    half = 1.96 * returns.std(ddof=1) / math.sqrt(len(returns)) if len(returns) > 1 else float("nan")
+    names = list(rows[0]["milestones"]) if rows else []
+    return {"episodes": rows, "mean_return": float(returns.mean()), "return_ci95": [float(returns.mean() - half),
+            float(returns.mean() + half)], "success_rate": float(np.mean([r["success"] for r in rows])),
+            "milestone_rates": {m: float(np.mean([r["milestones"][m] for r in rows])) for m in names},
+            "mean_points": float(np.mean([r["points"] for r in rows])), "seed": seed}
+
+
+class WallClock:
+    """Seconds spent in this run, across resumes (`before` is what earlier sessions spent)."""
+
+    def __init__(self, before: float = 0.0):
+        self.before = float(before)
+        self.start = time.monotonic()
+
+    def __call__(self) -> float:
+        return self.before + time.monotonic() - self.start
+
+
+def threads(n: int) -> None:
+    """Pin torch's intra-op threads (a learner beside env processes on a small machine)."""
+    import torch
+
+    torch.set_num_threads(n)
+    os.environ.setdefault("OMP_NUM_THREADS", str(n))
