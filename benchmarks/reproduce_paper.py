@@ -1,29 +1,40 @@
 """The paper's central experiment, rerun in simulation: DUET against robot-only baselines.
 
     python benchmarks/reproduce_paper.py --task BoardTilting [--task ...] --root runs/paper
-        [--config cpu] [--steps N] [--time-limit MIN] [--episodes 50] [--workers 2]
+        [--config cpu|state] [--steps N] [--train-seeds 0,1,2] [--val-every N] [--time-limit MIN]
+        [--episodes 50] [--workers 2]
 
-Per task, the paper's three recipes ("DUET Performance", the evaluation table):
+Per task, the paper's three recipes ("DUET Performance", the evaluation table), and the
+robot-only ones again at DUET's total training steps:
 
 | recipe | data | training |
 |---|---|---|
 | DUET | 60 human demos, 30 robot demos | stage 1 (`--stage pretrain`) on the human demos, stage 2 (`--stage finetune --init`) on the robot demos |
-| Robot-only (50) | 50 robot demos | stage 2 from scratch (`--stage robot-only`) |
-| Robot-only (30) | 30 robot demos | stage 2 from scratch |
+| Robot-only (50) | 50 robot demos | stage 2 from scratch (`--stage robot-only`), as many steps as DUET's stage 2 |
+| Robot-only (30) | 30 robot demos | the same |
+| Robot-only (50 or 30), total steps | the same | as many steps as DUET's two stages together: the shorter run continued |
 
-One config, one training seed and one evaluation seed set for every recipe; each model is then
-evaluated on `--episodes` seeded episodes (the paper ran 10 hardware trials; 50 here). The robot
-demos are the scripted expert's (`duet demos record`), the human demos the simulated
-demonstrators' through the paper's pose pipeline (`duet demos record --source human`); the 30-demo
-set is recorded with the same seed as the 50-demo one, so it holds exactly its first 30 episodes.
+The protocol: three disjoint seed ranges (duet_envs.constants: robot and human demonstrations,
+validation, test). Each model trains with validation (`duet train --val-every`): every
+`--val-every` steps its checkpoint is scored in simulation on `--val-episodes` validation
+episodes, and the best (success, then points, then the earliest) is the one tested, on
+`--episodes` test episodes from `--eval-seed` (the paper ran 10 hardware trials; 50 here). One
+model per recipe and training seed (`--train-seeds`, three by default); the table gives per
+recipe the success rate's mean and standard deviation over seeds, the pooled rate with its 95 %
+Wilson interval, and an exact McNemar p-value against DUET on the same (training seed, test
+seed) trials. Each run keeps `validation.csv` and `curves.png` (training loss and validation
+scores against steps). The robot demos are the scripted expert's (`duet demos record`), the human
+demos the simulated demonstrators' through the paper's pose pipeline (`duet demos record
+--source human`); the 30-demo set is recorded with the same seed as the 50-demo one, so it holds
+exactly its first 30 episodes.
 
 Every stage is a `duet` command run in a subprocess and skipped when its output is complete, so
 an interrupted run resumes where it stopped: a model whose training command was killed continues
 with `duet train --resume`; one that stopped at `--time-limit` counts as trained (its budget is
-spent). Outputs under ROOT/TASK/: data/*.hdf5, models/<recipe>/ (run dirs),
-eval/<recipe>/results.json; ROOT/reproduce_paper.md and .json hold the table, the paper's
-real-world numbers beside ours, and the collection effort E = N_H AT_H + N_R AT_R (minutes) with
-the paper's amortised times and with the ones measured while recording here.
+spent). Outputs under ROOT/TASK/: data/*.hdf5, models/<recipe>/seed<S>/ (run dirs),
+eval/<recipe>/seed<S>/results.json; ROOT/reproduce_paper.md and .json hold the table, the
+paper's real-world numbers beside ours, and the collection effort E = N_H AT_H + N_R AT_R
+(minutes) with the paper's amortised times and with the ones measured while recording here.
 """
 
 from __future__ import annotations
@@ -39,8 +50,11 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from duet_envs.constants import HUMAN_DEMO_SEED, ROBOT_DEMO_SEED, TEST_SEED
+import numpy as np
+
+from duet_envs.constants import HUMAN_DEMO_SEED, ROBOT_DEMO_SEED, TEST_SEED, VALIDATION_SEED
 from duet_envs.evaluation import effort
+from duet_envs.evaluation.evaluator import mcnemar_exact, wilson_interval
 from duet_envs.io import write_json_atomic, write_text_atomic
 from duet_envs.registration import canonical_task_name
 
@@ -93,13 +107,21 @@ def stored_at(path: Path) -> float | None:
 
 
 DONE_MARKER = "reproduce_done.json"
+# Robot-only trained as long as DUET's two stages together (matched total steps), beside the
+# same recipe at DUET's stage-2 steps (matched stage-2 steps): the run continues the recipe's
+# run (copied, then `--resume`d to the longer budget), so its first part is that run bit for bit.
+MATCHED_TOTAL = {"Robot-only (50), total steps": "Robot-only (50)", "Robot-only (30), total steps": "Robot-only (30)"}
+RECIPE_DIRS.update({"Robot-only (50), total steps": "robot_only_50_total",
+                    "Robot-only (30), total steps": "robot_only_30_total"})
+ALL_RECIPES = RECIPES + tuple(MATCHED_TOTAL)
 
 
 def run_finished(run: Path, steps: int | None) -> bool:
     """Trained to its step count, or its training command ended normally at --time-limit (the
     model's budget is spent: the cpu config's "at most 30 minutes per model")."""
-    if (run / DONE_MARKER).is_file():
-        return True
+    marker = run / DONE_MARKER
+    if marker.is_file():
+        return steps is None or json.loads(marker.read_text()).get("steps_asked") in (None, steps)
     last = run / "checkpoints" / "last.json"
     if not last.is_file():
         return False
@@ -109,27 +131,55 @@ def run_finished(run: Path, steps: int | None) -> bool:
     return done >= steps
 
 
-def train(run: Path, stage: str, data: Path, args, init: Path | None = None) -> None:
-    if run_finished(run, args.steps):
+def trained_steps(run: Path) -> int:
+    return int(json.loads((run / "run.json").read_text())["config"]["steps"])
+
+
+def train(run: Path, stage: str, data: Path, args, seed: int, init: Path | None = None,
+          steps: int | None = None) -> None:
+    """One model: `duet train` with the validation protocol (every --val-every steps on the
+    validation seeds; the best checkpoint is the one tested), resumed where a kill left it."""
+    steps = args.steps if steps is None else steps
+    if run_finished(run, steps):
         print(f"= {run}: trained", flush=True)
         return
     command = ["train", "--stage", stage, "--data", data, "--config", args.config, "--out", run,
-               "--seed", str(args.train_seed), "--quiet"]
+               "--seed", str(seed), "--quiet"]
+    if stage != "pretrain":
+        command += ["--val-every", str(args.val_every), "--val-episodes", str(args.val_episodes),
+                    "--val-seed", str(args.val_seed)]
     if init is not None:
         command += ["--init", init]
-    if args.steps is not None:
-        command += ["--steps", str(args.steps)]
+    if steps is not None:
+        command += ["--steps", str(steps)]
     if args.time_limit is not None:
         command += ["--time-limit", str(args.time_limit)]
     if args.threads is not None:
         command += ["--threads", str(args.threads)]
     if (run / "checkpoints" / "last.json").is_file():
-        command.append("--resume")  # a command killed mid-run: continue it (with a fresh time limit)
+        command.append("--resume")  # a command killed mid-run, or a longer budget: continue it
     elif run.exists():
         shutil.rmtree(run)  # killed before its first checkpoint: nothing to resume
     duet(*command)
     last = json.loads((run / "checkpoints" / "last.json").read_text())
-    write_json_atomic(run / DONE_MARKER, {"step": last["step"], "time_limit_min": args.time_limit})
+    write_json_atomic(run / DONE_MARKER, {"step": last["step"], "steps_asked": steps, "time_limit_min": args.time_limit})
+
+
+def extend(source: Path, run: Path, stage: str, data: Path, args, seed: int, steps: int) -> None:
+    """The matched-total-steps model: `source`'s run continued to `steps` in a copy of it."""
+    if not run_finished(run, steps):
+        if not (run / "checkpoints" / "last.json").is_file():
+            shutil.rmtree(run, ignore_errors=True)
+            shutil.copytree(source, run)
+            (run / DONE_MARKER).unlink(missing_ok=True)
+    train(run, stage, data, args, seed, steps=steps)
+
+
+def best_checkpoint_dir(run: Path) -> Path:
+    """The checkpoint validation chose (duet_policies.act.train.best_checkpoint, read here without
+    importing torch)."""
+    best = json.loads((run / "checkpoints" / "best.json").read_text())
+    return run / "checkpoints" / best["dir"]
 
 
 def run_task(task: str, root: Path, args) -> dict:
@@ -150,23 +200,33 @@ def run_task(task: str, root: Path, args) -> dict:
         duet("demos", "record", "--task", task, "--source", "human", "--episodes", n_human, "--seed", args.human_seed,
              "--image-size", size, "--out", human, "--resume", "--quiet")
 
-    train(models / "duet_pretrain", "pretrain", human, args)
-    train(models / "duet", "finetune", robot[n_small], args, init=models / "duet_pretrain")
-    train(models / "robot_only_50", "robot-only", robot[n_large], args)
-    train(models / "robot_only_30", "robot-only", robot[n_small], args)
-
-    results = {}
-    for recipe in RECIPES:
-        out = evals / RECIPE_DIRS[recipe]
-        if not (out / "results.json").is_file():
-            duet("eval", "--task", task, "--policy", models / RECIPE_DIRS[recipe], "--episodes", args.episodes,
-                 "--seed", args.eval_seed, "--workers", args.workers, "--out", out, "--quiet")
-        results[recipe] = json.loads((out / "results.json").read_text())["tasks"][task]
+    results: dict[str, dict[str, dict]] = {recipe: {} for recipe in ALL_RECIPES}
+    best_steps: dict[str, dict[str, int]] = {recipe: {} for recipe in ALL_RECIPES}
+    for seed in args.train_seeds:
+        tag = f"seed{seed}"
+        runs = {recipe: models / RECIPE_DIRS[recipe] / tag for recipe in ALL_RECIPES}
+        pretrain = models / "duet_pretrain" / tag
+        train(pretrain, "pretrain", human, args, seed)
+        train(runs["DUET"], "finetune", robot[n_small], args, seed, init=pretrain)
+        train(runs["Robot-only (50)"], "robot-only", robot[n_large], args, seed)
+        train(runs["Robot-only (30)"], "robot-only", robot[n_small], args, seed)
+        total = trained_steps(pretrain) + trained_steps(runs["DUET"])
+        for recipe, shorter in MATCHED_TOTAL.items():
+            extend(runs[shorter], runs[recipe], "robot-only", robot[n_large if "50" in recipe else n_small], args,
+                   seed, total)
+        for recipe in ALL_RECIPES:
+            out = evals / RECIPE_DIRS[recipe] / tag
+            chosen = best_checkpoint_dir(runs[recipe])
+            if not (out / "results.json").is_file():
+                duet("eval", "--task", task, "--policy", chosen, "--episodes", args.episodes,
+                     "--seed", args.eval_seed, "--workers", args.workers, "--out", out, "--quiet")
+            results[recipe][tag] = json.loads((out / "results.json").read_text())["tasks"][task]
+            best_steps[recipe][tag] = int(chosen.name)
 
     at_robot, at_human = stored_at(robot[n_large]), stored_at(human)
-    return {"results": results, "at_robot_s": at_robot, "at_human_s": at_human,
-            "train_wall_s": {r: _train_wall(models / RECIPE_DIRS[r]) for r in RECIPES},
-            "pretrain_wall_s": _train_wall(models / "duet_pretrain")}
+    return {"results": results, "best_steps": best_steps, "at_robot_s": at_robot, "at_human_s": at_human,
+            "train_wall_s": {r: {t: _train_wall(models / RECIPE_DIRS[r] / t) for t in results[r]} for r in ALL_RECIPES},
+            "pretrain_wall_s": {f"seed{s}": _train_wall(models / "duet_pretrain" / f"seed{s}") for s in args.train_seeds}}
 
 
 def _train_wall(run: Path) -> float | None:
@@ -177,30 +237,60 @@ def _train_wall(run: Path) -> float | None:
     return float(rows[-1].split(",")[-1]) if len(rows) > 1 else None
 
 
+def pooled(per_seed: dict[str, dict]) -> dict:
+    """A recipe's results over its training seeds: success per seed (mean and standard deviation
+    across seeds), the pooled success rate with its Wilson interval over every test episode, the
+    points, and each (training seed, test seed) outcome for the paired test."""
+    rates = [r["success_rate"] for r in per_seed.values()]
+    outcomes = {(tag, e["seed"]): bool(e["success"]) for tag, r in per_seed.items() for e in r["per_episode"]}
+    n, k = len(outcomes), sum(outcomes.values())
+    return {"seeds": len(rates), "success_mean": float(np.mean(rates)) if rates else float("nan"),
+            "success_sd": float(np.std(rates, ddof=1)) if len(rates) > 1 else float("nan"),
+            "success_pooled": k / n if n else float("nan"), "ci95": wilson_interval(k, n), "episodes": n,
+            "points_mean": float(np.mean([r["points_total"] / r["episodes"] for r in per_seed.values()])) if rates else float("nan"),
+            "outcomes": outcomes}
+
+
+def paired_p(a: dict, b: dict) -> float | None:
+    """Exact McNemar p-value of two recipes on their shared (training seed, test seed) trials."""
+    shared = sorted(set(a["outcomes"]) & set(b["outcomes"]))
+    if not shared:
+        return None
+    only_a = sum(a["outcomes"][t] and not b["outcomes"][t] for t in shared)
+    only_b = sum(b["outcomes"][t] and not a["outcomes"][t] for t in shared)
+    return mcnemar_exact(only_a, only_b)
+
+
 def table(all_tasks: dict, demos: tuple[int, int, int] = (60, 30, 50)) -> str:
     n_human, n_small, n_large = demos
-    recipe_data = {"DUET": (n_human, n_small), "Robot-only (50)": (0, n_large), "Robot-only (30)": (0, n_small)}
-    header = ("| task | recipe | ours: milestones (count / N) | ours: points | ours: success (95 % CI) "
-              "| paper: milestones (/10) | paper: points (/10) | paper: success | effort, paper's AT (min) "
+    recipe_data = {"DUET": (n_human, n_small), "Robot-only (50)": (0, n_large), "Robot-only (30)": (0, n_small),
+                   "Robot-only (50), total steps": (0, n_large), "Robot-only (30), total steps": (0, n_small)}
+    header = ("| task | recipe | seeds | success, mean (sd) over seeds | pooled success (95 % CI) | p vs DUET "
+              "| mean points | best steps | paper: success (/10) | paper: points (/10) | effort, paper's AT (min) "
               "| effort, AT measured here (min) |")
-    lines = [header, "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [header, "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for task, entry in all_tasks.items():
-        for recipe in RECIPES:
-            r = entry["results"][recipe]
-            n = r["episodes"]
-            names = list(r["milestones"])
-            ours_ms = ", ".join(f"{m} {r['milestones'][m]}/{n}" for m in names)
-            lo, hi = r["success_rate_ci95"]
-            p1, p2, pp, ps = PAPER_RESULTS[task][recipe]
+        stats = {recipe: pooled(entry["results"].get(recipe, {})) for recipe in ALL_RECIPES}
+        for recipe in ALL_RECIPES:
+            st = stats[recipe]
+            if not st["seeds"]:
+                continue
+            lo, hi = st["ci95"]
+            p = None if recipe == "DUET" else paired_p(stats["DUET"], st)
+            paper = PAPER_RESULTS[task].get(recipe)
             nh, nr = recipe_data[recipe]
             e_paper = effort.effort_seconds(nh, effort.PAPER_AT_HUMAN_S[task], nr, effort.PAPER_AT_ROBOT_S[task]) / 60
             if entry["at_robot_s"] is not None and entry["at_human_s"] is not None:
                 e_ours = f"{effort.effort_seconds(nh, entry['at_human_s'], nr, entry['at_robot_s']) / 60:.2f}"
             else:
                 e_ours = "n/a"
-            lines.append(f"| {task} | {recipe} | {ours_ms} | {r['points_total']:g} / {n} | "
-                         f"{100 * r['success_rate']:.0f} % ({100 * lo:.0f}-{100 * hi:.0f} %) | "
-                         f"{p1}, {p2} | {pp:g} | {ps}/{PAPER_TRIALS} | {e_paper:.2f} | {e_ours} |")
+            sd = "" if st["seeds"] < 2 else f" ({100 * st['success_sd']:.0f})"
+            steps = ", ".join(str(v) for v in entry["best_steps"][recipe].values())
+            lines.append(f"| {task} | {recipe} | {st['seeds']} | {100 * st['success_mean']:.0f} %{sd} | "
+                         f"{100 * st['success_pooled']:.0f} % ({100 * lo:.0f}-{100 * hi:.0f} %) of {st['episodes']} | "
+                         f"{'' if p is None else f'{p:.3g}'} | {st['points_mean']:.2f} | {steps} | "
+                         f"{'' if paper is None else f'{paper[3]}/{PAPER_TRIALS}'} | "
+                         f"{'' if paper is None else f'{paper[2]:g}'} | {e_paper:.2f} | {e_ours} |")
     return "\n".join(lines) + "\n"
 
 
@@ -224,7 +314,13 @@ def main(argv=None) -> int:
                              "baseline (the paper's 60,30,50; smaller only to smoke-test the pipeline)")
     parser.add_argument("--data-seed", type=int, default=ROBOT_DEMO_SEED, help="robot demonstrations' seeds")
     parser.add_argument("--human-seed", type=int, default=HUMAN_DEMO_SEED, help="human demonstrations' seeds")
-    parser.add_argument("--train-seed", type=int, default=0)
+    parser.add_argument("--train-seeds", default="0,1,2", help="training seeds, one model per recipe and seed "
+                        "(default 0,1,2)")
+    parser.add_argument("--val-every", type=int, default=None,
+                        help="steps between validations of a model (default: a fifth of --steps, else 250)")
+    parser.add_argument("--val-episodes", type=int, default=10, help="validation episodes per checkpoint")
+    parser.add_argument("--val-seed", type=int, default=VALIDATION_SEED,
+                        help="validation seeds, disjoint from the data's and the test's")
     parser.add_argument("--eval-seed", type=int, default=TEST_SEED, help="evaluation seeds, disjoint from the data's")
     args = parser.parse_args(argv)
     try:
@@ -232,6 +328,13 @@ def main(argv=None) -> int:
         assert len(args.demos) == 3 and min(args.demos) > 0
     except (ValueError, AssertionError):
         parser.error(f"--demos takes three positive counts like 60,30,50, not {args.demos!r}")
+    try:
+        args.train_seeds = [int(x) for x in args.train_seeds.split(",")]
+        assert args.train_seeds and min(args.train_seeds) >= 0 and len(set(args.train_seeds)) == len(args.train_seeds)
+    except (ValueError, AssertionError):
+        parser.error(f"--train-seeds takes distinct non-negative seeds like 0,1,2, not {args.train_seeds!r}")
+    if args.val_every is None:
+        args.val_every = max(1, args.steps // 5) if args.steps else 250
     tasks = (["TrashCollection", "BoxOrganization", "BoardTilting", "DollPassing"] if args.task == ["all"]
              else [canonical_task_name(t) for t in args.task])
     unknown = [t for t in tasks if t not in PAPER_RESULTS]
@@ -259,7 +362,9 @@ def main(argv=None) -> int:
           + (f"{args.steps} training steps per model, " if args.steps else "")
           + (f"at most {args.time_limit:g} min per training command, " if args.time_limit else "")
           + f"demos (human, robot small, robot large) {args.demos}, "
-          f"training seed {args.train_seed}, evaluation seeds {args.eval_seed}+i. "
+          f"training seeds {', '.join(map(str, args.train_seeds))}, validation every {args.val_every} steps on "
+          f"{args.val_episodes} episodes from seed {args.val_seed} (the best checkpoint tested), test seeds "
+          f"{args.eval_seed}+i. p: exact McNemar test against DUET on the same (training seed, test seed) trials. "
           "Paper: real-world hardware, 10 trials per model.\n\n" + table(summary, args.demos))
     write_text_atomic(args.root / "reproduce_paper.md", md)
     print(md)

@@ -14,6 +14,7 @@
   | evaluation (held out) | `TEST_SEED` = 100,000 | reproduce_paper's `--eval-seed` |
   | human demonstrations | `HUMAN_DEMO_SEED` = 200,000 | `duet demos record --source human`, `duet human simulate`, reproduce_paper's `--human-seed` |
   | reinforcement learning | `RL_TRAIN_SEED` = 300,000 | the RL baselines' training envs (benchmarks/rl): env i's first reset |
+  | validation | `VALIDATION_SEED` = 400,000 | `duet train --val-every`'s checkpoint scoring (the best one is then tested on `TEST_SEED`) |
 
   `duet eval --seed` starts at 0, the robot demonstrations' range, so that the experts' tables
   stay comparable; score a learned policy with `--seed 100000`.
@@ -35,6 +36,7 @@ ROBOT_DEMO_SEED = 0
 TEST_SEED = 100_000
 HUMAN_DEMO_SEED = 200_000
 RL_TRAIN_SEED = 300_000
+VALIDATION_SEED = 400_000
 
 # The observation and control modes every env accepts. "joint_delta" and "ee_delta": normalised
 # actions in [-1, 1] for learners (ManiSkill's pd_joint_delta_pos and pd_ee_delta_pose): joint

@@ -429,3 +429,37 @@ def test_the_state_track_trains_fast_and_acts_on_the_state_observation(tmp_path)
     env.close()
     with pytest.raises(DatasetError, match="reads the egocentric images"):
         _trainer({"robot": str(data), "config": "cpu"}, tmp_path / "cpu")
+    # The two stages in the state track: a stage-1 run's objects token carries into stage 2.
+    source = {"robot": str(data), "config": "state"}
+    stage1 = _trainer(source, tmp_path / "stage1", stage="pretrain", extra=("--steps", "2"))
+    stage1.run(progress=False)
+    stage2 = _trainer(source, tmp_path / "stage2", stage="finetune",
+                      extra=("--steps", "2", "--init", str(tmp_path / "stage1")))
+    assert stage2.config.object_dim == stage1.config.object_dim == 35
+    stage2.run(progress=False)
+
+
+def test_validation_scores_checkpoints_keeps_the_best_and_leaves_training_unchanged(data, tmp_path):
+    from duet_policies.act.train import best_checkpoint
+
+    plain = _trainer(data, tmp_path / "plain")
+    plain.run(progress=False)
+    validated = _trainer(data, tmp_path / "val", extra=("--val-every", "2", "--val-episodes", "1", "--steps", "2"))
+    validated.run(progress=False)
+    resumed = _trainer(data, tmp_path / "val", extra=("--val-every", "2", "--val-episodes", "1", "--steps", "4",
+                                                      "--resume"))
+    assert resumed.step == 2 and sorted(resumed.validated) == [2]
+    summary = resumed.run(progress=False)
+    a, b = plain.model.state_dict(), resumed.model.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)  # validation draws nothing from the training's RNG
+    rows = list(csv.DictReader((tmp_path / "val" / "validation.csv").open()))
+    assert [int(r["step"]) for r in rows] == [2, 4]
+    assert all(r["episodes"] == "1" and r["seed"] == "400000" and 0 <= float(r["success_rate"]) <= 1 for r in rows)
+    best = json.loads((tmp_path / "val" / "checkpoints" / "best.json").read_text())
+    assert best["step"] == summary["best_step"] in (2, 4)
+    chosen = best_checkpoint(tmp_path / "val")
+    assert chosen.name == f"{best['step']:07d}" and (chosen / "model.safetensors").is_file()
+    assert run_model_path(chosen) == chosen / "model.safetensors"  # a checkpoint directory is a policy
+    assert (tmp_path / "val" / "curves.png").stat().st_size > 0
+    with pytest.raises(ValueError, match="stage-1"):
+        _trainer(data, tmp_path / "pre", stage="pretrain", source="human", extra=("--val-every", "2"))

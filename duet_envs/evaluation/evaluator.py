@@ -38,6 +38,17 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+def mcnemar_exact(only_a: int, only_b: int) -> float:
+    """Two-sided exact McNemar p-value of two policies scored on the same trials: `only_a` trials
+    that only the first succeeded on, `only_b` only the second (the discordant pairs); under the
+    null hypothesis each discordant pair goes either way with probability 1/2."""
+    n = only_a + only_b
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, i) for i in range(min(only_a, only_b) + 1)) / 2 ** n
+    return min(1.0, 2.0 * tail)
+
+
 def run_episodes(task: str, policy: str, seeds: Sequence[int], obs_mode: str = "state",
                  progress: bool = False, video_dir: str | Path | None = None,
                  allow_stale: bool = False) -> list[dict[str, Any]]:
@@ -193,7 +204,7 @@ def evaluate_task(task: str, policy: str, episodes: int, seed: int, workers: int
         "milestones": {name: sum(r["milestones"][name] for r in records) for name in milestones},
         "physics_unstable_episodes": sum(r["physics_unstable"] for r in records),
         "wall_seconds": wall,
-        "per_episode": [{k: r[k] for k in ("seed", "points", "milestones", "steps")} for r in records],
+        "per_episode": [{k: r[k] for k in ("seed", "success", "points", "milestones", "steps")} for r in records],
     }
 
 

@@ -30,6 +30,16 @@ RNG states)} and checkpoints/last.json. Checkpoints are written atomically (a di
 into place); SIGINT / SIGTERM finish the current step, write a checkpoint and stop, and
 --time-limit does the same after that many minutes; --resume continues bit for bit where the
 checkpoint left off (same seed, same batches, same weights as an uninterrupted run).
+
+Validation (`--val-every N`): every N steps (and at the end) a checkpoint is scored in simulation
+on `--val-episodes` episodes from `--val-seed` (the validation seed range, disjoint from the
+demonstrations' and the test's: duet_envs.constants), as `duet eval` would score it.
+validation.csv holds one row per validation (step, success rate, mean points, training loss,
+wall time), checkpoints/best.json names the best checkpoint (highest success, then points, then
+the earliest), which checkpoint pruning keeps, and curves.png plots the training loss and the
+validation scores against steps. Score the chosen model on the test seeds with
+`duet eval --policy RUN/checkpoints/NNNNNNN` (`best_checkpoint(RUN)`). Validation leaves the
+training's random state alone: a validated run trains the same weights as one without.
 """
 
 from __future__ import annotations
@@ -49,6 +59,7 @@ import numpy as np
 import torch
 
 from duet_envs.cli.args import output_dir
+from duet_envs.constants import VALIDATION_SEED
 from duet_envs.datasets.reader import DatasetError, DemoDataset
 from duet_envs.fingerprint import check_fingerprint, fingerprint_of
 from duet_envs.io import write_json_atomic, write_text_atomic
@@ -67,6 +78,7 @@ from duet_policies.act.processing import Normalizer, collate, compute_stats, mas
 
 STAGES = ("pretrain", "finetune", "robot-only")
 LOG_FIELDS = ("step", "modality", "loss", "l1_pose", "l1_joints", "kl", "lr", "samples_per_s", "wall_s")
+VALIDATION_FIELDS = ("step", "episodes", "seed", "success_rate", "mean_points", "train_loss", "wall_s")
 KEEP_CHECKPOINTS = 2
 
 
@@ -98,16 +110,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--allow-stale", action="store_true",
                    help="train on datasets (or --init a run) whose task fingerprint is not the current env's "
                         "(a warning, not an error)")
+    p.add_argument("--val-every", type=int, default=None,
+                   help="steps between validations: a checkpoint scored in simulation on --val-episodes seeds")
+    p.add_argument("--val-episodes", type=int, default=10, help="episodes per validation (default 10)")
+    p.add_argument("--val-seed", type=int, default=VALIDATION_SEED,
+                   help=f"first validation seed (default {VALIDATION_SEED}, the validation range)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
 
 # ---------------------------------------------------------------------------------- helpers
 def run_model_path(run: str | Path) -> Path:
-    """The model file of a run directory's last checkpoint (or `run` itself if it is a file)."""
+    """The model file of a run directory's last checkpoint (or `run` itself if it is a file, or
+    the checkpoint directory's model if `run` is one checkpoint's directory)."""
     run = Path(run)
     if run.is_file():
         return run
+    if (run / "model.safetensors").is_file():  # one checkpoint's directory (RUN/checkpoints/NNNNNNN)
+        return run / "model.safetensors"
     last = run / "checkpoints" / "last.json"
     if not last.is_file():
         raise CheckpointError(f"{run}: no checkpoint (no checkpoints/last.json); is it a `duet train --out` directory?")
@@ -155,6 +175,55 @@ def check_run_fingerprint(meta: dict, task: str, source, allow_stale: bool = Fal
                              kind="run", allow_stale=allow_stale)
 
 
+def best_checkpoint(run: str | Path) -> Path:
+    """The checkpoint directory that validation chose (checkpoints/best.json), for
+    `duet eval --policy` (a checkpoint directory is a policy too)."""
+    best = Path(run) / "checkpoints" / "best.json"
+    if not best.is_file():
+        raise CheckpointError(f"{run}: no validated checkpoint (no checkpoints/best.json); train with --val-every")
+    name = json.loads(best.read_text())["dir"]
+    if not isinstance(name, str) or not name.isdigit():
+        raise CheckpointError(f"{best}: 'dir' must name a checkpoint directory (digits), got {name!r}")
+    return Path(run) / "checkpoints" / name
+
+
+def plot_curves(run: str | Path) -> Path | None:
+    """RUN/curves.png: training loss (log.csv) and validation success and points
+    (validation.csv) against steps; None without matplotlib (the `plot` extra)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    run = Path(run)
+    log = list(csv.DictReader((run / "log.csv").open())) if (run / "log.csv").is_file() else []
+    val = list(csv.DictReader((run / "validation.csv").open())) if (run / "validation.csv").is_file() else []
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    top.plot([int(r["step"]) for r in log], [float(r["loss"]) for r in log], color="tab:blue")
+    top.set_ylabel("training loss")
+    top.set_yscale("log")
+    top.set_title(f"{run.parent.name}/{run.name}")
+    steps = [int(r["step"]) for r in val]
+    bottom.plot(steps, [float(r["success_rate"]) for r in val], "o-", label="success rate")
+    bottom.plot(steps, [float(r["mean_points"]) for r in val], "s--", label="mean points")
+    if val:
+        best = max(val, key=lambda r: (float(r["success_rate"]), float(r["mean_points"]), -int(r["step"])))
+        bottom.axvline(int(best["step"]), color="grey", lw=0.8, label=f"best: step {best['step']}")
+        bottom.set_ylabel(f"validation ({val[-1]['episodes']} episodes, seeds {val[-1]['seed']}+)")
+    bottom.set_ylim(-0.05, 1.05)
+    bottom.set_xlabel("training step")
+    bottom.legend(loc="upper left")
+    fig.tight_layout()
+    from duet_envs.io import atomic_path
+
+    with atomic_path(run / "curves.png") as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
+    plt.close(fig)
+    return run / "curves.png"
+
+
 def _config_for(args, task: str, joint_dim: int | None, init_config: ACTConfig | None) -> ACTConfig:
     cfg = named_config(args.config, task)
     changes = {"task": task}
@@ -174,6 +243,10 @@ def _config_for(args, task: str, joint_dim: int | None, init_config: ACTConfig |
         changes["joint_dim"] = joint_dim
     elif init_config is not None:
         changes["joint_dim"] = init_config.joint_dim
+    if init_config is not None and not cfg.cameras:
+        # The state track's objects token is sized from the data (below); a warm start takes the
+        # stage-1 run's, and the data is checked against it there.
+        changes["object_dim"] = init_config.object_dim
     cfg = cfg.replace(**changes)
     if init_config is not None:
         mismatch = architecture_mismatch(cfg, init_config)
@@ -226,6 +299,16 @@ class Trainer:
         if args.stage != "finetune" and args.init:
             raise ValueError(f"--init is for --stage finetune only, not {args.stage}")
         allow_stale = getattr(args, "allow_stale", False)
+        self.val_every = getattr(args, "val_every", None)
+        self.val_episodes = getattr(args, "val_episodes", 10)
+        self.val_seed = getattr(args, "val_seed", VALIDATION_SEED)
+        if self.val_every is not None:
+            if self.val_every < 1 or self.val_episodes < 1 or self.val_seed < 0:
+                raise ValueError("--val-every and --val-episodes must be positive, --val-seed non-negative")
+            if args.stage == "pretrain":
+                raise ValueError("--val-every scores checkpoints in simulation, which a stage-1 (pretrain) model "
+                                 "cannot act in (no trained joint head); validate its finetuned run instead")
+        self.validated: dict[int, dict] = {}  # step -> its validation row
         self.datasets = open_datasets(args.data, allow_stale)
         self.task = self.datasets[0].meta["task"]
         if args.stage != "pretrain":
@@ -338,6 +421,8 @@ class Trainer:
             self.out.mkdir(parents=True, exist_ok=True)
             write_json_atomic(self.out / "run.json", self.run_record)
             write_text_atomic(self.out / "log.csv", ",".join(LOG_FIELDS) + "\n")
+            if self.val_every:
+                self._write_validation()
 
     def _check_same_run(self) -> None:
         """--resume: run.json must record this command's run (its stage, data, config, ...)."""
@@ -379,6 +464,12 @@ class Trainer:
         write_text_atomic(log, "\n".join(lines) + "\n")
         # The log's wall_s is the run's training time over all its commands: this one adds to it.
         self.wall_before = float(kept[-1]["wall_s"]) if kept else 0.0
+        validation = self.out / "validation.csv"
+        if validation.is_file():
+            rows = list(csv.DictReader(validation.open()))
+            self.validated = {int(r["step"]): r for r in rows if int(r["step"]) <= self.step}
+        if self.val_every or validation.is_file():
+            self._write_validation()
 
     def save_checkpoint(self) -> Path:
         root = self.out / "checkpoints"
@@ -407,8 +498,10 @@ class Trainer:
         os.replace(tmp, final)
         write_json_atomic(root / "last.json", {"step": self.step, "dir": name})
         kept = sorted(p for p in root.iterdir() if p.is_dir() and p.name.isdigit())
+        best = self.best_step()
         for old in kept[:-KEEP_CHECKPOINTS]:
-            shutil.rmtree(old)
+            if best is None or int(old.name) != best:  # the validation's best stays
+                shutil.rmtree(old)
         return final
 
     def _write_checkpoint(self, tmp: Path, name: str) -> None:
@@ -424,6 +517,64 @@ class Trainer:
         if self.device.type == "cuda":
             state["cuda_rng"] = torch.cuda.get_rng_state(self.device)
         torch.save(state, tmp / "train_state.pt")
+
+    # ------------------------------------------------------------------ validation
+    def best_step(self) -> int | None:
+        """The validated checkpoint with the highest success rate (then mean points, then the
+        earliest), or None before any validation."""
+        if not self.validated:
+            return None
+        return max(self.validated, key=lambda step: (float(self.validated[step]["success_rate"]),
+                                                     float(self.validated[step]["mean_points"]), -step))
+
+    def validate(self, checkpoint: Path, train_loss: float | None, wall_s: float) -> dict:
+        """Score `checkpoint` (a checkpoint directory) in simulation on the validation seeds, as
+        `duet eval` would (the run's policy, its env kwargs); record the row, the best checkpoint
+        (checkpoints/best.json) and the curves. The training's RNG state is left as it was, so a
+        validated run trains exactly as one without validation."""
+        from duet_envs.env import DuetEnv
+        from duet_policies.act.policy import ACTPolicy
+
+        rng = torch.get_rng_state()
+        threads = torch.get_num_threads()
+        policy = ACTPolicy(self.task, checkpoint, threads=None)
+        env = DuetEnv(task=self.task, **{"obs_mode": "state", **policy.env_kwargs})
+        successes, points = [], []
+        try:
+            for i in range(self.val_episodes):
+                seed = self.val_seed + i
+                obs, info = env.reset(seed=seed)
+                policy.reset(env=env, seed=seed)
+                done = False
+                while not done:
+                    obs, _, terminated, truncated, info = env.step(policy(obs))
+                    done = terminated or truncated
+                successes.append(bool(info["is_success"]))
+                points.append(float(info["points"]))
+        finally:
+            env.close()
+            torch.set_rng_state(rng)
+            torch.set_num_threads(threads)
+        row = {"step": self.step, "episodes": self.val_episodes, "seed": self.val_seed,
+               "success_rate": float(np.mean(successes)), "mean_points": float(np.mean(points)),
+               "train_loss": "" if train_loss is None else f"{train_loss:.6g}", "wall_s": f"{wall_s:.1f}"}
+        self.validated[self.step] = row
+        self._write_validation()
+        return row
+
+    def _write_validation(self) -> None:
+        """validation.csv, checkpoints/best.json and curves.png from the validated rows."""
+        lines = [",".join(VALIDATION_FIELDS)] + [",".join(str(self.validated[step][f]) for f in VALIDATION_FIELDS)
+                                                 for step in sorted(self.validated)]
+        write_text_atomic(self.out / "validation.csv", "\n".join(lines) + "\n")
+        best = self.best_step()
+        if best is not None:
+            row = self.validated[best]
+            write_json_atomic(self.out / "checkpoints" / "best.json",
+                              {"step": best, "dir": f"{best:07d}", "success_rate": float(row["success_rate"]),
+                               "mean_points": float(row["mean_points"]), "episodes": int(row["episodes"]),
+                               "seed": int(row["seed"])})
+            plot_curves(self.out)
 
     # ------------------------------------------------------------------ steps
     def sample(self, modality: str) -> dict[str, torch.Tensor]:
@@ -473,6 +624,7 @@ class Trainer:
         window: list[dict[str, float]] = []
         window_start = time.perf_counter()
         reason = "done"
+        last_loss = None
         self.model.train()
         log = (self.out / "log.csv").open("a", newline="")
         writer = csv.writer(log)
@@ -496,21 +648,29 @@ class Trainer:
                         if bar is not None:
                             bar.set_postfix(loss=f"{means['loss']:.4f}", kl=f"{means['kl']:.3f}")
                         window, window_start = [], now
+                        last_loss = means["loss"]
+                    saved = None
                     if self.step % cfg.checkpoint_every == 0 and self.step < total:
-                        self.save_checkpoint()
+                        saved = self.save_checkpoint()
+                    if self.val_every and self.step % self.val_every == 0 and self.step < total:
+                        self.validate(saved or self.save_checkpoint(), last_loss,
+                                      self.wall_before + time.perf_counter() - start_wall)
                     if stopper.requested:
                         reason = "interrupted"
                         break
                     if limit is not None and time.perf_counter() - start_wall > limit:
                         reason = "time limit"
                         break
-            self.save_checkpoint()
+            final = self.save_checkpoint()
+            if self.val_every and reason != "interrupted" and self.step not in self.validated:
+                self.validate(final, last_loss, self.wall_before + time.perf_counter() - start_wall)
         finally:
             log.close()
             if bar is not None:
                 bar.close()
         wall = time.perf_counter() - start_wall
-        return {"step": self.step, "steps": total, "stopped": reason, "wall_s": round(wall, 1), "out": str(self.out)}
+        return {"step": self.step, "steps": total, "stopped": reason, "wall_s": round(wall, 1), "out": str(self.out),
+                "best_step": self.best_step()}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,50 @@
+"""The experiment's protocol (benchmarks/reproduce_paper.py): the paired test between recipes and
+the table over training seeds, on constructed results."""
+
+import math
+import sys
+from pathlib import Path
+
+import pytest
+
+from duet_envs.constants import HUMAN_DEMO_SEED, RL_TRAIN_SEED, ROBOT_DEMO_SEED, SEED_RANGE_SIZE, TEST_SEED, VALIDATION_SEED
+from duet_envs.evaluation.evaluator import mcnemar_exact
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from benchmarks import reproduce_paper  # noqa: E402
+
+
+def test_mcnemar_exact_matches_the_binomial_tail():
+    assert mcnemar_exact(0, 0) == 1.0
+    assert mcnemar_exact(0, 6) == pytest.approx(2 / 64)  # six discordant pairs, all one way
+    assert mcnemar_exact(6, 0) == mcnemar_exact(0, 6)  # two-sided
+    assert mcnemar_exact(3, 3) == 1.0
+    assert mcnemar_exact(2, 10) == pytest.approx(2 * sum(math.comb(12, i) for i in range(3)) / 2 ** 12)
+
+
+def test_the_seed_ranges_are_disjoint():
+    starts = sorted([ROBOT_DEMO_SEED, TEST_SEED, HUMAN_DEMO_SEED, RL_TRAIN_SEED, VALIDATION_SEED])
+    assert all(b - a >= SEED_RANGE_SIZE for a, b in zip(starts, starts[1:]))
+
+
+def _results(successes: list[bool], seed0: int = 100000) -> dict:
+    return {"episodes": len(successes), "success_rate": sum(successes) / len(successes),
+            "points_total": float(sum(successes)),
+            "per_episode": [{"seed": seed0 + i, "success": s} for i, s in enumerate(successes)]}
+
+
+def test_recipes_are_pooled_over_seeds_and_compared_on_the_same_trials():
+    duet = {"seed0": _results([True] * 8 + [False] * 2), "seed1": _results([True] * 6 + [False] * 4)}
+    robot = {"seed0": _results([False] * 10), "seed1": _results([True] * 2 + [False] * 8)}
+    a, b = reproduce_paper.pooled(duet), reproduce_paper.pooled(robot)
+    assert a["seeds"] == 2 and a["episodes"] == 20 and a["success_pooled"] == pytest.approx(0.7)
+    assert a["success_mean"] == pytest.approx(0.7) and a["success_sd"] == pytest.approx(math.sqrt(0.02))
+    # Discordant trials: DUET alone succeeds on 8 + 4 = 12, the other alone on none.
+    assert reproduce_paper.paired_p(a, b) == pytest.approx(mcnemar_exact(12, 0))
+    entry = {"results": {"DUET": duet, "Robot-only (50)": robot}, "best_steps": {"DUET": {"seed0": 10, "seed1": 20},
+             "Robot-only (50)": {"seed0": 10, "seed1": 10}}, "at_robot_s": None, "at_human_s": None}
+    text = reproduce_paper.table({"BoardTilting": entry})
+    rows = [line for line in text.splitlines() if line.startswith("| BoardTilting")]
+    assert len(rows) == 2  # recipes without results are left out
+    assert "| 70 % (14) | 70 % (48-85 %) of 20 |" in rows[0]
+    assert f"| {mcnemar_exact(12, 0):.3g} |" in rows[1] and "| 10, 10 |" in rows[1]
