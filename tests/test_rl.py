@@ -50,6 +50,7 @@ def test_sb3_ppo_run_resumes_and_is_scored_by_duet_eval(tmp_path):
     assert meta["env_steps"] == 2048 and meta["library"] == "stable-baselines3"
     assert meta["fingerprint"] == duet_envs.make("DollPassing").fingerprint
     assert meta["env_kwargs"] == {"obs_mode": "state", "reward_mode": "dense", "control_mode": "joint_delta"}
+    assert meta["hyperparameters"]["initial_mean"] == "hold"
     first = _rows(out / "curve.csv")
     assert len(first) == 4  # four copies, 512 steps each: one 300-step episode apiece
     assert {"env_steps", "episode_return", "points", "success", "milestone_initial_grasp"} <= set(first[0])

@@ -14,8 +14,10 @@ RL_TRAIN_SEED + 1000 x --seed + i (duet_envs.constants' seed ranges; after the k
 
 Hyperparameters are SB3's defaults for continuous control except: 2048 samples per update
 (n_steps = 2048 / n_envs), minibatches of 256, a 256 x 256 MLP for the actor and the critic,
-and an initial action standard deviation of e^-1 (0.37 of the [-1, 1] range: a joint moves
-0.037 rad a step at random rather than 0.1, so early episodes do not thrash).
+an initial action standard deviation of e^-1 (0.37 of the [-1, 1] range: a joint moves
+0.037 rad a step at random rather than 0.1, so early episodes do not thrash), and the Gaussian's
+initial mean at the env's hold action (grasps as they are at reset, base still; SB3's 0 would
+be half-closed hands; `--no-init-hold` for SB3's).
 
 Stops at `--steps` env steps or after `--max-hours` of wall time, whichever comes first, and
 saves every `--save-every` env steps: `--resume` continues from the last save (model, optimiser,
@@ -73,6 +75,8 @@ def main(argv=None) -> int:
     p.add_argument("--control-mode", default="joint_delta")
     p.add_argument("--save-every", type=int, default=50_000, help="env steps between checkpoints")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--no-init-hold", dest="init_hold", action="store_false",
+                   help="start the policy's mean at 0 (SB3's default) instead of at the hold action")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     args = p.parse_args(argv)
     if args.steps < 1 or args.n_envs < 1 or args.save_every < 1 or args.max_hours <= 0:
@@ -91,6 +95,7 @@ def main(argv=None) -> int:
     out: Path = args.out
     meta_path = out / "run.json"
     done_before, wall_before, starts = 0, 0.0, 0
+    init_hold = args.init_hold
     if meta_path.exists() and not args.resume:
         p.error(f"{out} already holds a run; pass --resume to continue it, or choose another --out")
     if args.resume:
@@ -101,6 +106,7 @@ def main(argv=None) -> int:
             p.error(f"--resume: {out} was run with task {meta['task']}, env {meta['env_kwargs']}, seed {meta['seed']}, "
                     f"{meta['n_envs']} envs; the command line differs")
         done_before, wall_before, starts = int(meta["env_steps"]), float(meta["wall_s"]), int(meta["starts"])
+        init_hold = meta["hyperparameters"].get("initial_mean", "zero") == "hold"
 
     # A resumed run's copies start from scenes of their own, not the first start's again.
     seed0 = RL_TRAIN_SEED + 1000 * args.seed + args.n_envs * starts
@@ -109,6 +115,8 @@ def main(argv=None) -> int:
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=HYPERPARAMETERS["gamma"])
     probe = duet_envs.make(task, **kwargs)
     fingerprint, milestones = probe.fingerprint, [m.name for m in probe.task.milestones]
+    probe.reset(seed=seed0)
+    hold = probe.hold_action()
     probe.close()
     ppo_kwargs = {k: v for k, v in HYPERPARAMETERS.items() if k != "samples_per_update"}
     if args.resume:
@@ -117,6 +125,14 @@ def main(argv=None) -> int:
     else:
         model = PPO("MlpPolicy", venv, n_steps=HYPERPARAMETERS["samples_per_update"] // args.n_envs, seed=args.seed,
                     device="cpu", verbose=0, **ppo_kwargs)
+        if args.init_hold:
+            # The Gaussian's mean starts at the hold action: no joint change, the hands as they are
+            # at reset (Vega1 grips the bin in Trash Collection), base still. SB3's mean at 0 is a
+            # half-closed grasp in the normalised modes, which drops what a hand holds.
+            import torch
+
+            with torch.no_grad():
+                model.policy.action_net.bias.copy_(torch.as_tensor(hold, dtype=torch.float32))
     curve = Curve(out / "curve.csv", milestones)
     curve.load(done_before)
     clock = WallClock(wall_before)
@@ -134,7 +150,8 @@ def main(argv=None) -> int:
                         "fingerprint": fingerprint, "obs_size": int(venv.observation_space.shape[0]),
                         "action_size": int(venv.action_space.shape[0]), "seed": args.seed, "n_envs": args.n_envs,
                         "starts": starts + 1,
-                        "first_reset_seeds": [seed0, seed0 + args.n_envs - 1], "hyperparameters": HYPERPARAMETERS,
+                        "first_reset_seeds": [seed0, seed0 + args.n_envs - 1],
+                        "hyperparameters": {**HYPERPARAMETERS, "initial_mean": "hold" if init_hold else "zero"},
                         "env_steps": steps, "wall_s": round(clock(), 1),
                         "env_steps_per_s": round((steps - done_before) / max(clock() - wall_before, 1e-9), 1),
                         "episodes": len(curve.rows), "provenance": provenance()})
