@@ -13,6 +13,7 @@ robot-only ones again at DUET's total training steps:
 | Robot-only (50) | 50 robot demos | stage 2 from scratch (`--stage robot-only`), as many steps as DUET's stage 2 |
 | Robot-only (30) | 30 robot demos | the same |
 | Robot-only (50 or 30), total steps | the same | as many steps as DUET's two stages together: the shorter run continued |
+| DUET, shuffled pose targets (the ablation) | as DUET | as DUET, stage 1 with `--shuffle-pose-targets`: each future pose chunk another episode's, so stage 1 is visual pretraining without the motion prior |
 
 The protocol: three disjoint seed ranges (duet_envs.constants: robot and human demonstrations,
 validation, test). Each model trains with validation (`duet train --val-every`): every
@@ -111,9 +112,12 @@ DONE_MARKER = "reproduce_done.json"
 # same recipe at DUET's stage-2 steps (matched stage-2 steps): the run continues the recipe's
 # run (copied, then `--resume`d to the longer budget), so its first part is that run bit for bit.
 MATCHED_TOTAL = {"Robot-only (50), total steps": "Robot-only (50)", "Robot-only (30), total steps": "Robot-only (30)"}
+# The ablation of stage 1: DUET with the human pose targets shuffled across episodes
+# (`duet train --shuffle-pose-targets`): the human images and poses, without the motion prior.
+ABLATION = "DUET, shuffled pose targets"
 RECIPE_DIRS.update({"Robot-only (50), total steps": "robot_only_50_total",
-                    "Robot-only (30), total steps": "robot_only_30_total"})
-ALL_RECIPES = RECIPES + tuple(MATCHED_TOTAL)
+                    "Robot-only (30), total steps": "robot_only_30_total", ABLATION: "duet_shuffled"})
+ALL_RECIPES = RECIPES + (ABLATION,) + tuple(MATCHED_TOTAL)
 
 
 def run_finished(run: Path, steps: int | None) -> bool:
@@ -136,7 +140,7 @@ def trained_steps(run: Path) -> int:
 
 
 def train(run: Path, stage: str, data: Path, args, seed: int, init: Path | None = None,
-          steps: int | None = None) -> None:
+          steps: int | None = None, extra: tuple[str, ...] = ()) -> None:
     """One model: `duet train` with the validation protocol (every --val-every steps on the
     validation seeds; the best checkpoint is the one tested), resumed where a kill left it."""
     steps = args.steps if steps is None else steps
@@ -144,7 +148,7 @@ def train(run: Path, stage: str, data: Path, args, seed: int, init: Path | None 
         print(f"= {run}: trained", flush=True)
         return
     command = ["train", "--stage", stage, "--data", data, "--config", args.config, "--out", run,
-               "--seed", str(seed), "--quiet"]
+               "--seed", str(seed), "--quiet", *extra]
     if stage != "pretrain":
         command += ["--val-every", str(args.val_every), "--val-episodes", str(args.val_episodes),
                     "--val-seed", str(args.val_seed)]
@@ -208,6 +212,9 @@ def run_task(task: str, root: Path, args) -> dict:
         pretrain = models / "duet_pretrain" / tag
         train(pretrain, "pretrain", human, args, seed)
         train(runs["DUET"], "finetune", robot[n_small], args, seed, init=pretrain)
+        shuffled = models / "duet_pretrain_shuffled" / tag
+        train(shuffled, "pretrain", human, args, seed, extra=("--shuffle-pose-targets",))
+        train(runs[ABLATION], "finetune", robot[n_small], args, seed, init=shuffled)
         train(runs["Robot-only (50)"], "robot-only", robot[n_large], args, seed)
         train(runs["Robot-only (30)"], "robot-only", robot[n_small], args, seed)
         total = trained_steps(pretrain) + trained_steps(runs["DUET"])
@@ -263,7 +270,8 @@ def paired_p(a: dict, b: dict) -> float | None:
 
 def table(all_tasks: dict, demos: tuple[int, int, int] = (60, 30, 50)) -> str:
     n_human, n_small, n_large = demos
-    recipe_data = {"DUET": (n_human, n_small), "Robot-only (50)": (0, n_large), "Robot-only (30)": (0, n_small),
+    recipe_data = {"DUET": (n_human, n_small), ABLATION: (n_human, n_small), "Robot-only (50)": (0, n_large),
+                   "Robot-only (30)": (0, n_small),
                    "Robot-only (50), total steps": (0, n_large), "Robot-only (30), total steps": (0, n_small)}
     header = ("| task | recipe | seeds | success, mean (sd) over seeds | pooled success (95 % CI) | p vs DUET "
               "| mean points | best steps | paper: success (/10) | paper: points (/10) | effort, paper's AT (min) "

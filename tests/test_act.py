@@ -463,3 +463,29 @@ def test_validation_scores_checkpoints_keeps_the_best_and_leaves_training_unchan
     assert (tmp_path / "val" / "curves.png").stat().st_size > 0
     with pytest.raises(ValueError, match="stage-1"):
         _trainer(data, tmp_path / "pre", stage="pretrain", source="human", extra=("--val-every", "2"))
+
+
+def test_shuffled_pose_targets_come_from_another_episode(data, tmp_path):
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.human.pipeline.dataset import write_human_dataset
+
+    with DemoDataset(data["human"]) as ds:
+        ep = ds.episode(0)
+        frames = {cam: ds.images(0, cam, slice(0, 30)) for cam in ("g1_rgb", "vega1_rgb")}
+    # Two episodes whose poses are constant and different: a window's episode shows in its values.
+    episodes = [{"pose": np.full((30, 57), value), **frames} for value in (0.1, 0.9)]
+    human = tmp_path / "two.hdf5"
+    write_human_dataset(human, "BoardTilting", episodes)
+    trainer = _trainer({"human": str(human), "config": data["config"]}, tmp_path / "run", stage="pretrain",
+                       source="human", extra=("--shuffle-pose-targets",))
+    with DemoDataset(human) as ds:
+        for _ in range(10):
+            window = trainer._shuffled_window(ds, images=True)
+            seen, target = np.unique(window["pose"]), np.unique(window["action_pose"])
+            assert len(seen) == 1 and len(target) == 1 and seen[0] != target[0]
+    trainer.run(progress=False)
+    assert json.loads((tmp_path / "run" / "run.json").read_text())["shuffle_pose_targets"] is True
+    with pytest.raises(ValueError, match="stage 1 ablation|stage-1 ablation|--stage pretrain"):
+        _trainer(data, tmp_path / "robot", extra=("--shuffle-pose-targets",))
+    with pytest.raises(DatasetError, match="hold one"):
+        _trainer(data, tmp_path / "one", stage="pretrain", source="human", extra=("--shuffle-pose-targets",))

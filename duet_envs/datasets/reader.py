@@ -220,10 +220,14 @@ class DemoDataset:
     def sample_window(self, rng: np.random.Generator, history: int, horizon: int,
                       images: bool = True) -> dict[str, np.ndarray]:
         """A window at a uniformly drawn step of the whole dataset (images as `window`)."""
+        episode, t = self.sample_step(rng)
+        return self.window(episode, t, history, horizon, images=images)
+
+    def sample_step(self, rng: np.random.Generator) -> tuple[int, int]:
+        """(episode, step) of a uniformly drawn step of the whole dataset."""
         flat = int(rng.integers(int(self.lengths.sum())))
         episode = int(np.searchsorted(np.cumsum(self.lengths), flat, side="right"))
-        t = flat - int(self.lengths[:episode].sum())
-        return self.window(episode, t, history, horizon, images=images)
+        return episode, flat - int(self.lengths[:episode].sum())
 
     def close(self) -> None:
         self._file.close()

@@ -31,6 +31,11 @@ into place); SIGINT / SIGTERM finish the current step, write a checkpoint and st
 --time-limit does the same after that many minutes; --resume continues bit for bit where the
 checkpoint left off (same seed, same batches, same weights as an uninterrupted run).
 
+The ablation of stage 1 (`--shuffle-pose-targets`, pretrain only): each window's future pose
+chunk comes from a uniformly drawn window of another episode, so stage 1 still sees the human
+images and poses but not how the person moves next from what is seen (visual pretraining without
+the motion prior).
+
 Validation (`--val-every N`): every N steps (and at the end) a checkpoint is scored in simulation
 on `--val-episodes` episodes from `--val-seed` (the validation seed range, disjoint from the
 demonstrations' and the test's: duet_envs.constants), as `duet eval` would score it.
@@ -110,6 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--allow-stale", action="store_true",
                    help="train on datasets (or --init a run) whose task fingerprint is not the current env's "
                         "(a warning, not an error)")
+    p.add_argument("--shuffle-pose-targets", action="store_true",
+                   help="pretrain ablation: each window's future pose chunk from another episode (visual "
+                        "pretraining without the motion prior)")
     p.add_argument("--val-every", type=int, default=None,
                    help="steps between validations: a checkpoint scored in simulation on --val-episodes seeds")
     p.add_argument("--val-episodes", type=int, default=10, help="episodes per validation (default 10)")
@@ -310,6 +318,13 @@ class Trainer:
                                  "cannot act in (no trained joint head); validate its finetuned run instead")
         self.validated: dict[int, dict] = {}  # step -> its validation row
         self.datasets = open_datasets(args.data, allow_stale)
+        self.shuffle_targets = bool(getattr(args, "shuffle_pose_targets", False))
+        if self.shuffle_targets:
+            if args.stage != "pretrain":
+                raise ValueError("--shuffle-pose-targets is the stage-1 ablation: give it with --stage pretrain")
+            few = [str(ds.path) for ds in self.datasets if len(ds) < 2]
+            if few:
+                raise DatasetError(f"--shuffle-pose-targets draws the targets from other episodes; {few} hold one")
         self.task = self.datasets[0].meta["task"]
         if args.stage != "pretrain":
             human = [str(ds.path) for ds in self.datasets if ds.modality != "robot"]
@@ -392,7 +407,8 @@ class Trainer:
             self.optimizer, lambda step: min(1.0, (step + 1) / warmup) if warmup else 1.0)
         self.step = 0
         self.wall_before = 0.0  # training wall time of earlier commands of this run (set on --resume)
-        self.run_record = {"stage": args.stage, "data": [str(Path(p).resolve()) for p in args.data],
+        self.run_record = {"stage": args.stage, "shuffle_pose_targets": self.shuffle_targets,
+                           "data": [str(Path(p).resolve()) for p in args.data],
                            "config_name": args.config, "seed": args.seed,
                            "init": getattr(self, "init_path", None), "task": self.task,
                            "config": self.config.to_dict(),
@@ -430,9 +446,10 @@ class Trainer:
             recorded = json.loads((self.out / "run.json").read_text())
         except (OSError, ValueError) as err:
             raise CheckpointError(f"--resume: {self.out / 'run.json'} is unreadable ({err})") from None
-        for key in ("stage", "data", "config_name", "seed", "init", "task", "config", "fingerprint"):
-            if key == "fingerprint" and key not in recorded:
-                continue  # a run started before fingerprints
+        for key in ("stage", "shuffle_pose_targets", "data", "config_name", "seed", "init", "task", "config",
+                    "fingerprint"):
+            if key in ("fingerprint", "shuffle_pose_targets") and key not in recorded:
+                continue  # a run started before fingerprints, or before the ablation
             want = recorded.get(key)
             got = self.run_record[key]
             if key == "config":  # the step budget may grow on resume; nothing else may change
@@ -582,9 +599,26 @@ class Trainer:
         frames = np.array([ds.lengths.sum() for ds in datasets], float)
         picks = self.rng.choice(len(datasets), size=self.config.batch_size, p=frames / frames.sum())
         images = bool(self.config.cameras)
-        windows = [datasets[i].sample_window(self.rng, self.config.history, self.config.horizon, images=images)
-                   for i in picks]
+        if not self.shuffle_targets:
+            windows = [datasets[i].sample_window(self.rng, self.config.history, self.config.horizon, images=images)
+                       for i in picks]
+        else:
+            windows = [self._shuffled_window(datasets[i], images) for i in picks]
         return collate(windows, self.config, self.normalizers[modality])
+
+    def _shuffled_window(self, ds: DemoDataset, images: bool) -> dict:
+        """--shuffle-pose-targets: a window whose inputs (images, pose history, objects) are one
+        episode's and whose future pose chunk (and its mask) is a uniformly drawn window's of
+        another episode of the dataset: the images and the poses' distribution stay, the link
+        from what is seen to how the person moves next is cut."""
+        episode, t = ds.sample_step(self.rng)
+        window = ds.window(episode, t, self.config.history, self.config.horizon, images=images)
+        other = episode
+        while other == episode:
+            other, t_other = ds.sample_step(self.rng)
+        donor = ds.window(other, t_other, self.config.history, self.config.horizon, images=False)
+        window["action_pose"], window["action_mask"] = donor["action_pose"], donor["action_mask"]
+        return window
 
     def train_step(self, modality: str) -> dict[str, float]:
         batch = {k: v.to(self.device, non_blocking=True) if isinstance(v, torch.Tensor) else v
