@@ -155,6 +155,18 @@ def test_reset_never_recompiles_the_model(task, monkeypatch):
     env.close()
 
 
+def _assert_normalised_and_finite(env):
+    """The action Box is [-1, 1] and check_env warns neither of the action's nor of the
+    observation's bounds (normalised, finite)."""
+    import warnings
+
+    assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    assert not [w for w in caught if "symmetric and normalized" in str(w.message) or "infinity" in str(w.message)]
+
+
 def test_joint_delta_control_is_normalised_and_moves_targets_by_bounded_steps():
     import warnings
 
@@ -163,12 +175,7 @@ def test_joint_delta_control_is_normalised_and_moves_targets_by_bounded_steps():
     from duet_envs.constants import JOINT_DELTA_RAD
 
     env = duet_envs.make("BoardTilting", control_mode="joint_delta")
-    assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env, skip_render_check=True)
-    # Neither the action's nor the observation's bounds draw a warning (normalised, finite).
-    assert not [w for w in caught if "symmetric and normalized" in str(w.message) or "infinity" in str(w.message)]
+    _assert_normalised_and_finite(env)
     env.reset(seed=0)
     hold = env.hold_action()
     joints = env.layout.segments[0]  # G1's joint block
@@ -200,11 +207,7 @@ def test_ee_delta_control_moves_and_turns_the_held_hand_targets(task):
 
     env = duet_envs.make(task, control_mode="ee_delta")
     assert env.action_space.shape == (31,)  # 2 hands x 6 + 2 grasps per robot, and Vega1's base
-    assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env, skip_render_check=True)
-    assert not [w for w in caught if "symmetric and normalized" in str(w.message) or "infinity" in str(w.message)]
+    _assert_normalised_and_finite(env)
     env.reset(seed=0)
     hold = env.hold_action()
     start = env.hand_poses("vega1").copy()
