@@ -168,10 +168,6 @@ def _assert_normalised_and_finite(env):
 
 
 def test_joint_delta_control_is_normalised_and_moves_targets_by_bounded_steps():
-    import warnings
-
-    from gymnasium.utils.env_checker import check_env
-
     from duet_envs.constants import JOINT_DELTA_RAD
 
     env = duet_envs.make("BoardTilting", control_mode="joint_delta")
@@ -201,8 +197,6 @@ def test_joint_delta_control_is_normalised_and_moves_targets_by_bounded_steps():
 
 @pytest.mark.parametrize("task", ["DollPassing", "BoxOrganization"])
 def test_ee_delta_control_moves_and_turns_the_held_hand_targets(task):
-    import warnings
-
     from duet_envs.constants import EE_DELTA_M, EE_DELTA_RAD
 
     env = duet_envs.make(task, control_mode="ee_delta")
