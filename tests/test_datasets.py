@@ -56,6 +56,21 @@ def test_windows_pad_history_and_mask_the_chunk(recorded):
             ds.window(0, 200, 3, 40)
 
 
+def test_a_window_decodes_only_the_image_steps_asked_for(recorded):
+    path, _ = recorded
+    with DemoDataset(path) as ds:
+        for t in (0, 1, 50):
+            full = ds.window(0, t, history=3, horizon=4)
+            for n in (1, 2, 3):
+                latest = ds.window(0, t, history=3, horizon=4, images=n)
+                np.testing.assert_array_equal(latest["images"], full["images"][3 - n:])
+                np.testing.assert_array_equal(latest["pose"], full["pose"])
+        assert "images" not in ds.window(0, 5, 3, 4, images=False)
+        for bad in (0, 4, -1, 1.5):
+            with pytest.raises(ValueError, match="a bool or a step count in 1..history"):
+                ds.window(0, 5, 3, 4, images=bad)
+
+
 def test_replay_reaches_the_recorded_milestones(recorded):
     path, _ = recorded
     result = replay(path, 0)

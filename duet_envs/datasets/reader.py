@@ -174,12 +174,16 @@ class DemoDataset:
         return self._read(group["states"], self.episode_names[episode])
 
     # ---------------------------------------------------------------- windows
-    def window(self, episode: int, t: int, history: int, horizon: int, images: bool = True) -> dict[str, np.ndarray]:
+    def window(self, episode: int, t: int, history: int, horizon: int,
+               images: bool | int = True) -> dict[str, np.ndarray]:
         """The training sample at step t of an episode, as ACT takes it (images=False: without
-        the images, which the state track does not read).
+        the images, which the state track does not read; an int n in 1..K: the images of only
+        the latest n steps, which is what a model with image_history n reads, so the others are
+        not decoded).
 
         Returns:
-            images:        (K, 2, H, W, 3) uint8, steps t-K+1 .. t, cameras (G1, Vega1)
+            images:        (K, 2, H, W, 3) uint8, steps t-K+1 .. t, cameras (G1, Vega1); (n, ...)
+                           steps t-n+1 .. t for images=n
             objects:       (7 n,) the objects' poses at step t, where the episode stores them
             pose:          (K, 57) the pose at the same steps
             history_mask:  (K,) False for steps before the episode's start (padded with step 0)
@@ -207,8 +211,12 @@ class DemoDataset:
             out["action_joints"] = arrays["action/joints"][np.clip(future, 0, length - 1)]
         if "obs/objects" in arrays:
             out["objects"] = arrays["obs/objects"][t]
-        if not images:
+        if images is False:
             return out
+        if images is not True:
+            if isinstance(images, bool) or not isinstance(images, (int, np.integer)) or not 1 <= images <= history:
+                raise ValueError(f"images must be a bool or a step count in 1..history ({history}), got {images!r}")
+            past = past[history - int(images):]
         # One contiguous slice per camera (fast in h5py, unlike fancy indexing); the history's
         # padded steps before the start repeat step 0.
         lo = int(past[0])
@@ -218,7 +226,7 @@ class DemoDataset:
         return out
 
     def sample_window(self, rng: np.random.Generator, history: int, horizon: int,
-                      images: bool = True) -> dict[str, np.ndarray]:
+                      images: bool | int = True) -> dict[str, np.ndarray]:
         """A window at a uniformly drawn step of the whole dataset (images as `window`)."""
         episode, t = self.sample_step(rng)
         return self.window(episode, t, history, horizon, images=images)
