@@ -401,7 +401,10 @@ class Trainer:
         backbone = {id(p) for p in self.model.backbone_parameters()}
         groups = [{"params": [p for p in self.model.parameters() if id(p) not in backbone], "lr": self.config.lr},
                   {"params": list(self.model.backbone_parameters()), "lr": self.config.lr_backbone}]
-        self.optimizer = torch.optim.AdamW(groups, lr=self.config.lr, weight_decay=self.config.weight_decay)
+        # The fused kernel: one pass over all parameters instead of a dozen per-tensor ops, on the
+        # CPU as on CUDA; the optimiser's state is the same (a run resumed from a checkpoint of the
+        # unfused optimiser takes that one's settings back with its state, so stays bit-exact).
+        self.optimizer = torch.optim.AdamW(groups, lr=self.config.lr, weight_decay=self.config.weight_decay, fused=True)
         warmup = max(self.config.warmup_steps, 0)
         self.schedule = torch.optim.lr_scheduler.LambdaLR(
             self.optimizer, lambda step: min(1.0, (step + 1) / warmup) if warmup else 1.0)
@@ -598,7 +601,8 @@ class Trainer:
         datasets = self.by_modality[modality]
         frames = np.array([ds.lengths.sum() for ds in datasets], float)
         picks = self.rng.choice(len(datasets), size=self.config.batch_size, p=frames / frames.sum())
-        images = bool(self.config.cameras)
+        # Only the latest image_history steps' frames are decoded: the model reads no others.
+        images = self.config.image_history if self.config.cameras else False
         if not self.shuffle_targets:
             windows = [datasets[i].sample_window(self.rng, self.config.history, self.config.horizon, images=images)
                        for i in picks]
@@ -606,7 +610,7 @@ class Trainer:
             windows = [self._shuffled_window(datasets[i], images) for i in picks]
         return collate(windows, self.config, self.normalizers[modality])
 
-    def _shuffled_window(self, ds: DemoDataset, images: bool) -> dict:
+    def _shuffled_window(self, ds: DemoDataset, images: bool | int) -> dict:
         """--shuffle-pose-targets: a window whose inputs (images, pose history, objects) are one
         episode's and whose future pose chunk (and its mask) is a uniformly drawn window's of
         another episode of the dataset: the images and the poses' distribution stay, the link
