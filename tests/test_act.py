@@ -102,6 +102,34 @@ def test_output_shapes_and_the_named_configs():
         ACTConfig(history=2, image_history=3)
 
 
+def test_the_narrow_backbone_keeps_resnet18s_layout_at_a_fraction_of_its_width():
+    from torchvision.models import resnet18
+
+    from duet_policies.act.modeling import make_backbone
+
+    full = ACTConfig(pretrained_backbone=False, backbone_norm="batch")
+    trunk = make_backbone(full, pretrained=False)
+    ref = resnet18(weights=None)
+    assert sum(p.numel() for p in trunk.parameters()) == sum(
+        p.numel() for n, p in ref.named_parameters() if not n.startswith("fc."))
+    narrow = full.replace(backbone_width=16)
+    net = make_backbone(narrow, pretrained=False)
+    convs = [m for m in net.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert len(convs) == len([m for m in trunk.modules() if isinstance(m, torch.nn.Conv2d)])  # ResNet-18's 20
+    assert net(torch.zeros(2, 3, 64, 64)).shape == (2, 128, 2, 2)  # 8 w channels, stride 32
+    assert sum(p.numel() for p in net.parameters()) < sum(p.numel() for p in trunk.parameters()) / 10
+    model = _tiny_model(backbone_width=8)
+    c = model.config
+    assert model(*_inputs(c))["pose"].shape == (3, c.horizon, 57)
+    # The cpu config uses it; the paper's ResNet-18 stays, and only it can take ImageNet weights.
+    assert cpu_config("BoardTilting").backbone_width == 16 and paper_config("BoardTilting").backbone_width == 64
+    with pytest.raises(ValueError, match="pretrained_backbone needs backbone_width 64"):
+        ACTConfig(backbone_width=32)
+    # A checkpoint written before the field existed reads as the full-width ResNet-18.
+    old = {k: v for k, v in cpu_config("BoardTilting").to_dict().items() if k != "backbone_width"}
+    assert ACTConfig.from_dict(old).backbone_width == 64
+
+
 def test_cvae_sees_only_the_pose_part_of_the_chunk():
     model = _tiny_model().train()
     c = model.config

@@ -55,7 +55,9 @@ class ACTConfig:
     cameras: tuple[str, ...] = ("g1_rgb", "vega1_rgb")
     object_dim: int = 0  # the objects token's input size (set from the data); 0: no such token
 
-    # Backbone: torchvision's ResNet-18 per camera.
+    # Backbone: torchvision's ResNet-18 per camera. backbone_width is its first stage's channels
+    # (64: ResNet-18 itself; smaller: the same layout narrower, random init only; see make_backbone).
+    backbone_width: int = 64
     pretrained_backbone: bool = True  # ImageNet weights from the torch hub cache when present
     # "frozen": FrozenBatchNorm2d as lerobot's ACT (right for ImageNet weights); "batch": trainable
     # BatchNorm2d (needed to train a randomly initialised ResNet).
@@ -102,6 +104,10 @@ class ACTConfig:
             problems.append(f"backbone_norm {self.backbone_norm!r}: expected 'frozen' or 'batch'")
         if self.temporal_ensemble_coeff is None and not 1 <= self.n_action_steps <= self.horizon:
             problems.append(f"n_action_steps {self.n_action_steps} must be in 1..horizon ({self.horizon})")
+        if self.backbone_width < 1:
+            problems.append(f"backbone_width must be at least 1, got {self.backbone_width}")
+        if self.cameras and self.pretrained_backbone and self.backbone_width != 64:
+            problems.append(f"pretrained_backbone needs backbone_width 64 (ImageNet's ResNet-18), got {self.backbone_width}")
         if self.cameras and self.image_size < 32:
             problems.append(f"image_size {self.image_size} is below ResNet-18's 32 px stride")
         if not self.cameras and self.object_dim < 0:
@@ -130,7 +136,7 @@ class ACTConfig:
 
     # Fields that fix the weights' shapes (and meaning): a stage-2 init or a resume must agree.
     ARCHITECTURE = ("image_size", "history", "image_history", "horizon", "pose_dim", "cameras", "object_dim",
-                    "backbone_norm", "dim_model", "n_heads", "dim_feedforward", "n_encoder_layers",
+                    "backbone_width", "backbone_norm", "dim_model", "n_heads", "dim_feedforward", "n_encoder_layers",
                     "n_decoder_layers", "n_vae_encoder_layers", "latent_dim", "head_hidden")
 
 
@@ -146,13 +152,16 @@ def cpu_config(task: str) -> ACTConfig:
     """A small model sized to train to usefulness on CPUs within a few thousand steps.
 
     Differences from `paper`, and why (see README.md): 64 px images (a ResNet-18 at 224 px costs
-    about 12x more per image: (224 / 64)^2); only the current step's images (image_history 1; the
-    paper's K pose history stays, it is one token and carries the motion); D 256, 4 heads, FFN
-    1024, 2 encoder layers, 2 CVAE layers, heads 256 wide (the transformer is not the bottleneck,
-    but a narrower one fits in fewer steps); chunk 20 instead of 40 with temporal ensembling;
-    random init with trainable BatchNorm (no ImageNet weights: they cannot be downloaded on an
-    offline machine, and a JSON config with pretrained_backbone true asks for them); batch 16 and lr 2e-4
-    (ACT's 1e-5 is meant for 100k+ steps; this config's budget is 3000).
+    about 12x more per image: (224 / 64)^2); ResNet-18's layout at a quarter of its width
+    (backbone_width 16: 1/16 of its multiply-adds, 0.7 M parameters per camera instead of 11 M;
+    at full width the two ResNets were most of a training step's time on a CPU); only the current
+    step's images (image_history 1; the paper's K pose history stays, it is one token and carries
+    the motion); D 256, 4 heads, FFN 1024, 2 encoder layers, 1 CVAE layer (the CVAE encodes only
+    the pose chunk; its second layer cost a fifth of the step), heads 256 wide; chunk 20
+    instead of 40 with temporal ensembling; random init with trainable BatchNorm (no ImageNet
+    weights: they cannot be downloaded on an offline machine, and a JSON config with
+    pretrained_backbone true asks for them); batch 16 and lr 2e-4 (ACT's 1e-5 is meant for 100k+
+    steps; this config's budget is 3000).
     ValueError for a task that is not registered.
     """
     from duet_envs.registration import TASKS
@@ -161,9 +170,9 @@ def cpu_config(task: str) -> ACTConfig:
         _, history, _ = paper_task_params(task)
     except ValueError:
         raise ValueError(f"unknown task {task!r}; known: {sorted(TASKS)}") from None
-    return ACTConfig(task=task, image_size=64, history=history, image_history=1, horizon=20,
+    return ACTConfig(task=task, image_size=64, history=history, image_history=1, horizon=20, backbone_width=16,
                      backbone_norm="batch", pretrained_backbone=False, dim_model=256, n_heads=4, dim_feedforward=1024,
-                     n_encoder_layers=2, n_decoder_layers=1, n_vae_encoder_layers=2, head_hidden=256,
+                     n_encoder_layers=2, n_decoder_layers=1, n_vae_encoder_layers=1, head_hidden=256,
                      batch_size=16, lr=2e-4, lr_backbone=2e-4, warmup_steps=100, steps=3000,
                      checkpoint_every=250, log_every=10)
 

@@ -7,7 +7,8 @@ Inputs (normalised, see processing.py):
 Outputs: the chunk of H steps: pose (B, H, 57) and joint block (B, H, joint_dim), z-scored.
 
 Layout (ACT, as lerobot writes it, with the paper's two changes: pose-only CVAE and two heads):
-- Per camera a torchvision ResNet-18 (layers 1-4, stride 32, 512 channels); one 1x1 conv mixes its
+- Per camera a torchvision ResNet-18 (layers 1-4, stride 32, 512 channels; the cpu config's is
+  narrower, see make_backbone); one 1x1 conv mixes its
   features to D; each feature cell is a token with a fixed 2-D sinusoidal position (DETR's).
 - The K x 57 pose history, flattened, projected to one token; the CVAE latent z (32) projected to
   one token; a learned embedding over these two tokens.
@@ -96,13 +97,33 @@ def _imagenet_resnet18(norm_layer) -> nn.Module:
 
 
 def make_backbone(config: ACTConfig, pretrained: bool) -> nn.Module:
-    """A ResNet-18 trunk (no pooling, no classifier): (N, 3, S, S) -> (N, 512, S/32, S/32)."""
+    """A ResNet-18 trunk (no pooling, no classifier): (N, 3, S, S) -> (N, 8 w, S/32, S/32), w the
+    config's backbone_width. At w = 64 it is torchvision's ResNet-18 (ImageNet weights possible);
+    another w keeps ResNet-18's layout (a 7 x 7 stride-2 stem, max pool, four stages of two
+    torchvision BasicBlocks, widths w, 2w, 4w, 8w) with every width scaled, from random init: the
+    cpu config's lighter encoder (at w = 16, 1/16 of the convolutions' multiply-adds)."""
     from torchvision.models import resnet18
+    from torchvision.models.resnet import BasicBlock
     from torchvision.ops.misc import FrozenBatchNorm2d
 
     norm = FrozenBatchNorm2d if config.backbone_norm == "frozen" else nn.BatchNorm2d
-    net = _imagenet_resnet18(norm) if pretrained else resnet18(weights=None, norm_layer=norm)
-    return nn.Sequential(net.conv1, net.bn1, net.relu, net.maxpool, net.layer1, net.layer2, net.layer3, net.layer4)
+    w = config.backbone_width
+    if w == 64:
+        net = _imagenet_resnet18(norm) if pretrained else resnet18(weights=None, norm_layer=norm)
+        return nn.Sequential(net.conv1, net.bn1, net.relu, net.maxpool, net.layer1, net.layer2, net.layer3, net.layer4)
+
+    def stage(cin: int, cout: int, stride: int) -> nn.Sequential:
+        down = (nn.Sequential(nn.Conv2d(cin, cout, 1, stride=stride, bias=False), norm(cout))
+                if stride != 1 or cin != cout else None)
+        return nn.Sequential(BasicBlock(cin, cout, stride, down, norm_layer=norm), BasicBlock(cout, cout, norm_layer=norm))
+
+    net = nn.Sequential(nn.Conv2d(3, w, 7, stride=2, padding=3, bias=False), norm(w), nn.ReLU(inplace=True),
+                        nn.MaxPool2d(3, stride=2, padding=1),
+                        stage(w, w, 1), stage(w, 2 * w, 2), stage(2 * w, 4 * w, 2), stage(4 * w, 8 * w, 2))
+    for m in net.modules():  # torchvision's ResNet init
+        if isinstance(m, nn.Conv2d):
+            nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
+    return net
 
 
 # ---------------------------------------------------------------------------------- positions
@@ -187,7 +208,7 @@ class DualHeadACT(nn.Module):
         n_cams = len(c.cameras)
         self.backbones = nn.ModuleList(make_backbone(c, pretrained) for _ in c.cameras)
         if n_cams:
-            self.input_proj = nn.Conv2d(512, d, kernel_size=1)
+            self.input_proj = nn.Conv2d(8 * c.backbone_width, d, kernel_size=1)
             self.view_embed = nn.Embedding(c.image_history * n_cams, d)  # (history step, camera)
         self.pose_proj = nn.Linear(c.history * c.pose_dim, d)
         self.latent_proj = nn.Linear(c.latent_dim, d)
