@@ -49,7 +49,8 @@ import math
 import numpy as np
 
 from duet_envs.tasks.milestones import Milestone
-from duet_envs.tasks.shaping import mean, near
+from duet_envs.tasks.contacts import finger_pad_geoms
+from duet_envs.tasks.shaping import at_least, mean, near, pad_distance
 from duet_envs.tasks.motion import axis_angle, rot_z
 from duet_envs.tasks.base import (RootPose, Task, UniformBox, free_dof, home_with_arm_noise, perturbed,
                                   set_free_body, yaw_quat)
@@ -89,6 +90,10 @@ VEGA1_WORK = RootPose(1.16, -0.13, np.pi)
 # +x end), and both lift the far edge along the same arc about the table's -y edge.
 TILT_DEG = 40.0        # deg: how far the far edge turns up about the hinge
 GRASP_INSET = 0.05     # m: grasp points inside the board's far edge
+PANEL_HALF_LENGTH = 0.14  # m: half the length of each of the board's five panels (the scene's)
+# m: the dense reward's full lift of an end's far corner, about what TILT_DEG gives it with the
+# twist's sag (the board is 0.5 m wide: 0.32 m at 40 degrees, rigid)
+END_LIFT_M = 0.25
 PREGRASP_BACK = 0.10   # m: how far outside the board's end a hand waits before sliding in
 GRASP_HAND = {"g1": "left", "vega1": "right"}
 VEGA1_START_OFFSET = UniformBox((0.05, -0.10, -0.15), (0.30, 0.10, 0.15))
@@ -155,6 +160,9 @@ class BoardTilting(Task):
         self.item_ids = [model.body(n).id for n in ITEMS]
         self.item_dofs = [free_dof(model, n) for n in ITEMS]
         self.bin_mocap = int(model.body_mocapid[model.body("container").id])
+        # Each robot's end panel (G1 at -x, Vega1 at +x) and its finger pads, for the dense reward.
+        self.end_panels = {"g1": model.body("board_l2").id, "vega1": model.body("board_r2").id}
+        self.pads = {name: finger_pad_geoms(model, name) for name in self.end_panels}
         self.board_stayed_on_table = True
 
     def initialize_episode(self, physics, rng: np.random.Generator) -> None:
@@ -195,15 +203,27 @@ class BoardTilting(Task):
     def progress(self, data, stage: int) -> float:
         """| stage | term | weight |
         |---|---|---|
-        | 0 (to partial containment) | the nearest item's horizontal distance to the bin: 1 within 5 cm, tail over 0.8 m | 1 |
-        | 1 (to full containment) | each item's horizontal distance to the bin, as above | 1/3 each |
+        | 0 (to partial containment) | per robot, its nearer hand to its end's far corner (the experts' grasp point): tail over 0.5 m | 1/8 each |
+        | | per robot, its end's far corner above its rest height: 1 from END_LIFT_M, tail over 0.25 m | 1/8 each |
+        | | the nearest item's horizontal distance to the bin: 1 within 5 cm, tail over 0.8 m | 1/2 |
+        | 1 (to full containment) | the same four reach and lift terms | 1/8 each |
+        | | each item's horizontal distance to the bin, as above | 1/6 each |
 
-        0 once the board has left the table (it can score nothing more)."""
+        0 once the board has left the table (it can score nothing more). The reach and lift terms
+        give the arms a gradient before any item moves; one end lifted alone earns its own two."""
         if not self.board_stayed_on_table:
             return 0.0
         centre = data.mocap_pos[self.bin_mocap][:2]
         terms = [near(float(np.linalg.norm(p[:2] - centre)), margin=0.8, within=0.05) for p in data.xpos[self.item_ids]]
-        return max(terms) if stage == 0 else mean(terms)
+        arms = []
+        for name, panel in self.end_panels.items():
+            # The far (+y) corner of the end panel, GRASP_INSET inside its edges, as the experts grasp.
+            outward = -1.0 if name == "g1" else 1.0
+            local = np.array([outward * (PANEL_HALF_LENGTH - GRASP_INSET), BOARD_HALF[1] - GRASP_INSET, 0.0])
+            corner = data.xpos[panel] + data.xmat[panel].reshape(3, 3) @ local
+            arms.append(near(pad_distance(data, self.pads[name], corner), margin=0.5))
+            arms.append(at_least(float(corner[2]) - (TABLE_TOP_Z + BOARD_HALF[2]), END_LIFT_M, margin=0.25))
+        return 0.5 * mean(arms) + 0.5 * (max(terms) if stage == 0 else mean(terms))
 
     def diagnostics(self, data) -> dict:
         # The angle between the board's normal and the vertical: acos of its rotation's (z, z) entry.

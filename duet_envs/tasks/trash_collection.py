@@ -144,6 +144,7 @@ class TrashCollection(Task):
         self.trash_dofs = [free_dof(model, n) for n in TRASH]
         self.bin_geoms = body_geoms(model, self.bin_id)
         self.vega1_pads = finger_pad_geoms(model, "vega1")
+        self.g1_pads = finger_pad_geoms(model, "g1")
         # Vega1's holding posture, solved once: both grasp sites on the tabs, fingers level. (mink
         # is imported here, not at module level: registering the ids imports every task module.)
         from duet_envs.robots.ik import ArmIK
@@ -188,14 +189,23 @@ class TrashCollection(Task):
     def progress(self, data, stage: int) -> float:
         """| stage | term | weight |
         |---|---|---|
-        | 0 (to one piece in the bin) | Vega1's nearer hand to the bin: tail over 0.5 m | 1/2 |
-        | | the nearest piece of trash to the bin: 1 within 5 cm, tail over 0.6 m | 1/2 |
-        | 1 (to both pieces) | Vega1's nearer hand to the bin | 1/2 |
-        | | each piece to the bin, as above | 1/4 each |"""
+        | 0 (to one piece in the bin) | Vega1's nearer hand to the bin: tail over 0.5 m | 1/3 |
+        | | G1's nearer hand to the nearest piece of trash: 1 within 5 cm, tail over 0.5 m | 1/3 |
+        | | the nearest piece of trash to the bin: 1 within 5 cm, tail over 0.6 m | 1/3 |
+        | 1 (to both pieces) | Vega1's nearer hand to the bin | 1/3 |
+        | | G1's nearer hand to the piece farther from the bin, as above | 1/3 |
+        | | each piece to the bin, as above | 1/6 each |
+
+        The reach term gives G1's arm a gradient before any piece moves (without it the reward
+        is flat until the sweep has begun)."""
         centre = data.xpos[self.bin_id]
         hold = near(pad_distance(data, self.vega1_pads, centre), margin=0.5)
-        trash = [near(float(np.linalg.norm(data.xpos[b] - centre)), margin=0.6, within=0.05) for b in self.trash_ids]
-        return mean([hold, max(trash) if stage == 0 else mean(trash)])
+        to_bin = [float(np.linalg.norm(data.xpos[b] - centre)) for b in self.trash_ids]
+        trash = [near(d, margin=0.6, within=0.05) for d in to_bin]
+        reach = [near(pad_distance(data, self.g1_pads, data.xpos[b]), margin=0.5, within=0.05) for b in self.trash_ids]
+        if stage == 0:
+            return mean([hold, max(reach), max(trash)])
+        return mean([hold, reach[int(np.argmax(to_bin))], mean(trash)])
 
     def diagnostics(self, data) -> dict:
         return {"items_in_bin": trash_in_bin(self, data), "bin_upright": bin_upright(self, data),
