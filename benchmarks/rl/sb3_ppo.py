@@ -14,8 +14,10 @@ RL_TRAIN_SEED + 1000 x --seed + i (duet_envs.constants' seed ranges; after the k
 
 Hyperparameters are SB3's defaults for continuous control except: 2048 samples per update
 (n_steps = 2048 / n_envs), minibatches of 256, a 256 x 256 MLP for the actor and the critic,
-an initial action standard deviation of e^-1 (0.37 of the [-1, 1] range: a joint moves
-0.037 rad a step at random rather than 0.1, so early episodes do not thrash), and the Gaussian's
+an initial action standard deviation of e^-2.5 by default (`--log-std-init`; 0.08 of the
+[-1, 1] range. In the delta modes the noise integrates into the joint targets over an episode,
+so wide early noise loosens grasps and drifts arms until most of the dense reward is lost before
+anything is learnt; benchmarks/RESULTS.md measures it), and the Gaussian's
 initial mean at the env's hold action (grasps as they are at reset, base still; SB3's 0 would
 be half-closed hands; `--no-init-hold` for SB3's).
 
@@ -45,7 +47,7 @@ from duet_envs.provenance import provenance  # noqa: E402
 
 HYPERPARAMETERS = {"batch_size": 256, "n_epochs": 10, "learning_rate": 3e-4, "gamma": 0.99, "gae_lambda": 0.95,
                    "clip_range": 0.2, "ent_coef": 0.0, "samples_per_update": 2048,
-                   "policy_kwargs": {"net_arch": {"pi": [256, 256], "vf": [256, 256]}, "log_std_init": -1.0}}
+                   "policy_kwargs": {"net_arch": {"pi": [256, 256], "vf": [256, 256]}, "log_std_init": -2.5}}
 
 
 def save_vecnormalize(path: Path, venv) -> None:
@@ -77,6 +79,9 @@ def main(argv=None) -> int:
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--no-init-hold", dest="init_hold", action="store_false",
                    help="start the policy's mean at 0 (SB3's default) instead of at the hold action")
+    p.add_argument("--log-std-init", type=float, default=HYPERPARAMETERS["policy_kwargs"]["log_std_init"],
+                   help="initial log standard deviation of the Gaussian policy, in normalised action units "
+                        "(in the delta modes the noise integrates into the joint targets over an episode)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     args = p.parse_args(argv)
     if args.steps < 1 or args.n_envs < 1 or args.save_every < 1 or args.max_hours <= 0:
@@ -107,6 +112,7 @@ def main(argv=None) -> int:
                     f"{meta['n_envs']} envs; the command line differs")
         done_before, wall_before, starts = int(meta["env_steps"]), float(meta["wall_s"]), int(meta["starts"])
         init_hold = meta["hyperparameters"].get("initial_mean", "zero") == "hold"
+        args.log_std_init = meta["hyperparameters"]["policy_kwargs"]["log_std_init"]  # the saved model holds its own
 
     # A resumed run's copies start from scenes of their own, not the first start's again.
     seed0 = RL_TRAIN_SEED + 1000 * args.seed + args.n_envs * starts
@@ -118,7 +124,9 @@ def main(argv=None) -> int:
     probe.reset(seed=seed0)
     hold = probe.hold_action()
     probe.close()
-    ppo_kwargs = {k: v for k, v in HYPERPARAMETERS.items() if k != "samples_per_update"}
+    hyperparameters = {**HYPERPARAMETERS,
+                       "policy_kwargs": {**HYPERPARAMETERS["policy_kwargs"], "log_std_init": args.log_std_init}}
+    ppo_kwargs = {k: v for k, v in hyperparameters.items() if k != "samples_per_update"}
     if args.resume:
         model = PPO.load(out / "model.zip", env=venv, device="cpu")
         load_vecnormalize(out / "vecnormalize.npz", venv)
@@ -151,7 +159,7 @@ def main(argv=None) -> int:
                         "action_size": int(venv.action_space.shape[0]), "seed": args.seed, "n_envs": args.n_envs,
                         "starts": starts + 1,
                         "first_reset_seeds": [seed0, seed0 + args.n_envs - 1],
-                        "hyperparameters": {**HYPERPARAMETERS, "initial_mean": "hold" if init_hold else "zero"},
+                        "hyperparameters": {**hyperparameters, "initial_mean": "hold" if init_hold else "zero"},
                         "env_steps": steps, "wall_s": round(clock(), 1),
                         "env_steps_per_s": round((steps - done_before) / max(clock() - wall_before, 1e-9), 1),
                         "episodes": len(curve.rows), "provenance": provenance()})
