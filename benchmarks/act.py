@@ -11,7 +11,8 @@ policy runs every 10 Hz step under temporal ensembling; ms/step.
 
 Profile (`--profile-steps`, 0 to skip): the cpu config's whole training step on real
 demonstrations, split into its phases (window reads with their image decoding, collation and
-normalisation, forward, backward, optimiser), beside the same for `cpu-resnet18`: the cpu config
+normalisation, the cameras' encoders' forward, the rest of the forward (transformer, heads and
+loss), backward, optimiser), beside the same for `cpu-resnet18`: the cpu config
 as it was before it got the narrow encoder (a full-width ResNet-18 per camera, 2 CVAE layers,
 AdamW's per-tensor update, every history step's images decoded). The two alternate step by step
 in one process, so a shared machine slows both alike; the ratio of their end-to-end samples/s is
@@ -111,7 +112,7 @@ def bench(name: str, train_steps: int, infer_steps: int) -> dict:
             "infer_ms_per_step": round(1000 * infer_s / infer_steps, 1)}
 
 
-PHASES = ("data", "collate", "forward", "backward", "optimizer")
+PHASES = ("data", "collate", "encoder_forward", "rest_forward", "backward", "optimizer")
 
 
 class Profiled:
@@ -129,6 +130,17 @@ class Profiled:
         self.rng = np.random.default_rng(0)
         self.seconds = dict.fromkeys(PHASES, 0.0)
         self.steps = 0
+        # The cameras' encoders' forward time, taken out of the forward phase by hooks.
+        self._encoders, self._started = 0.0, 0.0
+        for backbone in self.model.backbones:
+            backbone.register_forward_pre_hook(self._encoder_starts)
+            backbone.register_forward_hook(self._encoder_ends)
+
+    def _encoder_starts(self, module, args) -> None:
+        self._started = time.perf_counter()
+
+    def _encoder_ends(self, module, args, output) -> None:
+        self._encoders += time.perf_counter() - self._started
 
     def step(self, timed: bool = True) -> None:
         cfg, clock = self.cfg, [time.perf_counter()]
@@ -151,9 +163,13 @@ class Profiled:
         self.opt.step()
         lap()
         if timed:
-            for phase, a, b in zip(PHASES, clock, clock[1:]):
+            phases = [p for p in PHASES if p != "encoder_forward"]
+            for phase, a, b in zip(phases, clock, clock[1:]):
                 self.seconds[phase] += b - a
+            self.seconds["encoder_forward"] += self._encoders
+            self.seconds["rest_forward"] -= self._encoders
             self.steps += 1
+        self._encoders = 0.0
 
     def result(self) -> dict:
         total = sum(self.seconds.values())
