@@ -157,7 +157,7 @@ def cpu_config(task: str) -> ACTConfig:
     at full width the two ResNets were most of a training step's time on a CPU); only the current
     step's images (image_history 1; the paper's K pose history stays, it is one token and carries
     the motion); D 256, 4 heads, FFN 1024, 2 encoder layers, 1 CVAE layer (the CVAE encodes only
-    the pose chunk; its second layer cost a fifth of the step), heads 256 wide; chunk 20
+    the pose chunk, and fits as well with one), heads 256 wide; chunk 20
     instead of 40 with temporal ensembling; random init with trainable BatchNorm (no ImageNet
     weights: they cannot be downloaded on an offline machine, and a JSON config with
     pretrained_backbone true asks for them); batch 16 and lr 2e-4 (ACT's 1e-5 is meant for 100k+
