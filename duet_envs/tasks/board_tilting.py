@@ -90,7 +90,6 @@ VEGA1_WORK = RootPose(1.16, -0.13, np.pi)
 # +x end), and both lift the far edge along the same arc about the table's -y edge.
 TILT_DEG = 40.0        # deg: how far the far edge turns up about the hinge
 GRASP_INSET = 0.05     # m: grasp points inside the board's far edge
-PANEL_HALF_LENGTH = 0.14  # m: half the length of each of the board's five panels (the scene's)
 # m: the dense reward's full lift of an end's far corner, about what TILT_DEG gives it with the
 # twist's sag (the board is 0.5 m wide: 0.32 m at 40 degrees, rigid)
 END_LIFT_M = 0.25
@@ -160,8 +159,14 @@ class BoardTilting(Task):
         self.item_ids = [model.body(n).id for n in ITEMS]
         self.item_dofs = [free_dof(model, n) for n in ITEMS]
         self.bin_mocap = int(model.body_mocapid[model.body("container").id])
-        # Each robot's end panel (G1 at -x, Vega1 at +x) and its finger pads, for the dense reward.
-        self.end_panels = {"g1": model.body("board_l2").id, "vega1": model.body("board_r2").id}
+        # For the dense reward, per robot: its end panel (G1's at -x, Vega1's at +x), that panel's far
+        # (+y) corner in the panel's frame, GRASP_INSET inside its end and far edges as the experts
+        # grasp (the panel's half sizes from the scene), and the robot's finger pads.
+        self.end_panels = {}
+        for name, body, outward in (("g1", "board_l2", -1.0), ("vega1", "board_r2", 1.0)):
+            half = model.geom_size[model.geom(body).id]
+            corner = np.array([outward * (half[0] - GRASP_INSET), half[1] - GRASP_INSET, 0.0])
+            self.end_panels[name] = (model.body(body).id, corner)
         self.pads = {name: finger_pad_geoms(model, name) for name in self.end_panels}
         self.board_stayed_on_table = True
 
@@ -216,10 +221,7 @@ class BoardTilting(Task):
         centre = data.mocap_pos[self.bin_mocap][:2]
         terms = [near(float(np.linalg.norm(p[:2] - centre)), margin=0.8, within=0.05) for p in data.xpos[self.item_ids]]
         arms = []
-        for name, panel in self.end_panels.items():
-            # The far (+y) corner of the end panel, GRASP_INSET inside its edges, as the experts grasp.
-            outward = -1.0 if name == "g1" else 1.0
-            local = np.array([outward * (PANEL_HALF_LENGTH - GRASP_INSET), BOARD_HALF[1] - GRASP_INSET, 0.0])
+        for name, (panel, local) in self.end_panels.items():
             corner = data.xpos[panel] + data.xmat[panel].reshape(3, 3) @ local
             arms.append(near(pad_distance(data, self.pads[name], corner), margin=0.5))
             arms.append(at_least(float(corner[2]) - (TABLE_TOP_Z + BOARD_HALF[2]), END_LIFT_M, margin=0.25))
