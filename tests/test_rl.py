@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import duet_envs
+from duet_envs.constants import VALIDATION_SEED
 from duet_envs.errors import DuetValueError
 from duet_envs.evaluation.evaluator import run_episodes
 from duet_envs.policy import resolve_policy
@@ -42,9 +43,11 @@ def _actions(policy, task: str, seed: int, steps: int) -> np.ndarray:
 def test_sb3_ppo_run_resumes_and_is_scored_by_duet_eval(tmp_path):
     pytest.importorskip("stable_baselines3")
     from benchmarks.rl import evaluate, sb3_ppo
+    from benchmarks.rl.common import dense_returns
 
     out = tmp_path / "ppo" / "DollPassing"  # a directory of runs by task, as a leaderboard entry names one
-    common = ["--task", "DollPassing", "--out", str(out), "--n-envs", "4", "--save-every", "2048"]
+    common = ["--task", "DollPassing", "--out", str(out), "--n-envs", "4", "--save-every", "2048",
+              "--val-every", "2048", "--val-episodes", "2"]
     assert sb3_ppo.main(common + ["--steps", "2048"]) == 0
     meta = json.loads((out / "run.json").read_text())
     assert meta["env_steps"] == 2048 and meta["library"] == "stable-baselines3"
@@ -64,6 +67,18 @@ def test_sb3_ppo_run_resumes_and_is_scored_by_duet_eval(tmp_path):
     assert meta["first_reset_seeds"] == [300004, 300007]  # the resumed copies start from new scenes
     rows = _rows(out / "curve.csv")
     assert rows[:4] == first and len(rows) >= 8
+
+    # Checkpoint selection: one validation row per 2048 steps, on the same validation seeds; the best
+    # is kept whole in OUT/best, and scoring it again reproduces its validation score exactly.
+    validation = _rows(out / "validation.csv")
+    assert [int(r["env_steps"]) for r in validation] == [2048, 4096]
+    best = json.loads((out / "best" / "run.json").read_text())
+    top = max(validation, key=lambda r: float(r["mean_return"]))
+    assert best["validation"]["env_steps"] == int(top["env_steps"]) == best["env_steps"]
+    assert best["validation"]["mean_return"] == float(top["mean_return"]) == meta["best"]["mean_return"]
+    rescored = dense_returns("DollPassing", resolve_policy(f"sb3:{out / 'best'}", "DollPassing"), meta["env_kwargs"],
+                             2, VALIDATION_SEED)
+    assert rescored["mean_return"] == best["validation"]["mean_return"]
 
     assert resolve_policy(f"sb3:{out.parent}", "DollPassing").path == out
     policy = resolve_policy(f"sb3:{out}", "DollPassing")

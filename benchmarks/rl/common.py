@@ -61,14 +61,7 @@ class Curve:
 
     def load(self, upto_steps: int) -> None:
         """Rows of an earlier run up to `upto_steps` env steps (its last checkpoint)."""
-        if not self.path.exists():
-            return
-        with open(self.path, newline="") as f:
-            reader = csv.DictReader(f)
-            if reader.fieldnames != self.columns:
-                raise SystemExit(f"error: {self.path}: columns {reader.fieldnames} are not this run's {self.columns}")
-            rows = [{k: int(v) if k == "env_steps" else float(v) for k, v in row.items()} for row in reader]
-        self.rows = [row for row in rows if row["env_steps"] <= upto_steps]
+        self.rows = read_csv(self.path, self.columns, upto_steps)
 
     def add(self, env_steps: int, wall_s: float, episode_return: float, info: dict) -> None:
         row = {"env_steps": env_steps, "wall_s": round(wall_s, 2), "episode_return": episode_return,
@@ -77,17 +70,15 @@ class Curve:
             row[f"milestone_{m}"] = float(info["milestones"][m])
         self.rows.append(row)
 
-    def write(self, title: str) -> None:
-        buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=self.columns, lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(self.rows)
-        write_text_atomic(self.path, buf.getvalue())
-        self.plot(title)
+    def write(self, title: str, validation: list[dict] | None = None) -> None:
+        write_csv(self.path, self.columns, self.rows)
+        self.plot(title, validation)
 
-    def plot(self, title: str, window: int = 20) -> None:
+    def plot(self, title: str, validation: list[dict] | None = None, window: int = 20) -> None:
         """curve.png: the dense return (each episode, and a running mean over `window`) and each
-        milestone's rate (running mean) against env steps."""
+        milestone's rate (running mean) against env steps; with `validation` (rows of
+        `validation_row`), the validation scores of the checkpoints too (deterministic actions,
+        where the training episodes sample)."""
         if not self.rows:
             return
         import matplotlib
@@ -100,6 +91,12 @@ class Curve:
         fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
         top.plot(steps, returns, ".", alpha=0.3, color="tab:blue", label="episode")
         top.plot(steps, running_mean(returns, window), color="tab:blue", label=f"mean of {window}")
+        if validation:
+            top.plot([r["env_steps"] for r in validation], [r["mean_return"] for r in validation], "o-",
+                     color="tab:red", label=f"validation (mean of {validation[0]['episodes']})")
+            for m in self.milestones:
+                bottom.plot([r["env_steps"] for r in validation], [r[f"milestone_{m}"] for r in validation], "o:",
+                            label=f"{m}, validation")
         top.set_ylabel("dense return")
         top.legend(loc="upper left")
         top.set_title(title)
@@ -113,6 +110,41 @@ class Curve:
         with atomic_path(self.path.with_suffix(".png")) as tmp:
             fig.savefig(tmp, format="png", dpi=100)
         plt.close(fig)
+
+
+VALIDATION_COLUMNS = ["env_steps", "wall_s", "episodes", "mean_return", "ci95_low", "ci95_high", "success_rate",
+                      "mean_points"]
+
+
+def validation_row(env_steps: int, wall_s: float, scores: dict) -> dict:
+    """One row of `validation.csv`: a checkpoint's `dense_returns` on the validation seeds."""
+    row = {"env_steps": int(env_steps), "wall_s": round(wall_s, 2), "episodes": len(scores["episodes"]),
+           "mean_return": scores["mean_return"], "ci95_low": scores["return_ci95"][0],
+           "ci95_high": scores["return_ci95"][1], "success_rate": scores["success_rate"],
+           "mean_points": scores["mean_points"]}
+    row.update({f"milestone_{m}": v for m, v in scores["milestone_rates"].items()})
+    return row
+
+
+def read_csv(path: Path, columns: list[str], upto_steps: int) -> list[dict]:
+    """The rows of a CSV written by `write_csv` up to `upto_steps` env steps (a resumed run's last
+    checkpoint); its columns must be `columns`."""
+    if not Path(path).exists():
+        return []
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        if reader.fieldnames != columns:
+            raise SystemExit(f"error: {path}: columns {reader.fieldnames} are not this run's {columns}")
+        rows = [{k: int(v) if k in ("env_steps", "episodes") else float(v) for k, v in row.items()} for row in reader]
+    return [row for row in rows if row["env_steps"] <= upto_steps]
+
+
+def write_csv(path: Path, columns: list[str], rows: list[dict]) -> None:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text_atomic(path, buf.getvalue())
 
 
 def running_mean(values: np.ndarray, window: int) -> np.ndarray:

@@ -1,8 +1,8 @@
 """PPO from Stable-Baselines3 on the centralised env: one policy acting for both robots.
 
     python benchmarks/rl/sb3_ppo.py --task TrashCollection --out runs/rl/ppo_trash [--steps 2000000]
-        [--max-hours 2] [--n-envs 8] [--seed 0] [--control-mode joint_delta] [--resume]
-    duet eval --task TrashCollection --policy sb3:runs/rl/ppo_trash --episodes 50 --seed 100000
+        [--max-hours 2] [--n-envs 8] [--seed 0] [--control-mode joint_delta] [--val-every 50000] [--resume]
+    duet eval --task TrashCollection --policy sb3:runs/rl/ppo_trash/best --episodes 50 --seed 100000
 
 The env (benchmarks/rl/common.py): state observations flattened, the dense reward, normalised
 actions. `--n-envs` copies step in this process (SB3's DummyVecEnv; `--subproc` puts each in a
@@ -25,6 +25,14 @@ Stops at `--steps` env steps or after `--max-hours` of wall time, whichever come
 saves every `--save-every` env steps: `--resume` continues from the last save (model, optimiser,
 normalisation statistics, learning curve). The run directory is described in
 benchmarks/rl/common.py; the checkpoint is `model.zip` with `vecnormalize.npz`.
+
+Checkpoint selection, as `duet train --val-every` does for ACT: every `--val-every` env steps, and
+at the end, the policy as it is (deterministic actions, the statistics of that moment) plays
+`--val-episodes` episodes on the validation seeds (VALIDATION_SEED + i, the same every time) and
+its mean dense return goes into `validation.csv` and curve.png. The best so far is kept whole in
+`OUT/best/` (its own run.json names the validation score), a run directory of its own, so that
+`sb3:OUT/best` is the selected policy for `duet eval` and benchmarks/rl/evaluate.py; test it on
+TEST_SEED, which neither training nor selection has seen.
 """
 
 from __future__ import annotations
@@ -40,10 +48,12 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))  # bench
 import numpy as np  # noqa: E402
 
 import duet_envs  # noqa: E402
-from benchmarks.rl.common import Curve, WallClock, env_kwargs, make_env, threads, write_run  # noqa: E402
-from duet_envs.constants import RL_TRAIN_SEED  # noqa: E402
+from benchmarks.rl.common import (VALIDATION_COLUMNS, Curve, WallClock, dense_returns, env_kwargs, make_env,  # noqa: E402
+                                  read_csv, threads, validation_row, write_csv, write_run)
+from duet_envs.constants import RL_TRAIN_SEED, VALIDATION_SEED  # noqa: E402
 from duet_envs.io import atomic_path  # noqa: E402
 from duet_envs.provenance import provenance  # noqa: E402
+from duet_policies.rl import SB3Actor  # noqa: E402
 
 HYPERPARAMETERS = {"batch_size": 256, "n_epochs": 10, "learning_rate": 3e-4, "gamma": 0.99, "gae_lambda": 0.95,
                    "clip_range": 0.2, "ent_coef": 0.0, "samples_per_update": 2048,
@@ -76,6 +86,9 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0, help="training seed")
     p.add_argument("--control-mode", default="joint_delta")
     p.add_argument("--save-every", type=int, default=50_000, help="env steps between checkpoints")
+    p.add_argument("--val-every", type=int, default=50_000,
+                   help="env steps between validation scorings of the policy; the best is kept in OUT/best (0: none)")
+    p.add_argument("--val-episodes", type=int, default=10, help="validation episodes per scoring")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--no-init-hold", dest="init_hold", action="store_false",
                    help="start the policy's mean at 0 (SB3's default) instead of at the hold action")
@@ -86,6 +99,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.steps < 1 or args.n_envs < 1 or args.save_every < 1 or args.max_hours <= 0:
         p.error("--steps, --n-envs, --save-every and --max-hours must be positive")
+    if args.val_every < 0 or (args.val_every and args.val_episodes < 2):
+        p.error("--val-every must be 0 (no validation) or positive, with --val-episodes at least 2")
     if HYPERPARAMETERS["samples_per_update"] % args.n_envs:
         p.error(f"--n-envs must divide {HYPERPARAMETERS['samples_per_update']} (the samples per update)")
     task = duet_envs.canonical_task_name(args.task)
@@ -143,26 +158,56 @@ def main(argv=None) -> int:
                 model.policy.action_net.bias.copy_(torch.as_tensor(hold, dtype=torch.float32))
     curve = Curve(out / "curve.csv", milestones)
     curve.load(done_before)
+    validation = read_csv(out / "validation.csv", VALIDATION_COLUMNS + [f"milestone_{m}" for m in milestones],
+                          done_before)
+    best_path = out / "best" / "run.json"
+    best = json.loads(best_path.read_text())["validation"] if args.resume and best_path.exists() else None
+    if best is not None and best["env_steps"] > done_before:
+        best = None  # saved after the checkpoint this run resumes from: that stretch is trained again
     clock = WallClock(wall_before)
     title = f"SB3 PPO, {task}, {kwargs['control_mode']}, seed {args.seed}"
 
-    def save() -> None:
-        steps = int(model.num_timesteps)
-        with atomic_path(out / "model.zip") as tmp:
+    def run_meta(steps: int) -> dict:
+        return {"library": "stable-baselines3", "algorithm": "PPO", "task": task, "env_kwargs": kwargs,
+                "fingerprint": fingerprint, "obs_size": int(venv.observation_space.shape[0]),
+                "action_size": int(venv.action_space.shape[0]), "seed": args.seed, "n_envs": args.n_envs,
+                "starts": starts + 1, "first_reset_seeds": [seed0, seed0 + args.n_envs - 1],
+                "hyperparameters": {**hyperparameters, "initial_mean": "hold" if init_hold else "zero"},
+                "validation_protocol": {"every": args.val_every, "episodes": args.val_episodes,
+                                        "first_seed": VALIDATION_SEED},
+                "env_steps": steps, "wall_s": round(clock(), 1),
+                "env_steps_per_s": round((steps - done_before) / max(clock() - wall_before, 1e-9), 1),
+                "episodes": len(curve.rows), "best": best, "provenance": provenance()}
+
+    def save_checkpoint(directory: Path, meta: dict) -> None:
+        directory.mkdir(parents=True, exist_ok=True)
+        with atomic_path(directory / "model.zip") as tmp:
             model.save(str(tmp))  # SB3 appends .zip to a path without it: give it the temporary name as is
             if not tmp.exists() and Path(str(tmp) + ".zip").exists():
                 os.replace(str(tmp) + ".zip", tmp)
-        save_vecnormalize(out / "vecnormalize.npz", venv)
-        curve.write(title)
-        write_run(out, {"library": "stable-baselines3", "algorithm": "PPO", "task": task, "env_kwargs": kwargs,
-                        "fingerprint": fingerprint, "obs_size": int(venv.observation_space.shape[0]),
-                        "action_size": int(venv.action_space.shape[0]), "seed": args.seed, "n_envs": args.n_envs,
-                        "starts": starts + 1,
-                        "first_reset_seeds": [seed0, seed0 + args.n_envs - 1],
-                        "hyperparameters": {**hyperparameters, "initial_mean": "hold" if init_hold else "zero"},
-                        "env_steps": steps, "wall_s": round(clock(), 1),
-                        "env_steps_per_s": round((steps - done_before) / max(clock() - wall_before, 1e-9), 1),
-                        "episodes": len(curve.rows), "provenance": provenance()})
+        save_vecnormalize(directory / "vecnormalize.npz", venv)
+        write_run(directory, meta)  # last: a directory with run.json holds a whole checkpoint
+
+    def validate() -> None:
+        """Score the policy as it is now on the validation seeds (the same ones every time, so
+        checkpoints are compared on the same scenes); keep it in OUT/best if it is the best yet."""
+        nonlocal best
+        steps = int(model.num_timesteps)
+        actor = SB3Actor(model, venv.obs_rms.mean.copy(), venv.obs_rms.var.copy(), venv.clip_obs, venv.epsilon,
+                         venv.observation_space.shape[0], out)
+        row = validation_row(steps, clock(), dense_returns(task, actor, kwargs, args.val_episodes, VALIDATION_SEED))
+        validation.append(row)
+        write_csv(out / "validation.csv", VALIDATION_COLUMNS + [f"milestone_{m}" for m in milestones], validation)
+        if best is None or row["mean_return"] > best["mean_return"]:
+            best = row
+            save_checkpoint(out / "best", {**run_meta(steps), "validation": row, "selected_from": str(out)})
+        print(f"{steps} env steps: validation return {row['mean_return']:.1f}, best {best['mean_return']:.1f} "
+              f"at {best['env_steps']}", flush=True)
+
+    def save() -> None:
+        steps = int(model.num_timesteps)
+        save_checkpoint(out, run_meta(steps))
+        curve.write(title, validation)
         print(f"{steps} env steps, {clock():.0f} s, {len(curve.rows)} episodes; last 20 returns "
               f"{np.mean([r['episode_return'] for r in curve.rows[-20:]]) if curve.rows else float('nan'):.1f}",
               flush=True)
@@ -171,11 +216,15 @@ def main(argv=None) -> int:
         def __init__(self):
             super().__init__()
             self.next_save = (done_before // args.save_every + 1) * args.save_every
+            self.next_val = (done_before // args.val_every + 1) * args.val_every if args.val_every else None
 
         def _on_step(self) -> bool:
             for info, done in zip(self.locals["infos"], self.locals["dones"]):
                 if done and "episode" in info:
                     curve.add(self.num_timesteps, clock(), float(info["episode"]["r"]), info)
+            if self.next_val is not None and self.num_timesteps >= self.next_val:
+                validate()
+                self.next_val += args.val_every
             if self.num_timesteps >= self.next_save:
                 save()
                 self.next_save += args.save_every
@@ -185,8 +234,9 @@ def main(argv=None) -> int:
     remaining = args.steps - done_before
     if remaining > 0 and clock() < args.max_hours * 3600:
         model.learn(total_timesteps=remaining, callback=Progress(), reset_num_timesteps=not args.resume)
-    if model.num_timesteps % args.save_every or model.num_timesteps == done_before:  # not saved just now
-        save()
+    if args.val_every and (not validation or validation[-1]["env_steps"] != model.num_timesteps):
+        validate()  # the final policy competes too
+    save()  # the last state, and the last validation in the curve
     venv.close()
     return 0
 

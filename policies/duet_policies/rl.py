@@ -74,8 +74,33 @@ def _flat_size(space: spaces.Dict, expected: int, path: Path) -> None:
         raise DuetValueError(f"{path}: trained on {expected}-number observations, the env gives {size}")
 
 
-class SB3Policy:
-    """A Stable-Baselines3 policy (benchmarks/rl/sb3_ppo.py) on the centralised observation."""
+class SB3Actor:
+    """A Stable-Baselines3 model acting on the centralised observation: flattened, normalised with
+    VecNormalize's observation statistics (`mean`, `var`) and clipped to +-`clip` as VecNormalize
+    does, then the Gaussian's mean (deterministic). What `SB3Policy` loads from a run, and what
+    benchmarks/rl/sb3_ppo.py scores its checkpoints with while it trains."""
+
+    def __init__(self, model, mean: np.ndarray, var: np.ndarray, clip: float, epsilon: float, obs_size: int,
+                 source: str | Path):
+        self.model = model
+        self.mean, self.var = np.asarray(mean), np.asarray(var)
+        self.clip, self.epsilon = float(clip), float(epsilon)
+        self.obs_size, self.source = int(obs_size), Path(source)
+        self.space: spaces.Dict | None = None
+
+    def reset(self, *, env, seed: int | None) -> None:
+        self.space = env.observation_space
+        _flat_size(self.space, self.obs_size, self.source)
+
+    def __call__(self, observation) -> np.ndarray:
+        x = spaces.flatten(self.space, observation)
+        x = np.clip((x - self.mean) / np.sqrt(self.var + self.epsilon), -self.clip, self.clip)
+        action, _ = self.model.predict(x.astype(np.float32), deterministic=True)
+        return np.asarray(action, dtype=np.float64)
+
+
+class SB3Policy(SB3Actor):
+    """A Stable-Baselines3 policy (benchmarks/rl/sb3_ppo.py) loaded from its run directory."""
 
     def __init__(self, task: str, path: str | Path, allow_stale: bool = False):
         from stable_baselines3 import PPO
@@ -84,21 +109,9 @@ class SB3Policy:
         self.task = task
         self.meta = read_run(self.path, "stable-baselines3", task, allow_stale=allow_stale)
         self.env_kwargs = {k: v for k, v in self.meta["env_kwargs"].items() if k != "reward_mode"}
-        self.model = PPO.load(self.path / "model.zip", device="cpu")
         with np.load(self.path / "vecnormalize.npz") as z:
-            self.mean, self.var = z["obs_mean"], z["obs_var"]
-            self.clip, self.epsilon = float(z["clip_obs"]), float(z["epsilon"])
-        self.space: spaces.Dict | None = None
-
-    def reset(self, *, env, seed: int | None) -> None:
-        self.space = env.observation_space
-        _flat_size(self.space, int(self.meta["obs_size"]), self.path)
-
-    def __call__(self, observation) -> np.ndarray:
-        x = spaces.flatten(self.space, observation)
-        x = np.clip((x - self.mean) / np.sqrt(self.var + self.epsilon), -self.clip, self.clip)
-        action, _ = self.model.predict(x.astype(np.float32), deterministic=True)
-        return np.asarray(action, dtype=np.float64)
+            stats = z["obs_mean"], z["obs_var"], float(z["clip_obs"]), float(z["epsilon"])
+        super().__init__(PPO.load(self.path / "model.zip", device="cpu"), *stats, self.meta["obs_size"], self.path)
 
 
 class RLlibPolicy:
