@@ -1,6 +1,6 @@
 """The RL baselines' floor: a trained policy's mean dense return against `random`'s and `zero`'s.
 
-    python benchmarks/rl/evaluate.py sb3:runs/rl/ppo_trash [rllib:runs/rl/mappo_trash ...]
+    python benchmarks/rl/evaluate.py sb3:runs/rl/ppo_trash/best [rllib:runs/rl/mappo_trash ...]
         [--episodes 50] [--seed 100000] [--out runs/rl/evaluation.json]
 
 Every policy of a task (the trained ones named, and the built-in `random`, uniform over the

@@ -48,8 +48,9 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))  # bench
 import numpy as np  # noqa: E402
 
 import duet_envs  # noqa: E402
-from benchmarks.rl.common import (VALIDATION_COLUMNS, Curve, WallClock, dense_returns, env_kwargs, make_env,  # noqa: E402
-                                  read_csv, threads, validation_row, write_csv, write_run)
+from benchmarks.rl.common import (  # noqa: E402
+    VALIDATION_COLUMNS, Curve, WallClock, dense_returns, env_kwargs, make_env, read_csv, threads, validation_row,
+    write_csv, write_run)
 from duet_envs.constants import RL_TRAIN_SEED, VALIDATION_SEED  # noqa: E402
 from duet_envs.io import atomic_path  # noqa: E402
 from duet_envs.provenance import provenance  # noqa: E402

@@ -1,6 +1,6 @@
 """Policies trained by the RL baselines (benchmarks/rl) as benchmark policies:
 
-    duet eval --task TrashCollection --policy sb3:runs/rl/ppo_trash --episodes 50 --seed 100000
+    duet eval --task TrashCollection --policy sb3:runs/rl/ppo_trash/best --episodes 50 --seed 100000
     duet eval --task TrashCollection --policy rllib:runs/rl/mappo_trash --episodes 50 --seed 100000
 
 A run directory holds `run.json` (benchmarks/rl/common.py: the library, the task, the env
@@ -13,7 +13,8 @@ Observations are flattened with `gymnasium.spaces.flatten` of the env's Dict spa
 
 - `sb3:RUN` (benchmarks/rl/sb3_ppo.py): `model.zip`, loaded with Stable-Baselines3's `PPO.load`,
   and `vecnormalize.npz`, VecNormalize's observation statistics (the policy acts on normalised
-  observations, clipped as VecNormalize clips them).
+  observations, clipped as VecNormalize clips them). `RUN/best` is a run directory too: the
+  checkpoint that scored best on the validation seeds while training, the one to test.
 - `rllib:RUN` (benchmarks/rl/rllib_mappo.py): one RLlib RLModule per robot
   (`duet_policies.rllib_modules`), restored with `RLModule.from_checkpoint` from the run's
   checkpoint; each actor acts on its own agent's flattened PettingZoo observation
