@@ -96,6 +96,8 @@ def main(argv=None) -> int:
     p.add_argument("--log-std-init", type=float, default=HYPERPARAMETERS["policy_kwargs"]["log_std_init"],
                    help="initial log standard deviation of the Gaussian policy, in normalised action units "
                         "(in the delta modes the noise integrates into the joint targets over an episode)")
+    p.add_argument("--learning-rate", type=float, default=HYPERPARAMETERS["learning_rate"],
+                   help="Adam's step size (constant)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     args = p.parse_args(argv)
     if args.steps < 1 or args.n_envs < 1 or args.save_every < 1 or args.max_hours <= 0:
@@ -129,6 +131,7 @@ def main(argv=None) -> int:
         done_before, wall_before, starts = int(meta["env_steps"]), float(meta["wall_s"]), int(meta["starts"])
         init_hold = meta["hyperparameters"].get("initial_mean", "zero") == "hold"
         args.log_std_init = meta["hyperparameters"]["policy_kwargs"]["log_std_init"]  # the saved model holds its own
+        args.learning_rate = meta["hyperparameters"]["learning_rate"]
 
     # A resumed run's copies start from scenes of their own, not the first start's again.
     seed0 = RL_TRAIN_SEED + 1000 * args.seed + args.n_envs * starts
@@ -140,7 +143,7 @@ def main(argv=None) -> int:
     probe.reset(seed=seed0)
     hold = probe.hold_action()
     probe.close()
-    hyperparameters = {**HYPERPARAMETERS,
+    hyperparameters = {**HYPERPARAMETERS, "learning_rate": args.learning_rate,
                        "policy_kwargs": {**HYPERPARAMETERS["policy_kwargs"], "log_std_init": args.log_std_init}}
     ppo_kwargs = {k: v for k, v in hyperparameters.items() if k != "samples_per_update"}
     if args.resume:
