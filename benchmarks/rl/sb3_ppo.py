@@ -162,8 +162,8 @@ def main(argv=None) -> int:
                 model.policy.action_net.bias.copy_(torch.as_tensor(hold, dtype=torch.float32))
     curve = Curve(out / "curve.csv", milestones)
     curve.load(done_before)
-    validation = read_csv(out / "validation.csv", VALIDATION_COLUMNS + [f"milestone_{m}" for m in milestones],
-                          done_before)
+    val_columns = VALIDATION_COLUMNS + [f"milestone_{m}" for m in milestones]
+    validation = read_csv(out / "validation.csv", val_columns, done_before)
     best_path = out / "best" / "run.json"
     best = json.loads(best_path.read_text())["validation"] if args.resume and best_path.exists() else None
     if best is not None and best["env_steps"] > done_before:
@@ -201,15 +201,18 @@ def main(argv=None) -> int:
                          venv.observation_space.shape[0], out)
         row = validation_row(steps, clock(), dense_returns(task, actor, kwargs, args.val_episodes, VALIDATION_SEED))
         validation.append(row)
-        write_csv(out / "validation.csv", VALIDATION_COLUMNS + [f"milestone_{m}" for m in milestones], validation)
+        write_csv(out / "validation.csv", val_columns, validation)
         if best is None or row["mean_return"] > best["mean_return"]:
             best = row
             save_checkpoint(out / "best", {**run_meta(steps), "validation": row, "selected_from": str(out)})
         print(f"{steps} env steps: validation return {row['mean_return']:.1f}, best {best['mean_return']:.1f} "
               f"at {best['env_steps']}", flush=True)
 
+    saved_at = -1  # env steps at this process's last save
+
     def save() -> None:
-        steps = int(model.num_timesteps)
+        nonlocal saved_at
+        steps = saved_at = int(model.num_timesteps)
         save_checkpoint(out, run_meta(steps))
         curve.write(title, validation)
         print(f"{steps} env steps, {clock():.0f} s, {len(curve.rows)} episodes; last 20 returns "
@@ -238,9 +241,11 @@ def main(argv=None) -> int:
     remaining = args.steps - done_before
     if remaining > 0 and clock() < args.max_hours * 3600:
         model.learn(total_timesteps=remaining, callback=Progress(), reset_num_timesteps=not args.resume)
-    if args.val_every and (not validation or validation[-1]["env_steps"] != model.num_timesteps):
+    final_validation = bool(args.val_every) and (not validation or validation[-1]["env_steps"] != model.num_timesteps)
+    if final_validation:
         validate()  # the final policy competes too
-    save()  # the last state, and the last validation in the curve
+    if final_validation or saved_at != model.num_timesteps:
+        save()  # the last state, and the last validation in the curve
     venv.close()
     return 0
 
