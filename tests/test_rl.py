@@ -112,11 +112,13 @@ def test_rllib_mappo_run_resumes_and_its_actors_ignore_the_critics_state(tmp_pat
     pytest.importorskip("ray.rllib", exc_type=ImportError)  # ray without its rllib extra: ImportError
     out = tmp_path / "mappo"
     script = [sys.executable, str(ROOT / "benchmarks" / "rl" / "rllib_mappo.py"), "--task", "DollPassing",
-              "--out", str(out), "--save-every", "2048", "--envs-per-runner", "2"]
+              "--out", str(out), "--save-every", "2048", "--envs-per-runner", "2", "--val-every", "2048",
+              "--val-episodes", "2"]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     subprocess.run(script + ["--steps", "2048"], check=True, env=env, timeout=600)
     meta = json.loads((out / "run.json").read_text())
     assert meta["library"] == "rllib" and meta["env_steps"] >= 2048
+    assert meta["hyperparameters"]["initial_mean"] == "hold" and meta["hyperparameters"]["model"]["log_std_init"] == -2.5
     first = _rows(out / "curve.csv")
     assert first and all(0 < float(r["episode_return"]) <= 300 for r in first)
     subprocess.run(script + ["--steps", "4096", "--resume"], check=True, env=env, timeout=600)
@@ -124,6 +126,20 @@ def test_rllib_mappo_run_resumes_and_its_actors_ignore_the_critics_state(tmp_pat
     assert meta["env_steps"] >= 4096 and _rows(out / "curve.csv")[:len(first)] == first
 
     import torch
+
+    from benchmarks.rl.common import dense_returns
+
+    # Checkpoint selection as in the SB3 baseline: a validation row per scoring, the best kept whole
+    # in OUT/best, which scores the same again when loaded as `duet eval` loads it.
+    validation = _rows(out / "validation.csv")
+    assert len(validation) == 2 and int(validation[0]["env_steps"]) >= 2048
+    best = json.loads((out / "best" / "run.json").read_text())
+    top = max(validation, key=lambda r: float(r["mean_return"]))
+    assert best["validation"]["env_steps"] == int(top["env_steps"]) == best["env_steps"]
+    assert best["validation"]["mean_return"] == float(top["mean_return"]) == meta["best"]["mean_return"]
+    rescored = dense_returns("DollPassing", resolve_policy(f"rllib:{out / 'best'}", "DollPassing"),
+                             meta["env_kwargs"], 2, VALIDATION_SEED)
+    assert rescored["mean_return"] == best["validation"]["mean_return"]
 
     policy = resolve_policy(f"rllib:{out}", "DollPassing")
     np.testing.assert_array_equal(_actions(policy, "DollPassing", 5, 10), _actions(policy, "DollPassing", 5, 10))
@@ -139,3 +155,28 @@ def test_rllib_mappo_run_resumes_and_its_actors_ignore_the_critics_state(tmp_pat
     assert values[0] != values[1]  # while the critic reads it
     records = run_episodes("DollPassing", f"rllib:{out}", [100000])
     assert records[0]["env"]["control_mode"] == "joint_delta"
+
+
+def test_rllib_actor_starts_at_its_initial_mean():
+    """The actor's head starts at 0.01 of its weights: the first mean is about `initial_mean`, the
+    hold action the baseline passes (so the first episodes do not drop what the hands hold)."""
+    pytest.importorskip("torch")
+    import torch._dynamo  # noqa: F401
+
+    pytest.importorskip("ray.rllib", exc_type=ImportError)
+    import torch
+    from duet_policies.rllib_modules import CentralisedCriticModule
+    from gymnasium import spaces
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
+    mean = [0.5, -1.0, 0.0, 1.0]
+    obs_space = spaces.Box(-10.0, 10.0, (12,), np.float32)
+    module = RLModuleSpec(module_class=CentralisedCriticModule, observation_space=obs_space,
+                          action_space=spaces.Box(-1.0, 1.0, (4,), np.float32),
+                          model_config={"own": 8, "hiddens": [32, 32], "log_std_init": -2.5,
+                                        "initial_mean": mean}).build()
+    with torch.no_grad():
+        inputs = module.forward_inference({"obs": torch.as_tensor(
+            np.random.default_rng(0).uniform(-10, 10, (64, 12)), dtype=torch.float32)})["action_dist_inputs"]
+    np.testing.assert_allclose(inputs[:, :4].numpy(), np.tile(mean, (64, 1)), atol=0.05)
+    np.testing.assert_array_equal(inputs[:, 4:].numpy(), np.full((64, 4), -2.5, np.float32))

@@ -1,8 +1,9 @@
 """Multi-agent PPO with RLlib on the PettingZoo env: one policy per robot, a centralised critic.
 
     python benchmarks/rl/rllib_mappo.py --task TrashCollection --out runs/rl/mappo_trash [--steps 1000000]
-        [--max-hours 2] [--env-runners 0] [--envs-per-runner 4] [--seed 0] [--ray-address ADDR] [--resume]
-    duet eval --task TrashCollection --policy rllib:runs/rl/mappo_trash --episodes 50 --seed 100000
+        [--max-hours 2] [--env-runners 0] [--envs-per-runner 4] [--seed 0] [--val-every 50000]
+        [--ray-address ADDR] [--resume]
+    duet eval --task TrashCollection --policy rllib:runs/rl/mappo_trash/best --episodes 50 --seed 100000
 
 RLlib (its new API stack: RLModule, Learner, EnvRunner) on Ray, the engine `duet eval --backend
 ray` uses: with no address a local Ray on loopback only (duet_envs.evaluation.ray_session); with
@@ -14,14 +15,22 @@ Agents "g1" and "vega1" each have their own policy (duet_policies.rllib_modules'
 simulator state `state()`: MAPPO's centralised critic), both trained on the team's dense reward,
 with normalised actions (`--control-mode`, joint_delta by default) and state observations.
 PPO's settings match benchmarks/rl/sb3_ppo.py where both have them (2048 env steps per update,
-minibatches of 256, 10 epochs, learning rate 3e-4, gamma 0.99, GAE lambda 0.95, clip 0.2, no
-entropy bonus, 256 x 256 networks, initial log standard deviation -1); the value loss is not
-clipped (SB3's default).
+minibatches of 256, 10 epochs, learning rate 3e-4 (`--learning-rate`), gamma 0.99, GAE lambda
+0.95, clip 0.2, no entropy bonus, 256 x 256 networks, initial log standard deviation -2.5
+(`--log-std-init`), each actor's initial mean at its robot's hold action (`--no-init-hold` for
+0); the value loss is not clipped (SB3's default). sb3_ppo.py's docstring says why the narrow
+initial noise and the hold action.
 
 Stops at `--steps` env steps or after `--max-hours` (resumes included), saving every
 `--save-every` env steps (RLlib's `save_to_path`, swapped in atomically); `--resume` continues
 from the last save. The run directory (benchmarks/rl/common.py) holds `checkpoint/` (RLlib's) and
 each robot's RLModule under it, which `duet eval --policy rllib:RUN` restores.
+
+Checkpoint selection as in sb3_ppo.py: every `--val-every` env steps (at the first training
+iteration past it), and at the end, the actors as they are (deterministic actions) play
+`--val-episodes` episodes on the validation seeds (VALIDATION_SEED + i, the same every time); the
+scores go into `validation.csv` and curve.png, and the best so far is kept whole in `OUT/best/`,
+a run directory of its own (`rllib:OUT/best` for `duet eval`; test it on TEST_SEED).
 """
 
 from __future__ import annotations
@@ -42,14 +51,16 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))  # bench
 import numpy as np  # noqa: E402
 
 import duet_envs  # noqa: E402
-from benchmarks.rl.common import Curve, WallClock, env_kwargs, threads, write_run  # noqa: E402
-from duet_envs.constants import AGENTS, RL_TRAIN_SEED  # noqa: E402
+from benchmarks.rl.common import (  # noqa: E402
+    VALIDATION_COLUMNS, Curve, WallClock, dense_returns, env_kwargs, read_csv, threads, validation_row, write_csv,
+    write_run)
+from duet_envs.constants import AGENTS, RL_TRAIN_SEED, VALIDATION_SEED  # noqa: E402
 from duet_envs.evaluation.evaluator import ray_session  # noqa: E402
 from duet_envs.provenance import provenance  # noqa: E402
 
 HYPERPARAMETERS = {"train_batch_size_per_learner": 2048, "minibatch_size": 256, "num_epochs": 10, "lr": 3e-4,
                    "gamma": 0.99, "lambda_": 0.95, "clip_param": 0.2, "entropy_coeff": 0.0, "vf_clip_param": float("inf"),
-                   "model": {"hiddens": [256, 256], "log_std_init": -1.0}}
+                   "model": {"hiddens": [256, 256], "log_std_init": -2.5}}
 EPISODES_KEY = "duet_episodes"  # the finished episodes' rows, logged by the callback
 
 
@@ -69,12 +80,22 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0, help="training seed")
     p.add_argument("--control-mode", default="joint_delta")
     p.add_argument("--save-every", type=int, default=50_000, help="env steps between checkpoints")
+    p.add_argument("--val-every", type=int, default=50_000,
+                   help="env steps between validation scorings of the actors; the best is kept in OUT/best (0: none)")
+    p.add_argument("--val-episodes", type=int, default=10, help="validation episodes per scoring")
+    p.add_argument("--learning-rate", type=float, default=HYPERPARAMETERS["lr"], help="Adam's step size (constant)")
+    p.add_argument("--log-std-init", type=float, default=HYPERPARAMETERS["model"]["log_std_init"],
+                   help="initial log standard deviation of each actor's Gaussian, in normalised action units")
+    p.add_argument("--no-init-hold", dest="init_hold", action="store_false",
+                   help="start each actor's mean at 0 instead of at its robot's hold action")
     p.add_argument("--threads", type=int, default=1, help="torch threads of the learner")
     p.add_argument("--ray-address", default=None, help="a Ray cluster to run on (its security is yours)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     args = p.parse_args(argv)
-    if args.steps < 1 or args.envs_per_runner < 1 or args.env_runners < 0 or args.save_every < 1 or args.max_hours <= 0:
-        p.error("--steps, --envs-per-runner, --save-every and --max-hours must be positive, --env-runners >= 0")
+    if (args.steps < 1 or args.envs_per_runner < 1 or args.env_runners < 0 or args.save_every < 1
+            or args.max_hours <= 0 or args.val_every < 0 or args.val_episodes < 1 or args.learning_rate <= 0):
+        p.error("--steps, --envs-per-runner, --save-every, --max-hours, --val-episodes and --learning-rate must be "
+                "positive, --env-runners and --val-every >= 0")
     task = duet_envs.canonical_task_name(args.task)
     kwargs = env_kwargs(args.control_mode)
     out: Path = args.out
@@ -90,8 +111,13 @@ def main(argv=None) -> int:
             p.error(f"--resume: {out} was run with task {meta['task']}, env {meta['env_kwargs']}, seed {meta['seed']}; "
                     "the command line differs")
         done_before, wall_before = int(meta["env_steps"]), float(meta["wall_s"])
+        # The checkpoint holds its own config: what it was started with is what it goes on with.
+        saved = meta["hyperparameters"]
+        args.learning_rate, args.log_std_init = saved["lr"], saved["model"]["log_std_init"]
+        args.init_hold = saved.get("initial_mean") == "hold"
     threads(args.threads)
 
+    from duet_policies.rl import RLlibActor
     from duet_policies.rllib_modules import CentralisedCriticModule, DuetMultiAgentEnv, env_creator
     from ray.rllib.algorithms.algorithm import Algorithm
     from ray.rllib.algorithms.ppo import PPOConfig
@@ -105,6 +131,9 @@ def main(argv=None) -> int:
     own_sizes = dict(probe.own_sizes)
     fingerprint = probe.penv.env.fingerprint
     milestones = [m.name for m in probe.penv.env.task.milestones]
+    probe.penv.reset(seed=RL_TRAIN_SEED + 1000 * args.seed)
+    hold = probe.penv.env.hold_action()  # in a delta mode: no joint change, grasps as at reset, base still
+    initial_means = {a: hold[probe.penv.env.layout.agent_slices[a]].tolist() for a in AGENTS}
     probe.close()
 
     class EpisodeRows(RLlibCallback):
@@ -118,7 +147,8 @@ def main(argv=None) -> int:
             metrics_logger.log_value(EPISODES_KEY, row, reduce="item_series")
 
     register_env("duet_multi_agent", env_creator)
-    model = HYPERPARAMETERS["model"]
+    model = {**HYPERPARAMETERS["model"], "log_std_init": args.log_std_init}
+    hyperparameters = {**HYPERPARAMETERS, "lr": args.learning_rate, "model": model}
     config = (
         PPOConfig()
         .environment("duet_multi_agent", env_config={"task": task, "env_kwargs": kwargs})
@@ -126,43 +156,78 @@ def main(argv=None) -> int:
         .learners(num_learners=0)
         .multi_agent(policies=set(AGENTS), policy_mapping_fn=lambda agent_id, episode, **kw: agent_id)
         .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={
-            a: RLModuleSpec(module_class=CentralisedCriticModule, model_config={"own": own_sizes[a], **model})
+            a: RLModuleSpec(module_class=CentralisedCriticModule, model_config={
+                "own": own_sizes[a], **model, **({"initial_mean": initial_means[a]} if args.init_hold else {})})
             for a in AGENTS}))
-        .training(**{k: v for k, v in HYPERPARAMETERS.items() if k != "model"})
+        .training(**{k: v for k, v in hyperparameters.items() if k != "model"})
         .callbacks(EpisodeRows)
         .debugging(seed=RL_TRAIN_SEED + 1000 * args.seed)
     )
     curve = Curve(out / "curve.csv", milestones)
     curve.load(done_before)
+    val_columns = VALIDATION_COLUMNS + [f"milestone_{m}" for m in milestones]
+    validation = read_csv(out / "validation.csv", val_columns, done_before)
+    best_path = out / "best" / "run.json"
+    best = json.loads(best_path.read_text())["validation"] if args.resume and best_path.exists() else None
+    if best is not None and best["env_steps"] > done_before:
+        best = None  # saved after the checkpoint this run resumes from: that stretch is trained again
     clock = WallClock(wall_before)
     title = f"RLlib MAPPO, {task}, {kwargs['control_mode']}, seed {args.seed}"
     out.mkdir(parents=True, exist_ok=True)
     with ray_session(args.ray_address):
         algo = Algorithm.from_checkpoint(str(out / "checkpoint")) if args.resume else config.build_algo()
         steps = done_before
-        next_save = (done_before // args.save_every + 1) * args.save_every
 
-        def save() -> None:
-            tmp, old = out / ".checkpoint.tmp", out / ".checkpoint.old"
+        def run_meta() -> dict:
+            return {"library": "rllib", "algorithm": "PPO, one policy per agent, centralised critic",
+                    "task": task, "env_kwargs": kwargs, "fingerprint": fingerprint,
+                    "own_obs_sizes": own_sizes, "modules": {a: module_dir(a) for a in AGENTS},
+                    "seed": args.seed,
+                    "hyperparameters": {**hyperparameters, "vf_clip_param": "inf",
+                                        "initial_mean": "hold" if args.init_hold else "zero"},
+                    "env_runners": args.env_runners, "envs_per_runner": args.envs_per_runner,
+                    "validation_protocol": {"every": args.val_every, "episodes": args.val_episodes,
+                                            "first_seed": VALIDATION_SEED},
+                    "env_steps": steps, "wall_s": round(clock(), 1),
+                    "env_steps_per_s": round((steps - done_before) / max(clock() - wall_before, 1e-9), 1),
+                    "episodes": len(curve.rows), "best": best, "provenance": provenance()}
+
+        def save_checkpoint(directory: Path, meta: dict) -> None:
+            """RLlib's checkpoint into `directory`/checkpoint, swapped in whole; run.json last."""
+            directory.mkdir(parents=True, exist_ok=True)
+            tmp, old = directory / ".checkpoint.tmp", directory / ".checkpoint.old"
             shutil.rmtree(tmp, ignore_errors=True)
             algo.save_to_path(str(tmp.resolve()))
-            if (out / "checkpoint").exists():
-                os.replace(out / "checkpoint", old)
-            os.replace(tmp, out / "checkpoint")
+            if (directory / "checkpoint").exists():
+                os.replace(directory / "checkpoint", old)
+            os.replace(tmp, directory / "checkpoint")
             shutil.rmtree(old, ignore_errors=True)
-            curve.write(title)
-            write_run(out, {"library": "rllib", "algorithm": "PPO, one policy per agent, centralised critic",
-                            "task": task, "env_kwargs": kwargs, "fingerprint": fingerprint,
-                            "own_obs_sizes": own_sizes, "modules": {a: module_dir(a) for a in AGENTS},
-                            "seed": args.seed, "hyperparameters": {**HYPERPARAMETERS, "vf_clip_param": "inf"},
-                            "env_runners": args.env_runners, "envs_per_runner": args.envs_per_runner,
-                            "env_steps": steps, "wall_s": round(clock(), 1),
-                            "env_steps_per_s": round((steps - done_before) / max(clock() - wall_before, 1e-9), 1),
-                            "episodes": len(curve.rows), "provenance": provenance()})
+            write_run(directory, meta)
+
+        def validate() -> None:
+            """Score the actors as they are now on the validation seeds; keep them in OUT/best if
+            they are the best yet."""
+            nonlocal best
+            actor = RLlibActor({a: algo.get_module(a) for a in AGENTS}, own_sizes, out)
+            row = validation_row(steps, clock(), dense_returns(task, actor, kwargs, args.val_episodes,
+                                                               VALIDATION_SEED))
+            validation.append(row)
+            write_csv(out / "validation.csv", val_columns, validation)
+            if best is None or row["mean_return"] > best["mean_return"]:
+                best = row
+                save_checkpoint(out / "best", {**run_meta(), "validation": row, "selected_from": str(out)})
+            print(f"{steps} env steps: validation return {row['mean_return']:.1f}, best {best['mean_return']:.1f} "
+                  f"at {best['env_steps']}", flush=True)
+
+        def save() -> None:
+            save_checkpoint(out, run_meta())
+            curve.write(title, validation)
             recent = [r["episode_return"] for r in curve.rows[-20:]]
             print(f"{steps} env steps, {clock():.0f} s, {len(curve.rows)} episodes; last 20 returns "
                   f"{np.mean(recent) if recent else float('nan'):.1f}", flush=True)
 
+        next_save = (done_before // args.save_every + 1) * args.save_every
+        next_val = (done_before // args.val_every + 1) * args.val_every if args.val_every else None
         saved_at = None
         while steps < args.steps and clock() < args.max_hours * 3600:
             result = algo.train()
@@ -171,11 +236,17 @@ def main(argv=None) -> int:
             for row in runners.get(EPISODES_KEY, []) or []:
                 curve.add(steps, clock(), row["return"], {"points": row["points"], "is_success": row["success"],
                                                           "milestones": {m: row[f"milestone_{m}"] for m in milestones}})
+            if next_val is not None and steps >= next_val:
+                validate()
+                next_val = (steps // args.val_every + 1) * args.val_every
             if steps >= next_save:
                 save()
                 saved_at = steps
-                next_save += args.save_every
-        if saved_at != steps:
+                next_save = (steps // args.save_every + 1) * args.save_every
+        final_validation = bool(args.val_every) and (not validation or validation[-1]["env_steps"] != steps)
+        if final_validation:
+            validate()  # the final actors compete too
+        if final_validation or saved_at != steps:
             save()
         algo.stop()
     return 0

@@ -1,7 +1,7 @@
 """Policies trained by the RL baselines (benchmarks/rl) as benchmark policies:
 
     duet eval --task TrashCollection --policy sb3:runs/rl/ppo_trash/best --episodes 50 --seed 100000
-    duet eval --task TrashCollection --policy rllib:runs/rl/mappo_trash --episodes 50 --seed 100000
+    duet eval --task TrashCollection --policy rllib:runs/rl/mappo_trash/best --episodes 50 --seed 100000
 
 A run directory holds `run.json` (benchmarks/rl/common.py: the library, the task, the env
 kwargs it trained with, its task fingerprint, its observation size) and the library's own
@@ -19,7 +19,8 @@ Observations are flattened with `gymnasium.spaces.flatten` of the env's Dict spa
   (`duet_policies.rllib_modules`), restored with `RLModule.from_checkpoint` from the run's
   checkpoint; each actor acts on its own agent's flattened PettingZoo observation
   (`duet_envs.parallel.agent_observations`; the critic's simulator state is not needed to act),
-  and the centralised action is their parts side by side.
+  and the centralised action is their parts side by side. `RUN/best`, as for SB3, is the
+  checkpoint that scored best on the validation seeds.
 
 RUN is one run directory, or a directory of them named by task (`RUN/TrashCollection/`,
 `RUN/DollPassing/`, ...), so that one leaderboard entry covers every task it has a run for:
@@ -115,24 +116,16 @@ class SB3Policy(SB3Actor):
         super().__init__(PPO.load(self.path / "model.zip", device="cpu"), *stats, self.meta["obs_size"], self.path)
 
 
-class RLlibPolicy:
-    """RLlib RLModules, one per robot (benchmarks/rl/rllib_mappo.py), each on its agent's view."""
+class RLlibActor:
+    """RLlib RLModules, one per robot (`duet_policies.rllib_modules`), each acting on its agent's
+    own flattened view (`own_obs_sizes` numbers), the centralised action their parts side by side:
+    what `RLlibPolicy` loads from a run, and what benchmarks/rl/rllib_mappo.py scores its modules
+    with while it trains."""
 
-    def __init__(self, task: str, path: str | Path, allow_stale: bool = False):
-        # Triton (torch._dynamo) segfaults when it loads after ray.rllib has loaded MuJoCo's EGL
-        # (MUJOCO_GL=egl): load it first.
-        import torch._dynamo  # noqa: F401
-        from ray.rllib.core.rl_module.rl_module import RLModule
-
-        self.path = task_run(path, task)
-        self.task = task
-        self.meta = read_run(self.path, "rllib", task, allow_stale=allow_stale)
-        self.env_kwargs = {k: v for k, v in self.meta["env_kwargs"].items() if k != "reward_mode"}
-        self.modules = {}
-        for agent, module_dir in self.meta["modules"].items():
-            module = RLModule.from_checkpoint(str(self.path / module_dir))
-            module.eval()
-            self.modules[agent] = module
+    def __init__(self, modules: dict, own_obs_sizes: dict, source: str | Path):
+        self.modules = dict(modules)
+        self.own_obs_sizes = {agent: int(n) for agent, n in own_obs_sizes.items()}
+        self.source = Path(source)
         self.spaces: dict | None = None
         self.layout = None
 
@@ -143,7 +136,7 @@ class RLlibPolicy:
         self.size = env.action_space.shape[0]
         self.spaces = {agent: agent_observation_space(env.observation_space, agent) for agent in self.modules}
         for agent, space in self.spaces.items():
-            _flat_size(space, int(self.meta["own_obs_sizes"][agent]), self.path)
+            _flat_size(space, self.own_obs_sizes[agent], self.source)
 
     def __call__(self, observation) -> np.ndarray:
         from duet_policies.rllib_modules import action_means
@@ -156,6 +149,27 @@ class RLlibPolicy:
             own = spaces.flatten(self.spaces[agent], per_agent[agent])  # the actor reads only its own view
             action[self.layout.agent_slices[agent]] = action_means(module, own)
         return action
+
+
+class RLlibPolicy(RLlibActor):
+    """An RLlib multi-agent policy (benchmarks/rl/rllib_mappo.py) loaded from its run directory."""
+
+    def __init__(self, task: str, path: str | Path, allow_stale: bool = False):
+        # Triton (torch._dynamo) segfaults when it loads after ray.rllib has loaded MuJoCo's EGL
+        # (MUJOCO_GL=egl): load it first.
+        import torch._dynamo  # noqa: F401
+        from ray.rllib.core.rl_module.rl_module import RLModule
+
+        self.path = task_run(path, task)
+        self.task = task
+        self.meta = read_run(self.path, "rllib", task, allow_stale=allow_stale)
+        self.env_kwargs = {k: v for k, v in self.meta["env_kwargs"].items() if k != "reward_mode"}
+        modules = {}
+        for agent, module_dir in self.meta["modules"].items():
+            module = RLModule.from_checkpoint(str(self.path / module_dir))
+            module.eval()
+            modules[agent] = module
+        super().__init__(modules, self.meta["own_obs_sizes"], self.path)
 
 
 def make_sb3_policy(task: str, path: str, allow_stale: bool = False) -> SB3Policy:

@@ -18,6 +18,9 @@ observation (the agent's own view), the critic all of it (the agent's view and t
 state). So execution is decentralised (a test checks that an action does not change with the state
 part) and only training sees the state. Actor: an MLP to the means of a diagonal Gaussian, with a
 learned log standard deviation per action (initial `log_std_init`); critic: an MLP to one value.
+The actor's last layer starts with its weights scaled by 0.01 (the policy-head gain of MAPPO and
+SB3), so that its first mean is about its bias: `initial_mean` (benchmarks/rl/rllib_mappo.py
+passes the agent's hold action) or 0.
 """
 
 from __future__ import annotations
@@ -84,7 +87,8 @@ def _mlp(sizes: list[int]) -> torch.nn.Sequential:
 
 class CentralisedCriticModule(TorchRLModule, ValueFunctionAPI):
     """model_config: {"own": the agent's own observation size, "hiddens": [256, 256],
-    "log_std_init": -1.0}."""
+    "log_std_init": -1.0, "initial_mean": the actor's first mean, one number per action (optional;
+    0s)}."""
 
     def setup(self):
         own = int(self.model_config["own"])
@@ -92,6 +96,11 @@ class CentralisedCriticModule(TorchRLModule, ValueFunctionAPI):
         n_actions = int(np.prod(self.action_space.shape))
         self.own = own
         self.actor = _mlp([own, *hiddens, n_actions])
+        initial_mean = self.model_config.get("initial_mean")
+        with torch.no_grad():
+            self.actor[-1].weight.mul_(0.01)
+            self.actor[-1].bias.copy_(torch.zeros(n_actions) if initial_mean is None
+                                      else torch.as_tensor(initial_mean, dtype=torch.float32))
         self.log_std = torch.nn.Parameter(torch.full((n_actions,), float(self.model_config.get("log_std_init", -1.0))))
         if not self.inference_only:
             self.critic = _mlp([int(self.observation_space.shape[0]), *hiddens, 1])
