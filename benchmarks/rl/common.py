@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import os
 import time
@@ -124,6 +125,38 @@ def validation_row(env_steps: int, wall_s: float, scores: dict) -> dict:
            "mean_points": scores["mean_points"]}
     row.update({f"milestone_{m}": v for m, v in scores["milestone_rates"].items()})
     return row
+
+
+class Selection:
+    """Checkpoint selection, as the baselines share it: the validation rows of a run directory
+    (`validation.csv`) and the best so far (the row kept in `OUT/best/run.json`). A resumed run
+    (`done_before` env steps at its checkpoint) keeps the rows and the best up to that checkpoint."""
+
+    def __init__(self, out: Path, milestones: list[str], done_before: int = 0, resume: bool = False):
+        self.out = Path(out)
+        self.columns = VALIDATION_COLUMNS + [f"milestone_{m}" for m in milestones]
+        self.rows = read_csv(self.out / "validation.csv", self.columns, done_before)
+        best_path = self.out / "best" / "run.json"
+        self.best = json.loads(best_path.read_text())["validation"] if resume and best_path.exists() else None
+        if self.best is not None and self.best["env_steps"] > done_before:
+            self.best = None  # saved after the checkpoint the run resumes from: that stretch is trained again
+
+    def add(self, env_steps: int, wall_s: float, scores: dict) -> tuple[dict, bool]:
+        """Record one scoring (`dense_returns` on the validation seeds); returns its row and whether
+        it is the best yet (the caller then saves the checkpoint into OUT/best)."""
+        row = validation_row(env_steps, wall_s, scores)
+        self.rows.append(row)
+        write_csv(self.out / "validation.csv", self.columns, self.rows)
+        is_best = self.best is None or row["mean_return"] > self.best["mean_return"]
+        if is_best:
+            self.best = row
+        print(f"{env_steps} env steps: validation return {row['mean_return']:.1f}, best "
+              f"{self.best['mean_return']:.1f} at {self.best['env_steps']}", flush=True)
+        return row, is_best
+
+    def due_at_end(self, env_steps: int) -> bool:
+        """Whether the final policy still needs scoring (no row yet at `env_steps`)."""
+        return not self.rows or self.rows[-1]["env_steps"] != env_steps
 
 
 def read_csv(path: Path, columns: list[str], upto_steps: int) -> list[dict]:

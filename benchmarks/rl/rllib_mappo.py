@@ -52,8 +52,7 @@ import numpy as np  # noqa: E402
 
 import duet_envs  # noqa: E402
 from benchmarks.rl.common import (  # noqa: E402
-    VALIDATION_COLUMNS, Curve, WallClock, dense_returns, env_kwargs, read_csv, threads, validation_row, write_csv,
-    write_run)
+    Curve, Selection, WallClock, dense_returns, env_kwargs, threads, write_run)
 from duet_envs.constants import AGENTS, RL_TRAIN_SEED, VALIDATION_SEED  # noqa: E402
 from duet_envs.evaluation.evaluator import ray_session  # noqa: E402
 from duet_envs.provenance import provenance  # noqa: E402
@@ -93,9 +92,9 @@ def main(argv=None) -> int:
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     args = p.parse_args(argv)
     if (args.steps < 1 or args.envs_per_runner < 1 or args.env_runners < 0 or args.save_every < 1
-            or args.max_hours <= 0 or args.val_every < 0 or args.val_episodes < 1 or args.learning_rate <= 0):
-        p.error("--steps, --envs-per-runner, --save-every, --max-hours, --val-episodes and --learning-rate must be "
-                "positive, --env-runners and --val-every >= 0")
+            or args.max_hours <= 0 or args.val_every < 0 or args.val_episodes < 2 or args.learning_rate <= 0):
+        p.error("--steps, --envs-per-runner, --save-every, --max-hours and --learning-rate must be positive, "
+                "--env-runners and --val-every >= 0, --val-episodes at least 2")
     task = duet_envs.canonical_task_name(args.task)
     kwargs = env_kwargs(args.control_mode)
     out: Path = args.out
@@ -165,12 +164,7 @@ def main(argv=None) -> int:
     )
     curve = Curve(out / "curve.csv", milestones)
     curve.load(done_before)
-    val_columns = VALIDATION_COLUMNS + [f"milestone_{m}" for m in milestones]
-    validation = read_csv(out / "validation.csv", val_columns, done_before)
-    best_path = out / "best" / "run.json"
-    best = json.loads(best_path.read_text())["validation"] if args.resume and best_path.exists() else None
-    if best is not None and best["env_steps"] > done_before:
-        best = None  # saved after the checkpoint this run resumes from: that stretch is trained again
+    selection = Selection(out, milestones, done_before, args.resume)
     clock = WallClock(wall_before)
     title = f"RLlib MAPPO, {task}, {kwargs['control_mode']}, seed {args.seed}"
     out.mkdir(parents=True, exist_ok=True)
@@ -190,7 +184,7 @@ def main(argv=None) -> int:
                                             "first_seed": VALIDATION_SEED},
                     "env_steps": steps, "wall_s": round(clock(), 1),
                     "env_steps_per_s": round((steps - done_before) / max(clock() - wall_before, 1e-9), 1),
-                    "episodes": len(curve.rows), "best": best, "provenance": provenance()}
+                    "episodes": len(curve.rows), "best": selection.best, "provenance": provenance()}
 
         def save_checkpoint(directory: Path, meta: dict) -> None:
             """RLlib's checkpoint into `directory`/checkpoint, swapped in whole; run.json last."""
@@ -207,21 +201,15 @@ def main(argv=None) -> int:
         def validate() -> None:
             """Score the actors as they are now on the validation seeds; keep them in OUT/best if
             they are the best yet."""
-            nonlocal best
             actor = RLlibActor({a: algo.get_module(a) for a in AGENTS}, own_sizes, out)
-            row = validation_row(steps, clock(), dense_returns(task, actor, kwargs, args.val_episodes,
-                                                               VALIDATION_SEED))
-            validation.append(row)
-            write_csv(out / "validation.csv", val_columns, validation)
-            if best is None or row["mean_return"] > best["mean_return"]:
-                best = row
+            row, is_best = selection.add(steps, clock(), dense_returns(task, actor, kwargs, args.val_episodes,
+                                                                       VALIDATION_SEED))
+            if is_best:
                 save_checkpoint(out / "best", {**run_meta(), "validation": row, "selected_from": str(out)})
-            print(f"{steps} env steps: validation return {row['mean_return']:.1f}, best {best['mean_return']:.1f} "
-                  f"at {best['env_steps']}", flush=True)
 
         def save() -> None:
             save_checkpoint(out, run_meta())
-            curve.write(title, validation)
+            curve.write(title, selection.rows)
             recent = [r["episode_return"] for r in curve.rows[-20:]]
             print(f"{steps} env steps, {clock():.0f} s, {len(curve.rows)} episodes; last 20 returns "
                   f"{np.mean(recent) if recent else float('nan'):.1f}", flush=True)
@@ -243,7 +231,7 @@ def main(argv=None) -> int:
                 save()
                 saved_at = steps
                 next_save = (steps // args.save_every + 1) * args.save_every
-        final_validation = bool(args.val_every) and (not validation or validation[-1]["env_steps"] != steps)
+        final_validation = bool(args.val_every) and selection.due_at_end(steps)
         if final_validation:
             validate()  # the final actors compete too
         if final_validation or saved_at != steps:

@@ -49,8 +49,7 @@ import numpy as np  # noqa: E402
 
 import duet_envs  # noqa: E402
 from benchmarks.rl.common import (  # noqa: E402
-    VALIDATION_COLUMNS, Curve, WallClock, dense_returns, env_kwargs, make_env, read_csv, threads, validation_row,
-    write_csv, write_run)
+    Curve, Selection, WallClock, dense_returns, env_kwargs, make_env, threads, write_run)
 from duet_envs.constants import RL_TRAIN_SEED, VALIDATION_SEED  # noqa: E402
 from duet_envs.io import atomic_path  # noqa: E402
 from duet_envs.provenance import provenance  # noqa: E402
@@ -162,12 +161,7 @@ def main(argv=None) -> int:
                 model.policy.action_net.bias.copy_(torch.as_tensor(hold, dtype=torch.float32))
     curve = Curve(out / "curve.csv", milestones)
     curve.load(done_before)
-    val_columns = VALIDATION_COLUMNS + [f"milestone_{m}" for m in milestones]
-    validation = read_csv(out / "validation.csv", val_columns, done_before)
-    best_path = out / "best" / "run.json"
-    best = json.loads(best_path.read_text())["validation"] if args.resume and best_path.exists() else None
-    if best is not None and best["env_steps"] > done_before:
-        best = None  # saved after the checkpoint this run resumes from: that stretch is trained again
+    selection = Selection(out, milestones, done_before, args.resume)
     clock = WallClock(wall_before)
     title = f"SB3 PPO, {task}, {kwargs['control_mode']}, seed {args.seed}"
 
@@ -181,7 +175,7 @@ def main(argv=None) -> int:
                                         "first_seed": VALIDATION_SEED},
                 "env_steps": steps, "wall_s": round(clock(), 1),
                 "env_steps_per_s": round((steps - done_before) / max(clock() - wall_before, 1e-9), 1),
-                "episodes": len(curve.rows), "best": best, "provenance": provenance()}
+                "episodes": len(curve.rows), "best": selection.best, "provenance": provenance()}
 
     def save_checkpoint(directory: Path, meta: dict) -> None:
         directory.mkdir(parents=True, exist_ok=True)
@@ -195,18 +189,13 @@ def main(argv=None) -> int:
     def validate() -> None:
         """Score the policy as it is now on the validation seeds (the same ones every time, so
         checkpoints are compared on the same scenes); keep it in OUT/best if it is the best yet."""
-        nonlocal best
         steps = int(model.num_timesteps)
         actor = SB3Actor(model, venv.obs_rms.mean.copy(), venv.obs_rms.var.copy(), venv.clip_obs, venv.epsilon,
                          venv.observation_space.shape[0], out)
-        row = validation_row(steps, clock(), dense_returns(task, actor, kwargs, args.val_episodes, VALIDATION_SEED))
-        validation.append(row)
-        write_csv(out / "validation.csv", val_columns, validation)
-        if best is None or row["mean_return"] > best["mean_return"]:
-            best = row
+        row, is_best = selection.add(steps, clock(), dense_returns(task, actor, kwargs, args.val_episodes,
+                                                                   VALIDATION_SEED))
+        if is_best:
             save_checkpoint(out / "best", {**run_meta(steps), "validation": row, "selected_from": str(out)})
-        print(f"{steps} env steps: validation return {row['mean_return']:.1f}, best {best['mean_return']:.1f} "
-              f"at {best['env_steps']}", flush=True)
 
     saved_at = -1  # env steps at this process's last save
 
@@ -214,7 +203,7 @@ def main(argv=None) -> int:
         nonlocal saved_at
         steps = saved_at = int(model.num_timesteps)
         save_checkpoint(out, run_meta(steps))
-        curve.write(title, validation)
+        curve.write(title, selection.rows)
         print(f"{steps} env steps, {clock():.0f} s, {len(curve.rows)} episodes; last 20 returns "
               f"{np.mean([r['episode_return'] for r in curve.rows[-20:]]) if curve.rows else float('nan'):.1f}",
               flush=True)
@@ -241,7 +230,7 @@ def main(argv=None) -> int:
     remaining = args.steps - done_before
     if remaining > 0 and clock() < args.max_hours * 3600:
         model.learn(total_timesteps=remaining, callback=Progress(), reset_num_timesteps=not args.resume)
-    final_validation = bool(args.val_every) and (not validation or validation[-1]["env_steps"] != model.num_timesteps)
+    final_validation = bool(args.val_every) and selection.due_at_end(model.num_timesteps)
     if final_validation:
         validate()  # the final policy competes too
     if final_validation or saved_at != model.num_timesteps:
