@@ -40,7 +40,16 @@ def _actions(policy, task: str, seed: int, steps: int) -> np.ndarray:
     return np.array(out)
 
 
-def test_sb3_ppo_run_resumes_and_is_scored_by_duet_eval(tmp_path):
+def test_stop_reason_names_the_budget_that_ended_the_run():
+    from benchmarks.rl.common import stop_reason
+
+    assert stop_reason(1_001_472, 1_000_000, 5281.5, 2.0).endswith("the --steps budget (1000000)")
+    assert stop_reason(900_000, 1_000_000, 7200.4, 2.0).endswith("the --max-hours budget (2 h)")
+    assert stop_reason(900_000, 1_000_000, 3600.0, 2.0).endswith("neither budget (interrupted)")
+    assert stop_reason(1_001_472, 1_000_000, 5281.5, 2.0).startswith("stopped at 1001472 env steps and 1.47 h")
+
+
+def test_sb3_ppo_run_resumes_and_is_scored_by_duet_eval(tmp_path, capsys):
     pytest.importorskip("stable_baselines3")
     from benchmarks.rl import evaluate, sb3_ppo
     from benchmarks.rl.common import dense_returns
@@ -49,6 +58,7 @@ def test_sb3_ppo_run_resumes_and_is_scored_by_duet_eval(tmp_path):
     common = ["--task", "DollPassing", "--out", str(out), "--n-envs", "4", "--save-every", "2048",
               "--val-every", "2048", "--val-episodes", "2"]
     assert sb3_ppo.main(common + ["--steps", "2048"]) == 0
+    assert "stopped at 2048 env steps" in capsys.readouterr().out.splitlines()[-1]
     meta = json.loads((out / "run.json").read_text())
     assert meta["env_steps"] == 2048 and meta["library"] == "stable-baselines3"
     assert meta["fingerprint"] == duet_envs.make("DollPassing").fingerprint

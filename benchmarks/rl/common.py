@@ -228,6 +228,15 @@ class WallClock:
         return self.before + time.monotonic() - self.start
 
 
+def stop_reason(env_steps: int, max_steps: int, wall_s: float, max_hours: float) -> str:
+    """The line a run prints when it stops: which of its two budgets (`--steps`, `--max-hours`)
+    ended it, so a run that stops early is not read as one that spent its wall-time budget."""
+    which = (f"the --steps budget ({max_steps})" if env_steps >= max_steps
+             else f"the --max-hours budget ({max_hours:g} h)" if wall_s >= max_hours * 3600
+             else "neither budget (interrupted)")
+    return f"stopped at {env_steps} env steps and {wall_s / 3600:.2f} h: {which}"
+
+
 def threads(n: int) -> None:
     """Pin torch's intra-op threads (a learner beside env processes on a small machine)."""
     import torch

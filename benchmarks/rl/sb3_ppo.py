@@ -21,7 +21,8 @@ anything is learnt; benchmarks/RESULTS.md measures it), and the Gaussian's
 initial mean at the env's hold action (grasps as they are at reset, base still; SB3's 0 would
 be half-closed hands; `--no-init-hold` for SB3's).
 
-Stops at `--steps` env steps or after `--max-hours` of wall time, whichever comes first, and
+Stops at `--steps` env steps or after `--max-hours` of wall time, whichever comes first (the
+default `--steps` is meant to be out of reach, so `--max-hours` ends a run), prints which, and
 saves every `--save-every` env steps: `--resume` continues from the last save (model, optimiser,
 normalisation statistics, learning curve). The run directory is described in
 benchmarks/rl/common.py; the checkpoint is `model.zip` with `vecnormalize.npz`.
@@ -49,7 +50,7 @@ import numpy as np  # noqa: E402
 
 import duet_envs  # noqa: E402
 from benchmarks.rl.common import (  # noqa: E402
-    Curve, Selection, WallClock, dense_returns, env_kwargs, make_env, threads, write_run)
+    Curve, Selection, WallClock, dense_returns, env_kwargs, make_env, stop_reason, threads, write_run)
 from duet_envs.constants import RL_TRAIN_SEED, VALIDATION_SEED  # noqa: E402
 from duet_envs.io import atomic_path  # noqa: E402
 from duet_envs.provenance import provenance  # noqa: E402
@@ -79,7 +80,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--task", default="TrashCollection")
     p.add_argument("--out", required=True, type=Path, help="run directory")
-    p.add_argument("--steps", type=int, default=2_000_000, help="env steps in all")
+    p.add_argument("--steps", type=int, default=10_000_000,
+                   help="env steps in all (the default is meant to be out of reach: --max-hours ends the run)")
     p.add_argument("--max-hours", type=float, default=2.0, help="wall-time budget of the whole run, resumes included")
     p.add_argument("--n-envs", type=int, default=8)
     p.add_argument("--subproc", action="store_true", help="one process per env copy (SB3's SubprocVecEnv)")
@@ -236,6 +238,7 @@ def main(argv=None) -> int:
     if final_validation or saved_at != model.num_timesteps:
         save()  # the last state, and the last validation in the curve
     venv.close()
+    print(stop_reason(model.num_timesteps, args.steps, clock(), args.max_hours), flush=True)
     return 0
 
 
