@@ -228,6 +228,12 @@ class WallClock:
         return self.before + time.monotonic() - self.start
 
 
+# Both scripts' default `--steps`: out of reach on purpose, so that `--max-hours` ends a run
+# unless a step budget is given.
+UNBOUNDED_STEPS = 10_000_000
+STEPS_HELP = "env steps in all (the default is meant to be out of reach: --max-hours ends the run)"
+
+
 def stop_reason(env_steps: int, max_steps: int, wall_s: float, max_hours: float) -> str:
     """The line a run prints when it stops: which of its two budgets (`--steps`, `--max-hours`)
     ended it, so a run that stops early is not read as one that spent its wall-time budget."""

@@ -23,9 +23,10 @@ initial noise and the hold action.
 
 Stops at `--steps` env steps or after `--max-hours` (resumes included), whichever comes first,
 and prints which (the default `--steps` is meant to be out of reach, so that `--max-hours` ends
-a run unless `--steps` is given). Saves every `--save-every` env steps (RLlib's `save_to_path`, swapped in atomically); `--resume` continues
-from the last save. The run directory (benchmarks/rl/common.py) holds `checkpoint/` (RLlib's) and
-each robot's RLModule under it, which `duet eval --policy rllib:RUN` restores.
+a run unless `--steps` is given). Saves every `--save-every` env steps (RLlib's `save_to_path`,
+swapped in atomically); `--resume` continues from the last save. The run directory
+(benchmarks/rl/common.py) holds `checkpoint/` (RLlib's) and each robot's RLModule under it,
+which `duet eval --policy rllib:RUN` restores.
 
 Checkpoint selection as in sb3_ppo.py: every `--val-every` env steps (at the first training
 iteration past it), and at the end, the actors as they are (deterministic actions) play
@@ -53,7 +54,8 @@ import numpy as np  # noqa: E402
 
 import duet_envs  # noqa: E402
 from benchmarks.rl.common import (  # noqa: E402
-    Curve, Selection, WallClock, dense_returns, env_kwargs, stop_reason, threads, write_run)
+    Curve, Selection, WallClock, STEPS_HELP, UNBOUNDED_STEPS, dense_returns, env_kwargs, stop_reason, threads,
+    write_run)
 from duet_envs.constants import AGENTS, RL_TRAIN_SEED, VALIDATION_SEED  # noqa: E402
 from duet_envs.evaluation.evaluator import ray_session  # noqa: E402
 from duet_envs.provenance import provenance  # noqa: E402
@@ -73,8 +75,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--task", default="TrashCollection")
     p.add_argument("--out", required=True, type=Path, help="run directory")
-    p.add_argument("--steps", type=int, default=10_000_000,
-                   help="env steps in all (the default is meant to be out of reach: --max-hours ends the run)")
+    p.add_argument("--steps", type=int, default=UNBOUNDED_STEPS, help=STEPS_HELP)
     p.add_argument("--max-hours", type=float, default=2.0, help="wall-time budget of the whole run, resumes included")
     p.add_argument("--env-runners", type=int, default=0, help="remote sampling workers (0: this process)")
     p.add_argument("--envs-per-runner", type=int, default=4)

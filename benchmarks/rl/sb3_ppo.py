@@ -50,7 +50,8 @@ import numpy as np  # noqa: E402
 
 import duet_envs  # noqa: E402
 from benchmarks.rl.common import (  # noqa: E402
-    Curve, Selection, WallClock, dense_returns, env_kwargs, make_env, stop_reason, threads, write_run)
+    Curve, Selection, WallClock, STEPS_HELP, UNBOUNDED_STEPS, dense_returns, env_kwargs, make_env,
+    stop_reason, threads, write_run)
 from duet_envs.constants import RL_TRAIN_SEED, VALIDATION_SEED  # noqa: E402
 from duet_envs.io import atomic_path  # noqa: E402
 from duet_envs.provenance import provenance  # noqa: E402
@@ -80,8 +81,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--task", default="TrashCollection")
     p.add_argument("--out", required=True, type=Path, help="run directory")
-    p.add_argument("--steps", type=int, default=10_000_000,
-                   help="env steps in all (the default is meant to be out of reach: --max-hours ends the run)")
+    p.add_argument("--steps", type=int, default=UNBOUNDED_STEPS, help=STEPS_HELP)
     p.add_argument("--max-hours", type=float, default=2.0, help="wall-time budget of the whole run, resumes included")
     p.add_argument("--n-envs", type=int, default=8)
     p.add_argument("--subproc", action="store_true", help="one process per env copy (SB3's SubprocVecEnv)")
