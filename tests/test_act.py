@@ -18,6 +18,7 @@ from duet_policies.act.configuration import ACTConfig, cpu_config, paper_config
 from duet_policies.act.modeling import CheckpointError, DualHeadACT, load_model, save_model
 from duet_policies.act.processing import Normalizer, collate
 from duet_envs.datasets import DatasetError
+from duet_envs.datasets.meta import PROPRIO_KEYS, proprio_size
 from duet_policies.act.train import Trainer, build_parser, main, run_model_path
 
 TINY = {"image_size": 32, "history": 2, "image_history": 2, "horizon": 8, "dim_model": 32, "n_heads": 2,
@@ -443,18 +444,43 @@ def test_the_state_track_trains_fast_and_acts_on_the_state_observation(tmp_path)
     trainer.run(progress=False)
     rate = 30 * 16 / (time.perf_counter() - start)
     print(f"state track: {rate:.0f} samples/s")
-    losses = [float(r["loss"]) for r in csv.DictReader((run / "log.csv").open())]
+    rows = list(csv.DictReader((run / "log.csv").open()))
+    losses = [float(r["loss"]) for r in rows]
     assert losses[-1] < losses[0]
+    # The base-velocity squared error is logged and is in the loss (the state config weighs it 1).
+    assert trainer.config.base_velocity_l2 == 1.0
+    assert all(float(r["loss"]) > float(r["l1_pose"]) + float(r["l1_joints"]) + float(r["l2_base"]) > 0 for r in rows)
     policy = make_policy("BoardTilting", run)
     assert policy.env_kwargs == {"obs_mode": "state"}
     env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
     obs, _ = env.reset(seed=3)
+    # The proprioception token reads exactly the env's joint positions, hand closures and base.
+    assert trainer.config.proprio_dim == proprio_size() == sum(np.size(obs[k]) for k in PROPRIO_KEYS) == 47
     policy.reset(env=env, seed=3)
     for _ in range(5):
         action = policy(obs)
         assert action.shape == env.action_space.shape and np.isfinite(action).all()
         obs, *_ = env.step(action)
+    with pytest.raises(ValueError, match="proprioception"):
+        policy({k: v for k, v in obs.items() if k != "vega1_base"})
     env.close()
+    # The token matters, and data without proprioception (people) takes the learned absent token.
+    model = trainer.model.eval()
+    pose, objects = torch.zeros(2, model.config.history, 57), torch.zeros(2, 35)
+    with torch.no_grad():
+        zero = model(None, pose, objects=objects, proprio=torch.zeros(2, 47))["pose"]
+        moved = model(None, pose, objects=objects, proprio=torch.ones(2, 47))["pose"]
+        absent = model(None, pose, objects=objects)["pose"]
+    assert not torch.allclose(zero, moved) and not torch.allclose(absent, zero)
+    # The pose history's base-velocity pseudo-joint (the previous base command) does not enter the
+    # state track's model: it would copy its last command instead of reading the base's pose.
+    assert not model.config.history_base_velocity
+    commanded = pose.clone()
+    commanded[..., 54:57] = 3.0
+    with torch.no_grad():
+        assert torch.equal(model(None, commanded, objects=objects, proprio=torch.zeros(2, 47))["pose"], zero)
+    with pytest.raises(ValueError, match="proprio has shape"):
+        model(None, pose, objects=objects, proprio=torch.zeros(2, 46))
     with pytest.raises(DatasetError, match="reads the egocentric images"):
         _trainer({"robot": str(data), "config": "cpu"}, tmp_path / "cpu")
     # The two stages in the state track: a stage-1 run's objects token carries into stage 2.

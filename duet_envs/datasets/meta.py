@@ -46,6 +46,28 @@ from duet_envs.provenance import provenance, versions
 # (`duet demos record`), in this order.
 STATE_OBS_KEYS = ("g1_qpos", "g1_qvel", "g1_grasp", "vega1_qpos", "vega1_qvel", "vega1_grasp", "vega1_base")
 
+# The proprioception the state-track ACT reads at the current step, concatenated in this order
+# (the joint positions, the hands' measured closure and Vega1's base pose and velocity; no joint
+# velocities: the pose history carries the motion). A human dataset has none of them.
+PROPRIO_KEYS = ("g1_qpos", "g1_grasp", "vega1_qpos", "vega1_grasp", "vega1_base")
+
+
+def proprio_size() -> int:
+    """The width of `PROPRIO_KEYS` concatenated: each robot's joint positions and hand closures,
+    and for a mobile base its pose (x, y, yaw) and velocity (vx, vy, wz), 2 x 3 numbers."""
+    from duet_envs.robots import ROBOTS
+
+    return sum(r.n_joints + r.n_grasp + 2 * r.n_base for r in ROBOTS.values())
+
+
+def proprio_rows(arrays: dict[str, np.ndarray], rows) -> np.ndarray | None:
+    """`PROPRIO_KEYS` of an episode's arrays (keyed "obs/<key>", as a dataset stores them) at
+    `rows` (an index or a slice), concatenated along the last axis; None where the episode lacks
+    any of them (human data)."""
+    if not all(f"obs/{k}" in arrays for k in PROPRIO_KEYS):
+        return None
+    return np.concatenate([np.asarray(arrays[f"obs/{k}"][rows]) for k in PROPRIO_KEYS], axis=-1)
+
 IMAGE_FEATURES = ("obs/g1_rgb", "obs/vega1_rgb")
 
 

@@ -12,7 +12,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from duet_envs.datasets.meta import STATE_OBS_KEYS
+from duet_envs.datasets.meta import STATE_OBS_KEYS, proprio_rows
 from duet_envs.datasets.writer import FORMAT, FORMAT_VERSION, IMAGE_KEYS, _complete_episodes
 from duet_envs.errors import DatasetError
 
@@ -185,6 +185,8 @@ class DemoDataset:
             images:        (K, 2, H, W, 3) uint8, steps t-K+1 .. t, cameras (G1, Vega1); (n, ...)
                            steps t-n+1 .. t for images=n
             objects:       (7 n,) the objects' poses at step t, where the episode stores them
+            proprio:       (47,) the robots' proprioception at step t (`meta.PROPRIO_KEYS`), where
+                           the episode stores it (robot data)
             pose:          (K, 57) the pose at the same steps
             history_mask:  (K,) False for steps before the episode's start (padded with step 0)
             action_pose:   (H, 57) the pose at steps t+1 .. t+H (the future chunk)
@@ -211,6 +213,9 @@ class DemoDataset:
             out["action_joints"] = arrays["action/joints"][np.clip(future, 0, length - 1)]
         if "obs/objects" in arrays:
             out["objects"] = arrays["obs/objects"][t]
+        proprio = proprio_rows(arrays, t)
+        if proprio is not None:
+            out["proprio"] = proprio
         if images is False:
             return out
         if images is not True:

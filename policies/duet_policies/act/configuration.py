@@ -42,7 +42,9 @@ class ACTConfig:
 
     The state track (`state_config`): no cameras, and object_dim > 0, the size of the objects'
     poses (`obs/objects`, the task's object observation) that enter as one more token beside the
-    pose history. A real recording has no object poses, so the state track is simulation's.
+    pose history, and proprio_dim > 0, the robots' proprioception at the current step (joint
+    positions, hand closures, Vega1's base pose and velocity: `PROPRIO_KEYS`) as another. A real
+    recording has no object poses in the world frame, so the state track is simulation's.
     """
 
     task: str | None = None  # the task the run is trained for; None until data is chosen
@@ -54,6 +56,15 @@ class ACTConfig:
     joint_dim: int = 41  # set from the robot dataset's joint block (41 here, the paper's 23 + 18)
     cameras: tuple[str, ...] = ("g1_rgb", "vega1_rgb")
     object_dim: int = 0  # the objects token's input size (set from the data); 0: no such token
+    # The proprioception token's input size (`duet_envs.datasets.meta.proprio_size()`); 0: no such
+    # token. Human data has no proprioception: its batches take a learned "absent" token instead.
+    proprio_dim: int = 0
+    # Whether the pose history's base-velocity pseudo-joint (pose[54:57]) enters the model, as the
+    # paper's input does. That entry is the previous step's base command, i.e. the previous action:
+    # a model that reads it learns to repeat it (the copycat of behaviour cloning), and from rest
+    # it then never starts the base. False zeroes it in the input (the targets keep it), so the
+    # command is read off the state: the base pose in the proprioception and the objects.
+    history_base_velocity: bool = True
 
     # Backbone: torchvision's ResNet-18 per camera. backbone_width is its first stage's channels
     # (64: ResNet-18 itself; smaller: the same layout narrower, random init only; see make_backbone).
@@ -80,6 +91,12 @@ class ACTConfig:
     lr_backbone: float = 1e-5
     weight_decay: float = 1e-4
     kl_weight: float = 10.0  # ACT's
+    # The weight of a squared-error term on the base-velocity pseudo-joint (pose[54:57], normalised
+    # units) beside the pose head's L1 (0: none, the paper's loss). That entry is the one part of the
+    # pose head that is executed, and the base moves in a few steps of an episode only: L1, robust
+    # to outliers, fits the many standing steps and treats the few moving ones as outliers (its
+    # optimum is "never move", the conditional median), where a squared error fits them.
+    base_velocity_l2: float = 0.0
     grad_clip: float = 10.0
     warmup_steps: int = 0
     steps: int = 100_000
@@ -112,6 +129,10 @@ class ACTConfig:
             problems.append(f"image_size {self.image_size} is below ResNet-18's 32 px stride")
         if not self.cameras and self.object_dim < 0:
             problems.append(f"object_dim must be >= 0, got {self.object_dim}")
+        if self.proprio_dim < 0:
+            problems.append(f"proprio_dim must be >= 0, got {self.proprio_dim}")
+        if not self.base_velocity_l2 >= 0:
+            problems.append(f"base_velocity_l2 must be >= 0, got {self.base_velocity_l2}")
         for name in ("history", "horizon", "batch_size", "latent_dim", "n_encoder_layers", "n_decoder_layers"):
             if getattr(self, name) < 1:
                 problems.append(f"{name} must be at least 1, got {getattr(self, name)}")
@@ -136,7 +157,7 @@ class ACTConfig:
 
     # Fields that fix the weights' shapes (and meaning): a stage-2 init or a resume must agree.
     ARCHITECTURE = ("image_size", "history", "image_history", "horizon", "pose_dim", "cameras", "object_dim",
-                    "backbone_width", "backbone_norm", "dim_model", "n_heads", "dim_feedforward", "n_encoder_layers",
+                    "proprio_dim", "history_base_velocity", "backbone_width", "backbone_norm", "dim_model", "n_heads", "dim_feedforward", "n_encoder_layers",
                     "n_decoder_layers", "n_vae_encoder_layers", "latent_dim", "head_hidden")
 
 
@@ -179,10 +200,16 @@ def cpu_config(task: str) -> ACTConfig:
 
 def state_config(task: str) -> ACTConfig:
     """The state track: the dual-head ACT without images, its encoder tokens the latent, the pose
-    history and the objects' poses at the current step (object_dim from the data); the paper's K
-    and H per task; a transformer of width 128 (FFN 512, 2 encoder layers, 1 decoder and 1 CVAE
-    layer: three input tokens need no more), batch 32. Trains in minutes on a CPU; the image
-    configs keep the paper's architecture."""
+    history, the objects' poses at the current step (object_dim from the data) and the robots'
+    proprioception at the current step (the pose keypoints alone leave out the wrists' angles,
+    the hands' closure and where Vega1's base stands in the world frame the objects are given in);
+    the paper's K and H per task; a transformer of width 128 (FFN 512, 2 encoder layers, 1
+    decoder and 1 CVAE layer: four input tokens need no more), batch 32. Two departures from the
+    paper's recipe make the base drive (see the fields): the pose history's base-velocity entry
+    (the previous command) is left out of the input, and the executed base-velocity output gets a
+    squared-error term beside the L1. Trains in minutes on a CPU; the image configs keep the
+    paper's architecture and loss."""
+    from duet_envs.datasets.meta import proprio_size
     from duet_envs.registration import TASKS
 
     try:
@@ -190,7 +217,7 @@ def state_config(task: str) -> ACTConfig:
     except ValueError:
         raise ValueError(f"unknown task {task!r}; known: {sorted(TASKS)}") from None
     return ACTConfig(task=task, cameras=(), image_history=1, history=history, horizon=horizon,
-                     pretrained_backbone=False, dim_model=128, n_heads=4, dim_feedforward=512,
+                     proprio_dim=proprio_size(), history_base_velocity=False, base_velocity_l2=1.0, pretrained_backbone=False, dim_model=128, n_heads=4, dim_feedforward=512,
                      n_encoder_layers=2, n_decoder_layers=1, n_vae_encoder_layers=1, head_hidden=256,
                      batch_size=32, lr=3e-4, lr_backbone=3e-4, warmup_steps=100, steps=3000,
                      checkpoint_every=250, log_every=20)

@@ -49,6 +49,7 @@ import torchvision.models
 import torchvision.ops  # noqa: F401
 from torch import nn
 
+from duet_envs.constants import BASE_VELOCITY_SLICE
 from duet_envs.errors import DuetError
 from duet_envs.io import atomic_path
 from duet_policies.act.configuration import ACTConfig
@@ -214,7 +215,11 @@ class DualHeadACT(nn.Module):
         self.latent_proj = nn.Linear(c.latent_dim, d)
         if c.object_dim:
             self.object_proj = nn.Linear(c.object_dim, d)
-        self.token_pos = nn.Embedding(2 + bool(c.object_dim), d)  # latent token, pose token (, objects token)
+        if c.proprio_dim:
+            self.proprio_proj = nn.Linear(c.proprio_dim, d)
+            self.proprio_absent = nn.Embedding(1, d)  # the token of data without proprioception (people)
+        # latent token, pose token (, objects token) (, proprioception token)
+        self.token_pos = nn.Embedding(2 + bool(c.object_dim) + bool(c.proprio_dim), d)
         self.encoder = nn.ModuleList(EncoderLayer(d, c.n_heads, c.dim_feedforward, c.dropout)
                                      for _ in range(c.n_encoder_layers))
         self.decoder = nn.ModuleList(DecoderLayer(d, c.n_heads, c.dim_feedforward, c.dropout)
@@ -280,12 +285,15 @@ class DualHeadACT(nn.Module):
 
     def forward(self, images: torch.Tensor | None, pose: torch.Tensor, action_pose: torch.Tensor | None = None,
                 action_mask: torch.Tensor | None = None, heads: tuple[str, ...] = ("pose", "joints"),
-                z: torch.Tensor | None = None, objects: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+                z: torch.Tensor | None = None, objects: torch.Tensor | None = None,
+                proprio: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """The chunk. In training mode with the chunk's pose given, z is sampled from the CVAE
         (mu and log_var returned for the KL); otherwise (eval mode: inference) z = 0, or the z
         passed. `heads` names the heads to run: a human batch runs only "pose", so that no
         gradient reaches the joint head. images: None in the state track (no cameras); objects:
-        (B, object_dim), the objects' poses at the current step, where the config has them."""
+        (B, object_dim), the objects' poses at the current step, where the config has them;
+        proprio: (B, proprio_dim), the robots' proprioception at the current step, or None for data
+        without it (a human batch), which takes the learned absent token."""
         c = self.config
         b = pose.shape[0]
         if c.cameras:
@@ -298,6 +306,9 @@ class DualHeadACT(nn.Module):
         if c.object_dim and (objects is None or tuple(objects.shape) != (b, c.object_dim)):
             got = None if objects is None else tuple(objects.shape)
             raise ValueError(f"objects have shape {got}, expected (B={b}, {c.object_dim})")
+        if proprio is not None and tuple(proprio.shape) != (b, c.proprio_dim):
+            raise ValueError(f"proprio has shape {tuple(proprio.shape)}, expected (B={b}, {c.proprio_dim})"
+                             + ("" if c.proprio_dim else ": this model has no proprioception token"))
         out: dict[str, torch.Tensor] = {}
         if z is None:
             if self.training and action_pose is not None:
@@ -308,9 +319,15 @@ class DualHeadACT(nn.Module):
                 out["mu"], out["log_var"] = mu, log_var
             else:
                 z = torch.zeros(b, c.latent_dim, dtype=pose.dtype, device=pose.device)
+        if not c.history_base_velocity:  # the previous base command left out (ACTConfig: copycat)
+            pose = pose.clone()
+            pose[..., BASE_VELOCITY_SLICE] = 0.0
         state = [self.latent_proj(z)[:, None], self.pose_proj(pose.flatten(1))[:, None]]
         if c.object_dim:
             state.append(self.object_proj(objects)[:, None])
+        if c.proprio_dim:
+            state.append(self.proprio_proj(proprio)[:, None] if proprio is not None
+                         else self.proprio_absent.weight[None].expand(b, -1, -1))
         tokens, pos = torch.cat(state, dim=1), self.token_pos.weight[None]
         if c.cameras:
             img_tokens, img_pos = self.image_tokens(images)
@@ -437,6 +454,8 @@ def _stat_dims(config: ACTConfig, key: str) -> int | None:
         return config.joint_dim
     if key.startswith("objects"):
         return config.object_dim
+    if key.startswith("proprio"):
+        return config.proprio_dim
     return None
 
 

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from duet_envs.constants import BASE_VELOCITY_SLICE
+from duet_envs.datasets.meta import PROPRIO_KEYS
 from duet_policies.act.modeling import CheckpointError, load_model
 from duet_policies.act.processing import Normalizer, images_to_tensor
 
@@ -110,6 +111,15 @@ class ACTPolicy:
             if np.shape(obs["objects"]) != (self.config.object_dim,):
                 raise ValueError(f"objects has shape {np.shape(obs['objects'])}, the model was trained on "
                                  f"({self.config.object_dim},)")
+        if self.config.proprio_dim:
+            missing = [k for k in PROPRIO_KEYS if k not in obs]
+            if missing:
+                raise ValueError(f"the observation has no {missing}: this state-track policy reads the robots' "
+                                 "proprioception")
+            width = sum(np.size(obs[k]) for k in PROPRIO_KEYS)
+            if width != self.config.proprio_dim:
+                raise ValueError(f"the proprioception {list(PROPRIO_KEYS)} has {width} numbers, the model was "
+                                 f"trained on {self.config.proprio_dim}")
 
     @torch.no_grad()
     def predict_chunk(self) -> np.ndarray:
@@ -120,10 +130,12 @@ class ACTPolicy:
         frames = [self.frames[0]] * (ki - len(self.frames)) + list(self.frames) if self.config.cameras else []
         pose = torch.from_numpy(self.normalizer.pose(np.stack(poses).astype(np.float32)))[None]
         images = images_to_tensor(np.stack(frames)[None], self.config.image_size) if self.config.cameras else None
-        objects = None
+        objects = proprio = None
         if self.config.object_dim:
             objects = torch.from_numpy(self.normalizer.objects(self.objects.astype(np.float32)))[None]
-        out = self.model(images, pose, heads=("pose", "joints"), objects=objects)
+        if self.config.proprio_dim:
+            proprio = torch.from_numpy(self.normalizer.proprio(self.proprio.astype(np.float32)))[None]
+        out = self.model(images, pose, heads=("pose", "joints"), objects=objects, proprio=proprio)
         pose_chunk = self.normalizer.unpose(out["pose"][0].numpy())
         joint_chunk = self.normalizer.unjoints(out["joints"][0].numpy())
         actions = np.tile(self.hold, (self.config.horizon, 1))
@@ -138,6 +150,8 @@ class ACTPolicy:
             self.frames.append(np.stack([obs[cam] for cam in self.config.cameras]))
         if self.config.object_dim:
             self.objects = np.asarray(obs["objects"], np.float64)
+        if self.config.proprio_dim:
+            self.proprio = np.concatenate([np.asarray(obs[k], np.float64) for k in PROPRIO_KEYS])
         if self.ensemble_coeff is not None:
             self.chunks.append((self.t, self.predict_chunk()))
             preds = np.stack([chunk[self.t - start] for start, chunk in self.chunks])  # oldest first

@@ -17,24 +17,34 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from duet_envs.datasets.meta import PROPRIO_KEYS, proprio_rows
 from duet_envs.datasets.reader import IMAGENET_MEAN, IMAGENET_STD, DemoDataset
 from duet_policies.act.configuration import ACTConfig
 
 Stats = dict[str, dict[str, np.ndarray]]
 
 
-def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bool = False) -> Stats:
+def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bool = False,
+                  proprio: bool = False) -> Stats:
     """Per-modality mean and std of the pose ("pose_*"), for robot data the joint block
-    ("joints_*"), and with `objects` the objects' poses ("objects_*"), over every frame of the
-    given datasets (the training split)."""
+    ("joints_*") and with `proprio` the robots' proprioception ("proprio_*", `PROPRIO_KEYS`), and
+    with `objects` the objects' poses ("objects_*"), over every frame of the given datasets (the
+    training split)."""
     out: Stats = {}
     for modality in sorted({ds.modality for ds in datasets}):
         mine = [ds for ds in datasets if ds.modality == modality]
-        keys = ([("pose", "obs/pose")] + ([("joints", "action/joints")] if modality == "robot" else [])
-                + ([("objects", "obs/objects")] if objects else []))
+        robot = modality == "robot"
+        keys = ([("pose", "obs/pose")] + ([("joints", "action/joints")] if robot else [])
+                + ([("objects", "obs/objects")] if objects else []) + ([("proprio", None)] if proprio and robot else []))
         entry = {}
         for name, key in keys:
-            values = np.concatenate([ds.episode(i)[key] for ds in mine for i in range(len(ds))]).astype(np.float64)
+            if key is None:
+                values = [proprio_rows(ds.episode(i), slice(None)) for ds in mine for i in range(len(ds))]
+                if any(v is None for v in values):
+                    raise ValueError(f"the {modality} data lacks some of {list(PROPRIO_KEYS)}; cannot normalise them")
+                values, key = np.concatenate(values).astype(np.float64), "proprioception"
+            else:
+                values = np.concatenate([ds.episode(i)[key] for ds in mine for i in range(len(ds))]).astype(np.float64)
             if not np.isfinite(values).all():
                 raise ValueError(f"{key} of the {modality} data holds NaN or inf; cannot normalise")
             entry[f"{name}_mean"] = values.mean(0).astype(np.float32)
@@ -71,6 +81,9 @@ class Normalizer:
     def objects(self, x):
         return (x - self._get("objects_mean", x)) / self._get("objects_std", x)
 
+    def proprio(self, x):
+        return (x - self._get("proprio_mean", x)) / self._get("proprio_std", x)
+
 
 def images_to_tensor(images: np.ndarray, size: int) -> torch.Tensor:
     """uint8 (..., H, W, 3) -> float (..., 3, size, size), ImageNet-normalised."""
@@ -88,13 +101,16 @@ def images_to_tensor(images: np.ndarray, size: int) -> torch.Tensor:
 
 def collate(windows: Sequence[dict[str, np.ndarray]], config: ACTConfig, normalizer: Normalizer) -> dict[str, torch.Tensor]:
     """Reader windows (DemoDataset.window) of one modality -> the model's normalised batch
-    (no "images" in the state track; "objects" where the config has an objects token)."""
+    (no "images" in the state track; "objects" where the config has an objects token; "proprio"
+    for robot data where it has a proprioception token)."""
     batch = {}
     if config.cameras:
         images = np.stack([w["images"][-config.image_history:] for w in windows])  # latest Ki steps
         batch["images"] = images_to_tensor(images, config.image_size)
     if config.object_dim:
         batch["objects"] = torch.from_numpy(normalizer.objects(np.stack([w["objects"] for w in windows]).astype(np.float32)))
+    if config.proprio_dim and normalizer.modality == "robot":  # human data has none: the model's absent token
+        batch["proprio"] = torch.from_numpy(normalizer.proprio(np.stack([w["proprio"] for w in windows]).astype(np.float32)))
     batch.update({
         "pose": torch.from_numpy(normalizer.pose(np.stack([w["pose"] for w in windows]).astype(np.float32))),
         "action_pose": torch.from_numpy(normalizer.pose(np.stack([w["action_pose"] for w in windows]).astype(np.float32))),
@@ -110,3 +126,9 @@ def masked_l1(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> t
     """Mean |pred - target| over the chunk steps that exist (mask (B, H) True), all dimensions."""
     m = mask.to(pred.dtype)[..., None]
     return ((pred - target).abs() * m).sum() / (m.sum() * pred.shape[-1]).clamp(min=1.0)
+
+
+def masked_l2(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean (pred - target)^2 over the chunk steps that exist (mask (B, H) True), all dimensions."""
+    m = mask.to(pred.dtype)[..., None]
+    return ((pred - target).square() * m).sum() / (m.sum() * pred.shape[-1]).clamp(min=1.0)

@@ -12,8 +12,10 @@ head is not run, so it gets no gradient), robot batches both heads. With dataset
 modalities, batches alternate between them.
 
 Loss: masked L1 on the pose chunk, plus (robot batches) masked L1 on the joint-block chunk, plus
-kl_weight x KL (ACT's 10). Both L1 terms are means over their own dimensions, so the pose and the
-joint block weigh the same whatever their sizes.
+kl_weight x KL (ACT's 10), plus base_velocity_l2 x the masked squared error of the pose chunk's
+base-velocity pseudo-joint (0 in the image configs, the paper's loss; see ACTConfig). Both L1
+terms are means over their own dimensions, so the pose and the joint block weigh the same
+whatever their sizes.
 
 Task fingerprints (`duet_envs.fingerprint`): every dataset must carry the current env's
 fingerprint of its task (and a --init run must have been trained on such data); a stale one
@@ -24,7 +26,7 @@ and `duet eval --policy RUN` checks it against the env's.
 
 The run directory: run.json (the arguments, config and data fingerprint), log.csv (one row per log_every steps:
 step, modality, loss, l1_pose, l1_joints, kl, lr, samples_per_s, wall_s: the run's training
-time so far, over resumes), checkpoints/NNNNNNN/
+time so far, over resumes, l2_base), checkpoints/NNNNNNN/
 {model.safetensors (weights, config, normalisation stats), train_state.pt (optimizer, schedule,
 RNG states)} and checkpoints/last.json. Checkpoints are written atomically (a directory renamed
 into place); SIGINT / SIGTERM finish the current step, write a checkpoint and stop, and
@@ -64,7 +66,8 @@ import numpy as np
 import torch
 
 from duet_envs.cli.args import output_dir
-from duet_envs.constants import VALIDATION_SEED
+from duet_envs.constants import BASE_VELOCITY_SLICE, VALIDATION_SEED
+from duet_envs.datasets.meta import PROPRIO_KEYS, proprio_rows
 from duet_envs.datasets.reader import DatasetError, DemoDataset
 from duet_envs.fingerprint import check_fingerprint, fingerprint_of
 from duet_envs.io import write_json_atomic, write_text_atomic
@@ -79,10 +82,10 @@ from duet_policies.act.modeling import (
     read_checkpoint,
     save_model,
 )
-from duet_policies.act.processing import Normalizer, collate, compute_stats, masked_l1
+from duet_policies.act.processing import Normalizer, collate, compute_stats, masked_l1, masked_l2
 
 STAGES = ("pretrain", "finetune", "robot-only")
-LOG_FIELDS = ("step", "modality", "loss", "l1_pose", "l1_joints", "kl", "lr", "samples_per_s", "wall_s")
+LOG_FIELDS = ("step", "modality", "loss", "l1_pose", "l1_joints", "kl", "lr", "samples_per_s", "wall_s", "l2_base")
 VALIDATION_FIELDS = ("step", "episodes", "seed", "success_rate", "mean_points", "train_loss", "wall_s")
 KEEP_CHECKPOINTS = 2
 
@@ -361,6 +364,16 @@ class Trainer:
                 raise ValueError(f"the --init run's objects token takes {init_config.object_dim} numbers, the data "
                                  f"{width}")
             self.config = self.config.replace(object_dim=width)
+            if self.config.proprio_dim:
+                lacking = [str(ds.path) for ds in self.datasets
+                           if ds.modality == "robot" and proprio_rows(ds.episode(0), 0) is None]
+                if lacking:
+                    raise DatasetError(f"the state track reads the robots' proprioception ({', '.join(PROPRIO_KEYS)}), "
+                                       f"which {lacking} lack: record them with this version (`duet demos record`)")
+                widths = {proprio_rows(ds.episode(0), 0).size for ds in self.datasets if ds.modality == "robot"}
+                if widths - {self.config.proprio_dim}:
+                    raise DatasetError(f"the datasets' proprioception has {sorted(widths)} numbers, the config "
+                                       f"{self.config.proprio_dim}")
         elif not self.config.object_dim:
             # An image dataset needs images; the state track reads none.
             lacking = [str(ds.path) for ds in self.datasets if not ds.has_images]
@@ -369,7 +382,8 @@ class Trainer:
                                    "(recorded with --image-size 0): record with images, or train --config state")
         # Stats of this run's data per modality; a stage-1 run's other modalities are carried along.
         self.stats = {**init_stats, **compute_stats(self.datasets, self.config.std_floor,
-                                                     objects=bool(self.config.object_dim))}
+                                                     objects=bool(self.config.object_dim),
+                                                     proprio=bool(self.config.proprio_dim))}
         self.by_modality = {m: [ds for ds in self.datasets if ds.modality == m] for m in sorted({ds.modality for ds in self.datasets})}
         self.normalizers = {m: Normalizer(self.stats, m) for m in self.by_modality}
         self.order = list(self.by_modality)
@@ -480,7 +494,7 @@ class Trainer:
         log = self.out / "log.csv"
         rows = list(csv.DictReader(log.open())) if log.is_file() else []
         kept = [r for r in rows if int(r["step"]) <= self.step]
-        lines = [",".join(LOG_FIELDS)] + [",".join(r[f] for f in LOG_FIELDS) for r in kept]
+        lines = [",".join(LOG_FIELDS)] + [",".join(r.get(f) or "" for f in LOG_FIELDS) for r in kept]  # older logs lack l2_base
         write_text_atomic(log, "\n".join(lines) + "\n")
         # The log's wall_s is the run's training time over all its commands: this one adds to it.
         self.wall_before = float(kept[-1]["wall_s"]) if kept else 0.0
@@ -630,13 +644,16 @@ class Trainer:
         robot = modality == "robot"
         with torch.autocast(self.device.type, dtype=self.amp_dtype, enabled=self.amp_dtype is not None):
             out = self.model(batch.get("images"), batch["pose"], batch["action_pose"], batch["action_mask"],
-                             heads=("pose", "joints") if robot else ("pose",), objects=batch.get("objects"))
+                             heads=("pose", "joints") if robot else ("pose",), objects=batch.get("objects"),
+                             proprio=batch.get("proprio"))
         out = {k: v.float() for k, v in out.items()}  # the losses in float32
         l1_pose = masked_l1(out["pose"], batch["action_pose"], batch["action_mask"])
+        l2_base = masked_l2(out["pose"][..., BASE_VELOCITY_SLICE], batch["action_pose"][..., BASE_VELOCITY_SLICE],
+                            batch["action_mask"])
         l1_joints = (masked_l1(out["joints"], batch["action_joints"], batch["action_mask"]) if robot
                      else torch.zeros((), device=self.device))
         kl = kl_divergence(out["mu"], out["log_var"])
-        loss = l1_pose + l1_joints + self.config.kl_weight * kl
+        loss = l1_pose + l1_joints + self.config.kl_weight * kl + self.config.base_velocity_l2 * l2_base
         if not torch.isfinite(loss):
             raise FloatingPointError(f"step {self.step}: the loss is {loss.item()} (diverged); lower --lr")
         self.optimizer.zero_grad(set_to_none=True)
@@ -647,7 +664,8 @@ class Trainer:
         self.scaler.step(self.optimizer)
         self.scaler.update()
         self.schedule.step()
-        return {"loss": loss.item(), "l1_pose": l1_pose.item(), "l1_joints": l1_joints.item(), "kl": kl.item()}
+        return {"loss": loss.item(), "l1_pose": l1_pose.item(), "l1_joints": l1_joints.item(), "kl": kl.item(),
+                "l2_base": l2_base.item()}
 
     def run(self, progress: bool = True) -> dict:
         cfg = self.config
@@ -681,7 +699,8 @@ class Trainer:
                         writer.writerow([self.step, "+".join(sorted({w["modality"] for w in window})),
                                          *(f"{means[k]:.6g}" for k in ("loss", "l1_pose", "l1_joints", "kl")),
                                          f"{self.schedule.get_last_lr()[0]:.3g}", f"{rate:.2f}",
-                                         f"{self.wall_before + now - start_wall:.1f}"])
+                                         f"{self.wall_before + now - start_wall:.1f}",
+                                         f"{float(np.mean([w['l2_base'] for w in window])):.6g}"])
                         log.flush()
                         if bar is not None:
                             bar.set_postfix(loss=f"{means['loss']:.4f}", kl=f"{means['kl']:.3f}")
