@@ -491,6 +491,25 @@ def test_the_state_track_trains_fast_and_acts_on_the_state_observation(tmp_path)
                       extra=("--steps", "2", "--init", str(tmp_path / "stage1")))
     assert stage2.config.object_dim == stage1.config.object_dim == 35
     stage2.run(progress=False)
+    # Stage 1 on people (no proprioception: the absent token), stage 2 on the robot data with it.
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.human.pipeline.dataset import write_human_dataset
+
+    with DemoDataset(data) as ds:
+        ep = ds.episode(0)
+        frames = np.zeros((60, 8, 8, 3), np.uint8)
+        person = {"pose": ep["obs/pose"][:60] * 1.1 + 0.01, "objects": ep["obs/objects"][:60],
+                  "g1_rgb": frames, "vega1_rgb": frames}
+    human = tmp_path / "human.hdf5"
+    write_human_dataset(human, "BoardTilting", [person])
+    people = _trainer({"human": str(human), "config": "state"}, tmp_path / "people", stage="pretrain",
+                      source="human", extra=("--steps", "2", "--batch-size", "4"))
+    assert "proprio_mean" not in people.stats["human"]
+    people.run(progress=False)
+    robots = _trainer(source, tmp_path / "robots", stage="finetune",
+                      extra=("--steps", "2", "--batch-size", "4", "--init", str(tmp_path / "people")))
+    assert robots.config.proprio_dim == 47 and "proprio_mean" in robots.stats["robot"]
+    robots.run(progress=False)
 
 
 def test_validation_scores_checkpoints_keeps_the_best_and_leaves_training_unchanged(data, tmp_path):
