@@ -427,6 +427,17 @@ def test_device_cuda_without_a_gpu_is_named(data, tmp_path, capsys):
     assert "--device cuda: torch sees no CUDA GPU" in capsys.readouterr().err
 
 
+def test_the_state_track_takes_the_papers_history_and_caps_its_chunk():
+    from duet_policies.act.configuration import STATE_MAX_HORIZON, paper_task_params, state_config
+
+    for task in ("TrashCollection", "BoxOrganization", "BoardTilting", "DollPassing"):
+        _, history, horizon = paper_task_params(task)
+        config = state_config(task)
+        assert config.history == history and config.horizon == min(horizon, STATE_MAX_HORIZON)
+        assert paper_config(task).horizon == horizon  # the image track keeps the paper's
+    assert state_config("DollPassing").horizon == 100 and state_config("BoardTilting").horizon == 40
+
+
 def test_the_state_track_trains_fast_and_acts_on_the_state_observation(tmp_path):
     """The dual-head ACT without images: tokens from the pose history and the objects' poses,
     trained on a state-only dataset (recorded with --image-size 0), acting on obs_mode="state"."""

@@ -198,17 +198,23 @@ def cpu_config(task: str) -> ACTConfig:
                      checkpoint_every=250, log_every=10)
 
 
+# The state track's longest chunk (10 s at 10 Hz). The paper's H of 400 for T1 and T4 is longer
+# than their 300-step clips, so most of each chunk is past the episode's end (masked), and on a CPU
+# a training step costs about 8x one of H = 100 (attention over the chunk's tokens).
+STATE_MAX_HORIZON = 100
+
+
 def state_config(task: str) -> ACTConfig:
     """The state track: the dual-head ACT without images, its encoder tokens the latent, the pose
     history, the objects' poses at the current step (object_dim from the data) and the robots'
     proprioception at the current step (the pose keypoints alone leave out the wrists' angles,
     the hands' closure and where Vega1's base stands in the world frame the objects are given in);
-    the paper's K and H per task; a transformer of width 128 (FFN 512, 2 encoder layers, 1
-    decoder and 1 CVAE layer: four input tokens need no more), batch 32. Two departures from the
-    paper's recipe make the base drive (see the fields): the pose history's base-velocity entry
-    (the previous command) is left out of the input, and the executed base-velocity output gets a
-    squared-error term beside the L1. Trains in minutes on a CPU; the image configs keep the
-    paper's architecture and loss."""
+    the paper's K per task and its H up to STATE_MAX_HORIZON steps; a transformer of width 128
+    (FFN 512, 2 encoder layers, 1 decoder and 1 CVAE layer: four input tokens need no more),
+    batch 32. Two departures from the paper's recipe make the base drive (see the fields): the
+    pose history's base-velocity entry (the previous command) is left out of the input, and the
+    executed base-velocity output gets a squared-error term beside the L1. Trains in minutes on a
+    CPU; the image configs keep the paper's architecture and loss."""
     from duet_envs.datasets.meta import proprio_size
     from duet_envs.registration import TASKS
 
@@ -216,8 +222,10 @@ def state_config(task: str) -> ACTConfig:
         _, history, horizon = paper_task_params(task)
     except ValueError:
         raise ValueError(f"unknown task {task!r}; known: {sorted(TASKS)}") from None
-    return ACTConfig(task=task, cameras=(), image_history=1, history=history, horizon=horizon,
-                     proprio_dim=proprio_size(), history_base_velocity=False, base_velocity_l2=1.0, pretrained_backbone=False, dim_model=128, n_heads=4, dim_feedforward=512,
+    return ACTConfig(task=task, cameras=(), image_history=1, history=history,
+                     horizon=min(horizon, STATE_MAX_HORIZON), proprio_dim=proprio_size(),
+                     history_base_velocity=False, base_velocity_l2=1.0, pretrained_backbone=False,
+                     dim_model=128, n_heads=4, dim_feedforward=512,
                      n_encoder_layers=2, n_decoder_layers=1, n_vae_encoder_layers=1, head_hidden=256,
                      batch_size=32, lr=3e-4, lr_backbone=3e-4, warmup_steps=100, steps=3000,
                      checkpoint_every=250, log_every=20)
