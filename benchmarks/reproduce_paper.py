@@ -41,6 +41,7 @@ paper's real-world numbers beside ours, and the collection effort E = N_H AT_H +
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import shutil
 import subprocess
@@ -240,8 +241,8 @@ def _train_wall(run: Path) -> float | None:
     log = run / "log.csv"
     if not log.is_file():
         return None
-    rows = log.read_text().strip().splitlines()
-    return float(rows[-1].split(",")[-1]) if len(rows) > 1 else None
+    rows = list(csv.DictReader(log.open()))
+    return float(rows[-1]["wall_s"]) if rows else None
 
 
 def pooled(per_seed: dict[str, dict]) -> dict:

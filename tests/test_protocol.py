@@ -48,3 +48,14 @@ def test_recipes_are_pooled_over_seeds_and_compared_on_the_same_trials():
     assert len(rows) == 2  # recipes without results are left out
     assert "| 70 % (14) | 70 % (48-85 %) of 20 |" in rows[0]
     assert f"| {mcnemar_exact(12, 0):.3g} |" in rows[1] and "| 10, 10 |" in rows[1]
+
+
+def test_the_training_wall_time_is_read_by_column_name(tmp_path):
+    pytest.importorskip("torch")
+    from duet_policies.act.train import LOG_FIELDS
+
+    rows = [dict(zip(LOG_FIELDS, ["20", "robot", "1.0", "0.5", "0.4", "0.01", "3e-4", "250", "12.5", "0.03"])),
+            dict(zip(LOG_FIELDS, ["40", "robot", "0.9", "0.4", "0.4", "0.01", "3e-4", "250", "25.0", "0.02"]))]
+    (tmp_path / "log.csv").write_text(",".join(LOG_FIELDS) + "\n" + "".join(",".join(r.values()) + "\n" for r in rows))
+    assert reproduce_paper._train_wall(tmp_path) == 25.0
+    assert reproduce_paper._train_wall(tmp_path / "none") is None
