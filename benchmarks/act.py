@@ -82,10 +82,11 @@ def bench(name: str, train_steps: int, infer_steps: int) -> dict:
     model, opt = build(cfg, optimizer)
     images, pose, action_pose, action_joints, mask = inputs(cfg, cfg.batch_size)
     objects = torch.randn(cfg.batch_size, cfg.object_dim) if cfg.object_dim else None
+    proprio = torch.randn(cfg.batch_size, cfg.proprio_dim) if cfg.proprio_dim else None
     batch = {"action_pose": action_pose, "action_joints": action_joints, "action_mask": mask}
 
     def step():
-        loss = loss_of(cfg, model(images, pose, action_pose, mask, objects=objects), batch)
+        loss = loss_of(cfg, model(images, pose, action_pose, mask, objects=objects, proprio=proprio), batch)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -99,11 +100,12 @@ def bench(name: str, train_steps: int, infer_steps: int) -> dict:
     model.eval()
     one = [None if t is None else t[:1] for t in (images, pose)]
     one_objects = None if objects is None else objects[:1]
+    one_proprio = None if proprio is None else proprio[:1]
     with torch.no_grad():
-        model(*one, objects=one_objects)
+        model(*one, objects=one_objects, proprio=one_proprio)
         start = time.perf_counter()
         for _ in range(infer_steps):
-            model(*one, objects=one_objects)
+            model(*one, objects=one_objects, proprio=one_proprio)
         infer_s = time.perf_counter() - start
     return {"config": name, "image_size": cfg.image_size if cfg.cameras else 0, "batch": cfg.batch_size, "horizon": cfg.horizon,
             "params_M": round(sum(p.numel() for p in model.parameters()) / 1e6, 1),
