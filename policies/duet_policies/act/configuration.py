@@ -157,8 +157,9 @@ class ACTConfig:
 
     # Fields that fix the weights' shapes (and meaning): a stage-2 init or a resume must agree.
     ARCHITECTURE = ("image_size", "history", "image_history", "horizon", "pose_dim", "cameras", "object_dim",
-                    "proprio_dim", "history_base_velocity", "backbone_width", "backbone_norm", "dim_model", "n_heads", "dim_feedforward", "n_encoder_layers",
-                    "n_decoder_layers", "n_vae_encoder_layers", "latent_dim", "head_hidden")
+                    "proprio_dim", "history_base_velocity", "backbone_width", "backbone_norm", "dim_model",
+                    "n_heads", "dim_feedforward", "n_encoder_layers", "n_decoder_layers", "n_vae_encoder_layers",
+                    "latent_dim", "head_hidden")
 
 
 def paper_config(task: str) -> ACTConfig:

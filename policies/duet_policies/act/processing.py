@@ -35,7 +35,8 @@ def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bo
         mine = [ds for ds in datasets if ds.modality == modality]
         robot = modality == "robot"
         keys = ([("pose", "obs/pose")] + ([("joints", "action/joints")] if robot else [])
-                + ([("objects", "obs/objects")] if objects else []) + ([("proprio", None)] if proprio and robot else []))
+                + ([("objects", "obs/objects")] if objects else [])
+                + ([("proprio", None)] if proprio and robot else []))
         entry = {}
         for name, key in keys:
             if key is None:
@@ -110,7 +111,8 @@ def collate(windows: Sequence[dict[str, np.ndarray]], config: ACTConfig, normali
     if config.object_dim:
         batch["objects"] = torch.from_numpy(normalizer.objects(np.stack([w["objects"] for w in windows]).astype(np.float32)))
     if config.proprio_dim and normalizer.modality == "robot":  # human data has none: the model's absent token
-        batch["proprio"] = torch.from_numpy(normalizer.proprio(np.stack([w["proprio"] for w in windows]).astype(np.float32)))
+        proprio = np.stack([w["proprio"] for w in windows]).astype(np.float32)
+        batch["proprio"] = torch.from_numpy(normalizer.proprio(proprio))
     batch.update({
         "pose": torch.from_numpy(normalizer.pose(np.stack([w["pose"] for w in windows]).astype(np.float32))),
         "action_pose": torch.from_numpy(normalizer.pose(np.stack([w["action_pose"] for w in windows]).astype(np.float32))),

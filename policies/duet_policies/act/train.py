@@ -494,7 +494,8 @@ class Trainer:
         log = self.out / "log.csv"
         rows = list(csv.DictReader(log.open())) if log.is_file() else []
         kept = [r for r in rows if int(r["step"]) <= self.step]
-        lines = [",".join(LOG_FIELDS)] + [",".join(r.get(f) or "" for f in LOG_FIELDS) for r in kept]  # older logs lack l2_base
+        # Logs written before the l2_base column have none: an empty field.
+        lines = [",".join(LOG_FIELDS)] + [",".join(r.get(f) or "" for f in LOG_FIELDS) for r in kept]
         write_text_atomic(log, "\n".join(lines) + "\n")
         # The log's wall_s is the run's training time over all its commands: this one adds to it.
         self.wall_before = float(kept[-1]["wall_s"]) if kept else 0.0
