@@ -60,13 +60,12 @@ def proprio_size() -> int:
     return sum(r.n_joints + r.n_grasp + 2 * r.n_base for r in ROBOTS.values())
 
 
-def proprio_rows(arrays: dict[str, np.ndarray], rows) -> np.ndarray | None:
-    """`PROPRIO_KEYS` of an episode's arrays (keyed "obs/<key>", as a dataset stores them) at
-    `rows` (an index or a slice), concatenated along the last axis; None where the episode lacks
-    any of them (human data)."""
+def proprio_rows(arrays: dict[str, np.ndarray]) -> np.ndarray | None:
+    """(T, proprio_size()) `PROPRIO_KEYS` of an episode's arrays (keyed "obs/<key>", as a dataset
+    stores them), concatenated per step; None where the episode lacks any of them (human data)."""
     if not all(f"obs/{k}" in arrays for k in PROPRIO_KEYS):
         return None
-    return np.concatenate([np.asarray(arrays[f"obs/{k}"][rows]) for k in PROPRIO_KEYS], axis=-1)
+    return np.concatenate([np.asarray(arrays[f"obs/{k}"]) for k in PROPRIO_KEYS], axis=-1)
 
 IMAGE_FEATURES = ("obs/g1_rgb", "obs/vega1_rgb")
 

@@ -94,6 +94,8 @@ class DemoDataset:
             cams = [f"obs/{cam}" for cam in IMAGE_KEYS]
             self._images.append(tuple(group[c] for c in cams) if all(c in group for c in cams) else None)
         self.lengths = np.array([len(a["obs/pose"]) for a in self._arrays], dtype=int)
+        # Each episode's proprioception concatenated once here, not per training window.
+        self._proprio = [proprio_rows(a) for a in self._arrays]
         self.stats = {key: {s: f["stats"][key][s][()] for s in ("mean", "std")}
                       for key in (f["stats"] if "stats" in f else [])}
 
@@ -148,6 +150,11 @@ class DemoDataset:
     def episode(self, episode: int) -> dict[str, np.ndarray]:
         """Every non-image array of one episode (in memory)."""
         return dict(self._arrays[episode])
+
+    def proprio(self, episode: int) -> np.ndarray | None:
+        """(T, 47) the robots' proprioception of one episode (`meta.PROPRIO_KEYS` concatenated), or
+        None where the episode lacks it (human data)."""
+        return self._proprio[episode]
 
     @property
     def has_images(self) -> bool:
@@ -213,9 +220,8 @@ class DemoDataset:
             out["action_joints"] = arrays["action/joints"][np.clip(future, 0, length - 1)]
         if "obs/objects" in arrays:
             out["objects"] = arrays["obs/objects"][t]
-        proprio = proprio_rows(arrays, t)
-        if proprio is not None:
-            out["proprio"] = proprio
+        if self._proprio[episode] is not None:
+            out["proprio"] = self._proprio[episode][t]
         if images is False:
             return out
         if images is not True:

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from duet_envs.datasets.meta import PROPRIO_KEYS, proprio_rows
+from duet_envs.datasets.meta import PROPRIO_KEYS
 from duet_envs.datasets.reader import IMAGENET_MEAN, IMAGENET_STD, DemoDataset
 from duet_policies.act.configuration import ACTConfig
 
@@ -40,7 +40,7 @@ def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bo
         entry = {}
         for name, key in keys:
             if key is None:
-                values = [proprio_rows(ds.episode(i), slice(None)) for ds in mine for i in range(len(ds))]
+                values = [ds.proprio(i) for ds in mine for i in range(len(ds))]
                 if any(v is None for v in values):
                     raise ValueError(f"the {modality} data lacks some of {list(PROPRIO_KEYS)}; cannot normalise them")
                 values, key = np.concatenate(values).astype(np.float64), "proprioception"
@@ -124,13 +124,17 @@ def collate(windows: Sequence[dict[str, np.ndarray]], config: ACTConfig, normali
     return batch
 
 
+def _masked_mean(error: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean of (B, H, D) `error` over the chunk steps that exist (mask (B, H) True), all dimensions."""
+    m = mask.to(error.dtype)[..., None]
+    return (error * m).sum() / (m.sum() * error.shape[-1]).clamp(min=1.0)
+
+
 def masked_l1(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """Mean |pred - target| over the chunk steps that exist (mask (B, H) True), all dimensions."""
-    m = mask.to(pred.dtype)[..., None]
-    return ((pred - target).abs() * m).sum() / (m.sum() * pred.shape[-1]).clamp(min=1.0)
+    return _masked_mean((pred - target).abs(), mask)
 
 
 def masked_l2(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """Mean (pred - target)^2 over the chunk steps that exist (mask (B, H) True), all dimensions."""
-    m = mask.to(pred.dtype)[..., None]
-    return ((pred - target).square() * m).sum() / (m.sum() * pred.shape[-1]).clamp(min=1.0)
+    return _masked_mean((pred - target).square(), mask)

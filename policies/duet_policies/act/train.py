@@ -67,7 +67,7 @@ import torch
 
 from duet_envs.cli.args import output_dir
 from duet_envs.constants import BASE_VELOCITY_SLICE, VALIDATION_SEED
-from duet_envs.datasets.meta import PROPRIO_KEYS, proprio_rows
+from duet_envs.datasets.meta import PROPRIO_KEYS
 from duet_envs.datasets.reader import DatasetError, DemoDataset
 from duet_envs.fingerprint import check_fingerprint, fingerprint_of
 from duet_envs.io import write_json_atomic, write_text_atomic
@@ -365,12 +365,12 @@ class Trainer:
                                  f"{width}")
             self.config = self.config.replace(object_dim=width)
             if self.config.proprio_dim:
-                lacking = [str(ds.path) for ds in self.datasets
-                           if ds.modality == "robot" and proprio_rows(ds.episode(0), 0) is None]
+                first = {str(ds.path): ds.proprio(0) for ds in self.datasets if ds.modality == "robot"}
+                lacking = [path for path, rows in first.items() if rows is None]
                 if lacking:
                     raise DatasetError(f"the state track reads the robots' proprioception ({', '.join(PROPRIO_KEYS)}), "
                                        f"which {lacking} lack: record them with this version (`duet demos record`)")
-                widths = {proprio_rows(ds.episode(0), 0).size for ds in self.datasets if ds.modality == "robot"}
+                widths = {rows.shape[1] for rows in first.values()}
                 if widths - {self.config.proprio_dim}:
                     raise DatasetError(f"the datasets' proprioception has {sorted(widths)} numbers, the config "
                                        f"{self.config.proprio_dim}")
