@@ -71,6 +71,37 @@ def test_filters_smooth_surfaces_keep_edges_and_fill_holes():
     assert np.median(out[-1, 31:89, 48]) == pytest.approx(3.0, abs=0.05)
 
 
+def _fill_holes_whole_frame(frame):
+    """Hole filling by its definition: whole-frame rounds until no hole has a valid neighbour."""
+    z = np.array(frame, np.float32)
+    while True:
+        best = np.zeros_like(z)
+        best[1:] = np.maximum(best[1:], z[:-1])
+        best[:-1] = np.maximum(best[:-1], z[1:])
+        best[:, 1:] = np.maximum(best[:, 1:], z[:, :-1])
+        best[:, :-1] = np.maximum(best[:, :-1], z[:, 1:])
+        fill = (z <= 0) & (best > 0)
+        if not fill.any():
+            return z
+        z[fill] = best[fill]
+
+
+def test_hole_filling_matches_its_definition_on_wide_holes_and_borders():
+    rng = np.random.default_rng(3)
+    for trial in range(20):
+        z = rng.uniform(0.5, 4.0, (37, 53)).astype(np.float32)
+        z[rng.random(z.shape) < rng.uniform(0.05, 0.9)] = 0.0
+        if trial % 4 == 0:
+            z[5:30, 10:45] = 0.0  # a hole far wider than one round's reach
+        if trial == 1:
+            z[:] = 0.0  # nothing valid: nothing to fill from
+        assert np.array_equal(DepthFilters.fill_holes(z), _fill_holes_whole_frame(z)), trial
+    # An isolated valid pixel fills its whole connected hole.
+    z = np.zeros((9, 7), np.float32)
+    z[4, 3] = 2.5
+    assert np.array_equal(DepthFilters.fill_holes(z), np.full((9, 7), 2.5, np.float32))
+
+
 def test_each_filter_switches_and_the_region_of_interest_filters_the_same():
     rng = np.random.default_rng(1)
     frames = np.stack([NOISE.apply(_scene(), rng) for _ in range(4)])

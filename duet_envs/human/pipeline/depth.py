@@ -156,20 +156,32 @@ class DepthFilters:
 
     @staticmethod
     def fill_holes(frame: np.ndarray) -> np.ndarray:
-        z = np.array(frame, np.float32)
-        while True:
-            holes = z <= 0
-            if not holes.any():
-                return z
-            best = np.zeros_like(z)
-            best[1:] = np.maximum(best[1:], z[:-1])
-            best[:-1] = np.maximum(best[:-1], z[1:])
-            best[:, 1:] = np.maximum(best[:, 1:], z[:, :-1])
-            best[:, :-1] = np.maximum(best[:, :-1], z[:, 1:])
-            fill = holes & (best > 0)
-            if not fill.any():
-                return z
-            z[fill] = best[fill]
+        """Hole filling, "farthest from around", repeated: in each round every invalid pixel with
+        a valid 4-neighbour takes the farthest of them (all at once, from the previous round's
+        values), until no hole has a valid neighbour. Only the front moves after the first round,
+        so each round looks only at the holes beside the pixels the previous one filled (a wide
+        hole would otherwise cost a whole-frame pass per pixel of its width)."""
+        z = np.asarray(frame, np.float32)
+        h, w = z.shape
+        # A border of zeros that is never a hole, so that neighbours need no bounds checks.
+        padded = np.zeros((h + 2, w + 2), np.float32)
+        padded[1:-1, 1:-1] = z
+        values = padded.ravel()
+        hole = np.zeros(padded.shape, bool)
+        hole[1:-1, 1:-1] = z <= 0
+        hole = hole.ravel()
+        around = np.array([-(w + 2), w + 2, -1, 1])
+        candidates = np.flatnonzero(hole)
+        while candidates.size:
+            best = values[candidates[:, None] + around].max(axis=1)
+            filled = candidates[best > 0]
+            if not filled.size:
+                break
+            values[filled] = best[best > 0]
+            hole[filled] = False
+            beside = (filled[:, None] + around).ravel()
+            candidates = np.unique(beside[hole[beside]])
+        return padded[1:-1, 1:-1].copy()
 
     def __call__(self, depth: np.ndarray, roi: tuple[int, int, int, int] | None = None) -> np.ndarray:
         """(T, H, W) frames filtered in the paper's order (a new array). roi: (row0, row1, col0,
