@@ -2,7 +2,7 @@
 
     python benchmarks/reproduce_paper.py --task BoardTilting [--task ...] --root runs/paper
         [--config cpu|state] [--steps N] [--train-seeds 0,1,2] [--val-every N] [--time-limit MIN]
-        [--episodes 50] [--workers 2]
+        [--episodes 50] [--workers 2] [--no-matched-total]
 
 Per task, the paper's three recipes ("DUET Performance", the evaluation table), and the
 robot-only ones again at DUET's total training steps:
@@ -219,10 +219,11 @@ def run_task(task: str, root: Path, args) -> dict:
         train(runs["Robot-only (50)"], "robot-only", robot[n_large], args, seed)
         train(runs["Robot-only (30)"], "robot-only", robot[n_small], args, seed)
         total = trained_steps(pretrain) + trained_steps(runs["DUET"])
-        for recipe, shorter in MATCHED_TOTAL.items():
-            extend(runs[shorter], runs[recipe], "robot-only", robot[n_large if "50" in recipe else n_small], args,
-                   seed, total)
-        for recipe in ALL_RECIPES:
+        if args.matched_total:
+            for recipe, shorter in MATCHED_TOTAL.items():
+                extend(runs[shorter], runs[recipe], "robot-only", robot[n_large if "50" in recipe else n_small],
+                       args, seed, total)
+        for recipe in ALL_RECIPES if args.matched_total else RECIPES + (ABLATION,):
             out = evals / RECIPE_DIRS[recipe] / tag
             chosen = best_checkpoint_dir(runs[recipe])
             if not (out / "results.json").is_file():
@@ -315,6 +316,9 @@ def main(argv=None) -> int:
                         help="torch threads per training command (default torch's: one per core). Give 1 when "
                              "something else runs on the cores: oversubscribed, torch's threads wait on each other "
                              "(measured: 2 threads beside a busy recorder trained 10x slower than at the start)")
+    parser.add_argument("--no-matched-total", dest="matched_total", action="store_false",
+                        help="skip the robot-only models trained as long as DUET's two stages together (the "
+                             "costliest two per seed); the table then compares at matched stage-2 steps only")
     parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per model")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--image-size", type=int, default=64, help="recorded image size (the cpu config's 64)")
