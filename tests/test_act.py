@@ -573,3 +573,66 @@ def test_shuffled_pose_targets_come_from_another_episode(data, tmp_path):
         _trainer(data, tmp_path / "robot", extra=("--shuffle-pose-targets",))
     with pytest.raises(DatasetError, match="hold one"):
         _trainer(data, tmp_path / "one", stage="pretrain", source="human", extra=("--shuffle-pose-targets",))
+
+
+def test_the_clock_token_reads_each_modalitys_phase_and_the_policy_gives_its_own(tmp_path):
+    """--clock: the phase of the clip (t over the modality's clip length) enters as a token; the
+    policy gives the steps since reset over the robot clip, as the training windows do."""
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.datasets.record import record
+    from duet_envs.env import DuetEnv
+    from duet_envs.human.pipeline.dataset import write_human_dataset
+    from duet_policies.act.policy import make_policy
+    from duet_policies.act.processing import clip_steps, collate
+
+    # The clips: Board Tilting's robots 20 s, its people 13 s (the paper's 1.5x shorter), at 10 Hz.
+    assert (clip_steps("BoardTilting", "robot"), clip_steps("BoardTilting", "human")) == (200, 130)
+    data = tmp_path / "state.hdf5"
+    record("BoardTilting", 1, seed=0, out=data, image_size=0, progress=False)
+    run = tmp_path / "run"
+    trainer = _trainer({"robot": str(data), "config": "state"}, run,
+                       extra=("--steps", "4", "--batch-size", "4", "--checkpoint-every", "100", "--clock"))
+    assert trainer.config.clock
+    with DemoDataset(data) as ds:
+        windows = [ds.window(0, t, trainer.config.history, trainer.config.horizon, images=False) for t in (0, 50, 199)]
+        batch = collate(windows, trainer.config, trainer.normalizers["robot"])
+        assert torch.equal(batch["phase"], torch.tensor([0.0, 0.25, 0.995]))
+        ep = ds.episode(0)
+        person = {"pose": ep["obs/pose"][:60], "objects": ep["obs/objects"][:60],
+                  "g1_rgb": np.zeros((60, 8, 8, 3), np.uint8), "vega1_rgb": np.zeros((60, 8, 8, 3), np.uint8)}
+    human = tmp_path / "human.hdf5"
+    write_human_dataset(human, "BoardTilting", [person])
+    people = _trainer({"human": str(human), "config": "state"}, tmp_path / "people", stage="pretrain",
+                      source="human", extra=("--steps", "2", "--batch-size", "4", "--clock"))
+    with DemoDataset(human) as ds:
+        batch = collate([ds.window(0, 26, people.config.history, people.config.horizon, images=False)],
+                        people.config, people.normalizers["human"])
+    assert torch.equal(batch["phase"], torch.tensor([0.2]))  # step 26 of the people's 130
+    trainer.run(progress=False)
+    # The token matters, and a clock model refuses to run without its phase.
+    model = trainer.model.eval()
+    b = 2
+    pose, objects, proprio = torch.zeros(b, model.config.history, 57), torch.zeros(b, 35), torch.zeros(b, 47)
+    with torch.no_grad():
+        early = model(None, pose, objects=objects, proprio=proprio, phase=torch.zeros(b))["pose"]
+        late = model(None, pose, objects=objects, proprio=proprio, phase=torch.full((b,), 0.5))["pose"]
+    assert not torch.allclose(early, late)
+    with pytest.raises(ValueError, match="clock token"):
+        model(None, pose, objects=objects, proprio=proprio)
+    # A model without the clock has no such weights (the paper's inputs, the configs' default).
+    assert not hasattr(_tiny_model(), "clock_proj") and hasattr(model, "clock_proj")
+    # The policy's phase is its step count over the robot clip: the same observation at step 0 and
+    # at step 100 gives the chunks the model gives at phases 0 and 0.5.
+    policy = make_policy("BoardTilting", run, n_action_steps=1)
+    env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
+    obs, _ = env.reset(seed=3)
+    policy.reset(env=env, seed=3)
+    policy.poses.append(np.asarray(obs["pose"], np.float32))
+    policy.objects = np.asarray(obs["objects"], np.float64)
+    policy.proprio = np.concatenate([np.asarray(obs[k], np.float64) for k in PROPRIO_KEYS])
+    first = policy.predict_chunk()
+    policy.t = 100
+    later = policy.predict_chunk()
+    policy.t = 0
+    assert np.array_equal(policy.predict_chunk(), first) and not np.allclose(first, later)
+    env.close()

@@ -199,6 +199,7 @@ class DemoDataset:
             action_pose:   (H, 57) the pose at steps t+1 .. t+H (the future chunk)
             action_joints: (H, 41) the joint block at steps t .. t+H-1 (robot modality)
             action_mask:   (H,) True where step t+k+1 exists (padded entries repeat the last one)
+            step:          t (10 Hz steps since the episode's start)
         """
         arrays = self._arrays[episode]
         length = int(self.lengths[episode])
@@ -215,6 +216,7 @@ class DemoDataset:
             "history_mask": history_mask,
             "action_pose": arrays["obs/pose"][np.clip(future + 1, 0, length - 1)],
             "action_mask": future + 1 < length,
+            "step": t,
         }
         if "action/joints" in arrays:
             out["action_joints"] = arrays["action/joints"][np.clip(future, 0, length - 1)]

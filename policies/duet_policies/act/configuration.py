@@ -65,6 +65,13 @@ class ACTConfig:
     # it then never starts the base. False zeroes it in the input (the targets keep it), so the
     # command is read off the state: the base pose in the proprioception and the objects.
     history_base_velocity: bool = True
+    # The clock token: the phase of the clip, t / clip length (each modality's own: the paper's
+    # human clips are 1.5x shorter), as Fourier features. The scripted experts coordinate by a
+    # shared clock, and in their holds (Vega1 holding the box before it carries it, G1 waiting for
+    # the box) nothing observable changes: without the time, the start and the end of a hold look
+    # the same, so a memoryless policy cannot tell when to go. False: no such token (the paper's
+    # inputs).
+    clock: bool = False
 
     # Backbone: torchvision's ResNet-18 per camera. backbone_width is its first stage's channels
     # (64: ResNet-18 itself; smaller: the same layout narrower, random init only; see make_backbone).
@@ -157,7 +164,7 @@ class ACTConfig:
 
     # Fields that fix the weights' shapes (and meaning): a stage-2 init or a resume must agree.
     ARCHITECTURE = ("image_size", "history", "image_history", "horizon", "pose_dim", "cameras", "object_dim",
-                    "proprio_dim", "history_base_velocity", "backbone_width", "backbone_norm", "dim_model",
+                    "proprio_dim", "history_base_velocity", "clock", "backbone_width", "backbone_norm", "dim_model",
                     "n_heads", "dim_feedforward", "n_encoder_layers", "n_decoder_layers", "n_vae_encoder_layers",
                     "latent_dim", "head_hidden")
 

@@ -138,6 +138,18 @@ def sinusoidal_1d(length: int, dim: int) -> torch.Tensor:
     return table.float()
 
 
+# The clock token's features of the clip's phase p = t / clip length: p itself and
+# sin, cos(pi f p) for these frequencies (a phase step of 1/f is then a full turn of one pair).
+CLOCK_FREQUENCIES = (1.0, 2.0, 4.0, 8.0, 16.0)
+CLOCK_FEATURES = 1 + 2 * len(CLOCK_FREQUENCIES)
+
+
+def clock_features(phase: torch.Tensor) -> torch.Tensor:
+    """(B,) phases (fraction of the clip elapsed, 0 at reset) -> (B, CLOCK_FEATURES)."""
+    angles = torch.pi * phase[:, None] * torch.tensor(CLOCK_FREQUENCIES, dtype=phase.dtype, device=phase.device)
+    return torch.cat([phase[:, None], torch.sin(angles), torch.cos(angles)], dim=1)
+
+
 def sinusoidal_2d(height: int, width: int, dim: int) -> torch.Tensor:
     """(height * width, dim) DETR's fixed 2-D sine positions (normalised to 2 pi), row-major:
     the first dim/2 channels encode the row, the rest the column."""
@@ -218,8 +230,10 @@ class DualHeadACT(nn.Module):
         if c.proprio_dim:
             self.proprio_proj = nn.Linear(c.proprio_dim, d)
             self.proprio_absent = nn.Embedding(1, d)  # the token of data without proprioception (people)
-        # latent token, pose token (, objects token) (, proprioception token)
-        self.token_pos = nn.Embedding(2 + bool(c.object_dim) + bool(c.proprio_dim), d)
+        if c.clock:
+            self.clock_proj = nn.Linear(CLOCK_FEATURES, d)
+        # latent token, pose token (, objects token) (, proprioception token) (, clock token)
+        self.token_pos = nn.Embedding(2 + bool(c.object_dim) + bool(c.proprio_dim) + c.clock, d)
         self.encoder = nn.ModuleList(EncoderLayer(d, c.n_heads, c.dim_feedforward, c.dropout)
                                      for _ in range(c.n_encoder_layers))
         self.decoder = nn.ModuleList(DecoderLayer(d, c.n_heads, c.dim_feedforward, c.dropout)
@@ -286,14 +300,15 @@ class DualHeadACT(nn.Module):
     def forward(self, images: torch.Tensor | None, pose: torch.Tensor, action_pose: torch.Tensor | None = None,
                 action_mask: torch.Tensor | None = None, heads: tuple[str, ...] = ("pose", "joints"),
                 z: torch.Tensor | None = None, objects: torch.Tensor | None = None,
-                proprio: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+                proprio: torch.Tensor | None = None, phase: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """The chunk. In training mode with the chunk's pose given, z is sampled from the CVAE
         (mu and log_var returned for the KL); otherwise (eval mode: inference) z = 0, or the z
         passed. `heads` names the heads to run: a human batch runs only "pose", so that no
         gradient reaches the joint head. images: None in the state track (no cameras); objects:
         (B, object_dim), the objects' poses at the current step, where the config has them;
         proprio: (B, proprio_dim), the robots' proprioception at the current step, or None for data
-        without it (a human batch), which takes the learned absent token."""
+        without it (a human batch), which takes the learned absent token; phase: (B,), the fraction
+        of the clip elapsed (t / clip length), where the config has a clock token."""
         c = self.config
         b = pose.shape[0]
         if c.cameras:
@@ -309,6 +324,9 @@ class DualHeadACT(nn.Module):
         if proprio is not None and tuple(proprio.shape) != (b, c.proprio_dim):
             raise ValueError(f"proprio has shape {tuple(proprio.shape)}, expected (B={b}, {c.proprio_dim})"
                              + ("" if c.proprio_dim else ": this model has no proprioception token"))
+        if c.clock and (phase is None or tuple(phase.shape) != (b,)):
+            got = None if phase is None else tuple(phase.shape)
+            raise ValueError(f"phase has shape {got}, expected (B={b},): this model has a clock token")
         out: dict[str, torch.Tensor] = {}
         if z is None:
             if self.training and action_pose is not None:
@@ -328,6 +346,8 @@ class DualHeadACT(nn.Module):
         if c.proprio_dim:
             state.append(self.proprio_proj(proprio)[:, None] if proprio is not None
                          else self.proprio_absent.weight[None].expand(b, -1, -1))
+        if c.clock:
+            state.append(self.clock_proj(clock_features(phase.to(pose.dtype)))[:, None])
         tokens, pos = torch.cat(state, dim=1), self.token_pos.weight[None]
         if c.cameras:
             img_tokens, img_pos = self.image_tokens(images)

@@ -28,7 +28,7 @@ import torch
 from duet_envs.constants import BASE_VELOCITY_SLICE
 from duet_envs.datasets.meta import PROPRIO_KEYS
 from duet_policies.act.modeling import CheckpointError, load_model
-from duet_policies.act.processing import Normalizer, images_to_tensor
+from duet_policies.act.processing import Normalizer, clip_steps, images_to_tensor
 
 EXECUTION_KEYS = ("n_action_steps", "temporal_ensemble_coeff")
 
@@ -135,7 +135,9 @@ class ACTPolicy:
             objects = torch.from_numpy(self.normalizer.objects(self.objects.astype(np.float32)))[None]
         if self.config.proprio_dim:
             proprio = torch.from_numpy(self.normalizer.proprio(self.proprio.astype(np.float32)))[None]
-        out = self.model(images, pose, heads=("pose", "joints"), objects=objects, proprio=proprio)
+        # The clock: the steps since reset over the clip length, as the training windows' phase.
+        phase = torch.tensor([self.t / clip_steps(self.task, "robot")]) if self.config.clock else None
+        out = self.model(images, pose, heads=("pose", "joints"), objects=objects, proprio=proprio, phase=phase)
         pose_chunk = self.normalizer.unpose(out["pose"][0].numpy())
         joint_chunk = self.normalizer.unjoints(out["joints"][0].numpy())
         actions = np.tile(self.hold, (self.config.horizon, 1))

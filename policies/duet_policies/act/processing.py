@@ -11,6 +11,7 @@ ResNet's pretraining), resized to config.image_size when the dataset's differ.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -100,10 +101,23 @@ def images_to_tensor(images: np.ndarray, size: int) -> torch.Tensor:
     return ((x - mean) / std).reshape(*lead, 3, size, size)
 
 
+@functools.lru_cache(maxsize=None)
+def clip_steps(task: str, modality: str) -> int:
+    """The clip length (10 Hz steps) the clock token's phase divides by: the task's robot clip,
+    or for human data the paper's human clip (the robots' divided by 1.5), so that a phase is
+    the same point of the task in both."""
+    from duet_envs.constants import CONTROL_HZ
+    from duet_envs.registration import make_task
+
+    cls = make_task(task)
+    return cls.clip_steps() if modality == "robot" else int(round(cls.human_episode_seconds * CONTROL_HZ))
+
+
 def collate(windows: Sequence[dict[str, np.ndarray]], config: ACTConfig, normalizer: Normalizer) -> dict[str, torch.Tensor]:
     """Reader windows (DemoDataset.window) of one modality -> the model's normalised batch
     (no "images" in the state track; "objects" where the config has an objects token; "proprio"
-    for robot data where it has a proprioception token)."""
+    for robot data where it has a proprioception token; "phase", each window's step over the
+    modality's clip length, where it has a clock token)."""
     batch = {}
     if config.cameras:
         images = np.stack([w["images"][-config.image_history:] for w in windows])  # latest Ki steps
@@ -118,6 +132,9 @@ def collate(windows: Sequence[dict[str, np.ndarray]], config: ACTConfig, normali
         "action_pose": torch.from_numpy(normalizer.pose(np.stack([w["action_pose"] for w in windows]).astype(np.float32))),
         "action_mask": torch.from_numpy(np.stack([w["action_mask"] for w in windows])),
     })
+    if config.clock:
+        steps = np.array([w["step"] for w in windows], np.float32)
+        batch["phase"] = torch.from_numpy(steps / clip_steps(config.task, normalizer.modality))
     if normalizer.modality == "robot":
         batch["action_joints"] = torch.from_numpy(
             normalizer.joints(np.stack([w["action_joints"] for w in windows]).astype(np.float32)))

@@ -108,6 +108,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="execution: steps of each chunk executed before predicting anew (no temporal ensembling)")
     p.add_argument("--temporal-ensemble", type=float, help="execution: temporal ensembling with this coefficient")
     p.add_argument("--horizon", type=int, help="chunk length H (default: the config's)")
+    p.add_argument("--clock", action=argparse.BooleanOptionalAction, default=None,
+                   help="a clock token, the phase of the clip t / clip length (ACTConfig.clock; default: "
+                        "the config's)")
     p.add_argument("--random-init", "--no-pretrained", dest="no_pretrained", action="store_true",
                    help="random-init the ResNets where the config asks for ImageNet weights (the paper config "
                         "does; without the weights on disk, that is an error unless this is given)")
@@ -242,6 +245,8 @@ def _config_for(args, task: str, joint_dim: int | None, init_config: ACTConfig |
                       ("horizon", "horizon")):
         if getattr(args, arg) is not None:
             changes[name] = getattr(args, arg)
+    if getattr(args, "clock", None) is not None:
+        changes["clock"] = args.clock
     if args.lr is not None:
         changes.update(lr=args.lr, lr_backbone=args.lr)
     if args.n_action_steps is not None:
@@ -646,7 +651,7 @@ class Trainer:
         with torch.autocast(self.device.type, dtype=self.amp_dtype, enabled=self.amp_dtype is not None):
             out = self.model(batch.get("images"), batch["pose"], batch["action_pose"], batch["action_mask"],
                              heads=("pose", "joints") if robot else ("pose",), objects=batch.get("objects"),
-                             proprio=batch.get("proprio"))
+                             proprio=batch.get("proprio"), phase=batch.get("phase"))
         out = {k: v.float() for k, v in out.items()}  # the losses in float32
         l1_pose = masked_l1(out["pose"], batch["action_pose"], batch["action_mask"])
         l2_base = masked_l2(out["pose"][..., BASE_VELOCITY_SLICE], batch["action_pose"][..., BASE_VELOCITY_SLICE],
