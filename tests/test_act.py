@@ -58,6 +58,16 @@ def data(tmp_path_factory):
     return {"robot": str(robot), "human": str(human), "few": str(root / "few.hdf5"), "config": str(config), "root": root}
 
 
+@pytest.fixture(scope="module")
+def state_data(tmp_path_factory):
+    """One recorded BoardTilting episode without images (a state-only dataset, --image-size 0)."""
+    from duet_envs.datasets.record import record
+
+    path = tmp_path_factory.mktemp("state") / "state.hdf5"
+    record("BoardTilting", 1, seed=0, out=path, image_size=0, progress=False)
+    return path
+
+
 def _trainer(data, out, stage="robot-only", source="robot", extra=()):
     args = build_parser().parse_args(["--stage", stage, "--data", data[source], "--config", data["config"],
                                       "--out", str(out), "--quiet", *extra])
@@ -438,15 +448,13 @@ def test_the_state_track_takes_the_papers_history_and_caps_its_chunk():
     assert state_config("DollPassing").horizon == 100 and state_config("BoardTilting").horizon == 40
 
 
-def test_the_state_track_trains_fast_and_acts_on_the_state_observation(tmp_path):
+def test_the_state_track_trains_fast_and_acts_on_the_state_observation(tmp_path, state_data):
     """The dual-head ACT without images: tokens from the pose history and the objects' poses,
     trained on a state-only dataset (recorded with --image-size 0), acting on obs_mode="state"."""
-    from duet_envs.datasets.record import record
     from duet_envs.env import DuetEnv
     from duet_policies.act.policy import make_policy
 
-    data = tmp_path / "state.hdf5"
-    record("BoardTilting", 1, seed=0, out=data, image_size=0, progress=False)
+    data = state_data
     run = tmp_path / "run"
     trainer = _trainer({"robot": str(data), "config": "state"}, run,
                        extra=("--steps", "30", "--batch-size", "16", "--checkpoint-every", "100", "--lr", "1e-3"))
@@ -575,11 +583,10 @@ def test_shuffled_pose_targets_come_from_another_episode(data, tmp_path):
         _trainer(data, tmp_path / "one", stage="pretrain", source="human", extra=("--shuffle-pose-targets",))
 
 
-def test_the_clock_token_reads_each_modalitys_phase_and_the_policy_gives_its_own(tmp_path):
+def test_the_clock_token_reads_each_modalitys_phase_and_the_policy_gives_its_own(tmp_path, state_data):
     """--clock: the phase of the clip (t over the modality's clip length) enters as a token; the
     policy gives the steps since reset over the robot clip, as the training windows do."""
     from duet_envs.datasets import DemoDataset
-    from duet_envs.datasets.record import record
     from duet_envs.env import DuetEnv
     from duet_envs.human.pipeline.dataset import write_human_dataset
     from duet_policies.act.policy import make_policy
@@ -587,8 +594,7 @@ def test_the_clock_token_reads_each_modalitys_phase_and_the_policy_gives_its_own
 
     # The clips: Board Tilting's robots 20 s, its people 13 s (the paper's 1.5x shorter), at 10 Hz.
     assert (clip_steps("BoardTilting", "robot"), clip_steps("BoardTilting", "human")) == (200, 130)
-    data = tmp_path / "state.hdf5"
-    record("BoardTilting", 1, seed=0, out=data, image_size=0, progress=False)
+    data = state_data
     run = tmp_path / "run"
     trainer = _trainer({"robot": str(data), "config": "state"}, run,
                        extra=("--steps", "4", "--batch-size", "4", "--checkpoint-every", "100", "--clock"))

@@ -188,6 +188,11 @@ class Task(abc.ABC):
         """The robot clip length in env steps (10 Hz)."""
         return int(round(cls.episode_seconds * CONTROL_HZ))
 
+    @classmethod
+    def human_clip_steps(cls) -> int:
+        """The paper's human clip length in 10 Hz steps (the robots' divided by 1.5)."""
+        return int(round(cls.human_episode_seconds * CONTROL_HZ))
+
     @property
     def max_episode_steps(self) -> int:
         return self.clip_steps()

@@ -106,11 +106,10 @@ def clip_steps(task: str, modality: str) -> int:
     """The clip length (10 Hz steps) the clock token's phase divides by: the task's robot clip,
     or for human data the paper's human clip (the robots' divided by 1.5), so that a phase is
     the same point of the task in both."""
-    from duet_envs.constants import CONTROL_HZ
     from duet_envs.registration import make_task
 
     cls = make_task(task)
-    return cls.clip_steps() if modality == "robot" else int(round(cls.human_episode_seconds * CONTROL_HZ))
+    return cls.clip_steps() if modality == "robot" else cls.human_clip_steps()
 
 
 def collate(windows: Sequence[dict[str, np.ndarray]], config: ACTConfig, normalizer: Normalizer) -> dict[str, torch.Tensor]:
