@@ -143,6 +143,43 @@ def test_ctrl_c_during_a_write_waits_for_the_episode(tmp_path):
         assert len(ds) == 1
 
 
+def _hold_open(path, seconds):
+    """Another process with `path` open for reading (as `duet demos info` on a growing recording),
+    once it has the file open."""
+    import subprocess
+    import sys
+
+    code = ("import h5py, sys, time; f = h5py.File(sys.argv[1], 'r'); print('open', flush=True); "
+            "time.sleep(float(sys.argv[2]))")
+    proc = subprocess.Popen([sys.executable, "-c", code, str(path), str(seconds)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "open"
+    return proc
+
+
+def test_a_write_waits_for_another_reader_and_else_names_it_keeping_the_episodes(tmp_path, monkeypatch):
+    import time
+
+    from duet_envs.datasets import writer as writer_module
+
+    path = tmp_path / "d.hdf5"
+    writer = DatasetWriter(path, {"task": "BoardTilting", "milestones": ["a", "b"], "features": {}})
+    writer.add_episode(_arrays(), {"seed": 0, "success": True})
+    reader = _hold_open(path, 1.0)
+    start = time.monotonic()
+    writer.add_episode(_arrays(), {"seed": 1, "success": True})  # waits for the reader to close it
+    assert time.monotonic() - start > 0.3 and reader.wait(5) == 0
+    monkeypatch.setattr(writer_module, "LOCK_WAIT_S", 0.5)
+    reader = _hold_open(path, 30.0)
+    try:
+        with pytest.raises(DatasetError, match="another process has the file open.*the 2 finished episodes are kept"):
+            writer.add_episode(_arrays(), {"seed": 2, "success": True})
+    finally:
+        reader.kill()
+        reader.wait(5)
+    with DemoDataset(path) as ds:
+        assert len(ds) == 2
+
+
 def test_plan_variation_keeps_phase_order_and_is_seeded():
     from duet_policies.experts.board_tilting import BoardTiltingPlan
     from duet_policies.experts.variation import vary_plan

@@ -16,6 +16,7 @@ import json
 import shutil
 import signal
 import threading
+import time
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -32,6 +33,9 @@ FREE_SPACE_RESERVE = 4_000_000  # bytes kept free after an episode: finalize's s
 # Metadata that may differ between the sessions of one resumed recording: the software's versions
 # and provenance of the last session, and the summary that finalize writes.
 SESSION_META_KEYS = ("versions", "provenance", "recording")
+# Seconds a write waits for another process's open handle on the file (a `duet demos info` or a
+# reader: HDF5 locks the file while it is open) before it gives up with the finished episodes kept.
+LOCK_WAIT_S = 120.0
 
 
 @contextlib.contextmanager
@@ -48,6 +52,31 @@ def _sigint_deferred():
         signal.signal(signal.SIGINT, previous)
         if received:
             raise KeyboardInterrupt
+
+
+def _locked(exc: OSError) -> bool:
+    """Whether an HDF5 open failed because another process holds the file's lock."""
+    return exc.errno in (errno.EAGAIN, errno.EWOULDBLOCK) or "unable to lock file" in str(exc)
+
+
+def _open_for_append(path: Path, kept: int | None) -> h5py.File:
+    """h5py.File(path, "a"), waiting up to LOCK_WAIT_S while another process has it open; then a
+    DatasetError that says so (the `kept` finished episodes stay on disk; None: nothing written yet)."""
+    deadline = time.monotonic() + LOCK_WAIT_S
+    delay = 0.05
+    while True:
+        try:
+            return h5py.File(path, "a")
+        except OSError as exc:
+            if not _locked(exc):
+                raise
+            if time.monotonic() >= deadline:
+                kept_part = "nothing was changed" if kept is None else f"the {kept} finished episodes are kept"
+                raise DatasetError(f"{path}: another process has the file open (HDF5's lock) and kept it for "
+                                   f"{LOCK_WAIT_S:.0f} s; {kept_part}; close the other reader and continue "
+                                   "with --resume") from None
+            time.sleep(delay)
+            delay = min(delay * 2, 1.0)
 
 
 class DiskFullError(DuetError, OSError):
@@ -88,7 +117,9 @@ class DatasetWriter:
         """Continue an existing dataset (resume=True): check that it is the same recording,
         delete a half-written episode, and count the complete ones."""
         try:
-            f = h5py.File(self.path, "a")
+            f = _open_for_append(self.path, None)
+        except DatasetError:
+            raise
         except OSError as exc:
             raise DatasetError(f"{self.path}: cannot resume, the file does not open as HDF5 ({exc})") from None
         with _sigint_deferred(), f:
@@ -117,7 +148,7 @@ class DatasetWriter:
             raise ValueError(f"episode arrays have different lengths: {lengths}")
         index = self.n_episodes
         self._check_space(arrays, index)
-        with _sigint_deferred(), h5py.File(self.path, "a") as f:
+        with _sigint_deferred(), _open_for_append(self.path, self.n_episodes) as f:
             group = f["data"].create_group(f"demo_{index}")
             for key, value in arrays.items():
                 value = np.asarray(value)
@@ -152,7 +183,7 @@ class DatasetWriter:
     def finalize(self, **meta_updates: Any) -> None:
         """Store the normalisation statistics and the final metadata (counts, AT)."""
         self.meta.update(meta_updates)
-        with _sigint_deferred(), h5py.File(self.path, "a") as f:
+        with _sigint_deferred(), _open_for_append(self.path, self.n_episodes) as f:
             demos = [f["data"][name] for name in _complete_episodes(f)]
             if "stats" in f:
                 del f["stats"]
