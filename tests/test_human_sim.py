@@ -281,6 +281,29 @@ def test_demos_record_source_human_reports_at(tmp_path, capsys):
         record_human("NoSuchTask", 1, 0, tmp_path / "z.hdf5")
 
 
+def test_a_human_recording_without_head_cameras_has_the_same_pose_and_no_images(tmp_path):
+    """--image-size 0 (the state track's sets): the master camera's pipeline is the same, so the
+    pose and objects are those of a recording with head cameras, bit for bit; no image is stored,
+    and a training window reads the rest."""
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.human.sim.record import record_human
+
+    kw = dict(master_size=(240, 320), keep_failures=True, max_seconds=1.0, progress=False)
+    record_human("BoardTilting", 1, 0, tmp_path / "with.hdf5", image_size=16, **kw)
+    record_human("BoardTilting", 1, 0, tmp_path / "without.hdf5", image_size=0, **kw)
+    with DemoDataset(tmp_path / "with.hdf5") as a, DemoDataset(tmp_path / "without.hdf5") as b:
+        assert a.has_images and not b.has_images
+        assert b.meta["image_size"] == [0, 0] and "obs/g1_rgb" not in b.meta["features"]
+        ea, eb = a.episode(0), b.episode(0)
+        assert sorted(eb) == sorted(k for k in ea if not k.endswith("_rgb"))
+        for key in eb:
+            np.testing.assert_array_equal(ea[key], eb[key])
+        window = b.window(0, 3, history=2, horizon=4, images=False)
+        assert window["action_pose"].shape == (4, 57) and "images" not in window
+    with pytest.raises(ValueError, match="record it with an image size above 0"):
+        record_human("BoardTilting", 1, 0, tmp_path / "raw.hdf5", image_size=0, recording_dir=tmp_path / "raw", **kw)
+
+
 def test_estimates_made_while_running_equal_those_from_stored_frames(scene):
     from duet_envs.human.sim.estimator import EstimatorNoise
     from duet_envs.human.sim.record import FrameEstimates, simulated_recording

@@ -35,9 +35,9 @@ def _cmd_record(args) -> int:
     if args.seed is None:
         args.seed = HUMAN_DEMO_SEED if args.source == "human" else ROBOT_DEMO_SEED
     if args.source == "human":
-        if args.image_size == 0:
-            raise DuetValueError("--image-size 0 is for robot datasets; a human dataset's pose comes with the head "
-                                 "cameras' images")
+        if args.image_size == 0 and args.recording_dir is not None:
+            raise DuetValueError("--recording-dir writes the head cameras' frames, which --image-size 0 does not "
+                                 "render: give an image size above 0")
         # Simulated human demonstrators through the human pipeline (duet_envs.human.sim.record).
         from duet_envs.human.sim.record import record_human
 
@@ -155,7 +155,8 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, type=output_file, help="the dataset file (.hdf5) to write")
     p.add_argument("--policy", default="expert", help="the policy that drives the robots, named as for `duet eval`")
     p.add_argument("--image-size", type=non_negative_int, default=224,
-                   help="egocentric images, square (pixels); 0: no images (a state-only dataset, nothing rendered)")
+                   help="egocentric images, square (pixels); 0: no images (a state-only dataset: for robots nothing "
+                        "is rendered, for people only the master camera)")
     p.add_argument("--keep-failures", action="store_true", help="keep unsuccessful episodes too")
     p.add_argument("--max-attempts", type=positive_int, default=None,
                    help="give up after this many (default: 3 x episodes)")

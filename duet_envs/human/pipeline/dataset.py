@@ -22,14 +22,17 @@ from duet_envs.datasets.writer import DatasetWriter
 
 def episode_arrays(ep: Mapping[str, np.ndarray], index: int = 0) -> dict[str, np.ndarray]:
     """The dataset arrays of one human episode ({"pose", "g1_rgb", "vega1_rgb"}, optional
-    "milestones" and "objects"), checked."""
+    "milestones" and "objects"; without either image, an episode of a recording without head
+    cameras), checked."""
     pose = np.asarray(ep["pose"], np.float32)
     if pose.ndim != 2 or pose.shape[1] != POSE_SIZE:
         raise ValueError(f"episode {index}: pose has shape {pose.shape}, expected (T, {POSE_SIZE})")
     if not np.isfinite(pose).all():
         raise ValueError(f"episode {index}: pose holds NaN or inf")
-    arrays = {"obs/pose": pose, "obs/g1_rgb": np.asarray(ep["g1_rgb"], np.uint8),
-              "obs/vega1_rgb": np.asarray(ep["vega1_rgb"], np.uint8)}
+    cams = [c for c in ("g1_rgb", "vega1_rgb") if c in ep]
+    if len(cams) == 1:
+        raise ValueError(f"episode {index}: has {cams[0]} but not the other camera's images")
+    arrays = {"obs/pose": pose, **{f"obs/{c}": np.asarray(ep[c], np.uint8) for c in cams}}
     if "milestones" in ep:
         arrays["milestones"] = np.asarray(ep["milestones"], bool)
     if "objects" in ep:  # simulated recordings: the objects' poses per step
@@ -48,7 +51,7 @@ def write_human_dataset(path: str | Path, task: str, episodes: Iterable[Mapping[
     episodes = list(episodes)
     if not episodes:
         raise ValueError("no human episodes to write")
-    height, width = episodes[0]["g1_rgb"].shape[1:3]
+    height, width = episodes[0]["g1_rgb"].shape[1:3] if "g1_rgb" in episodes[0] else (0, 0)
     full_meta = human_meta(task, (height, width), list((meta or {}).get("milestones", [])), extra=meta)
     arrays = [episode_arrays(ep, i) for i, ep in enumerate(episodes)]
     writer = DatasetWriter(path, full_meta, overwrite=overwrite)

@@ -41,7 +41,8 @@ class Recording:
 
     master: intrinsics of the master colour camera (depth aligned to it);
     times: (T,) master timestamps (s); depth: (T, H, W) metres, 0 invalid; color: (T, H, W, 3)
-    uint8 or None; heads: {role: (times (T_r,), images (T_r, h, w, 3) uint8)};
+    uint8 or None; heads: {role: (times (T_r,), images (T_r, h, w, 3) uint8)}, for both roles, or
+    {} for a recording without head cameras (its episodes have no images);
     detections: per master frame, [(track id, xyxy box)]; estimates: per master frame,
     {track id: BodyEstimate} (SAM 3D Body run on the tracked boxes); role_rotation_deg: R_role of
     (G1's person, Vega1's person), intrinsic XYZ Euler angles (deg) from the master camera's
@@ -85,13 +86,13 @@ class Recording:
         if np.any(np.diff(self.times) <= 0):
             raise DuetValueError("recording: master timestamps must increase")
         missing = [r for r in ROLES if r not in self.heads]
-        if missing:
+        if missing and self.heads:
             raise DuetValueError(f"recording: no head camera for {missing}")
 
 
 @dataclasses.dataclass
 class PipelineResult:
-    """times: (N,) 10 Hz grid (s); pose: (N, 57); images: {role: (N, h, w, 3)};
+    """times: (N,) 10 Hz grid (s); pose: (N, 57); images: {role: (N, h, w, 3)} ({} without head cameras);
     keypoints: {role: (T, 70, 3)} calibrated, before smoothing (master frame, world axes);
     smoothed: the same after smoothing; valid: {role: (T,) bool}; fits: {role: [ScaleFit | None]};
     binding: role -> track id."""
@@ -107,7 +108,7 @@ class PipelineResult:
     binding: dict[str, int]
 
     def episode(self) -> dict[str, np.ndarray]:
-        return {"pose": self.pose, "g1_rgb": self.images["g1"], "vega1_rgb": self.images["vega1"]}
+        return {"pose": self.pose, **{f"{role}_rgb": frames for role, frames in self.images.items()}}
 
 
 def _people_region(boxes: dict[str, np.ndarray], shape: tuple[int, int]) -> tuple[int, int, int, int]:
@@ -166,7 +167,7 @@ def run_pipeline(rec: Recording, smooth_window: int = SMOOTH_WINDOW, reuse_missi
         grid, resampled[role] = resample(rec.times, smoothed[role], DATA_HZ)
     pose = human_pose(resampled["g1"], resampled["vega1"], rec.task, 1.0 / DATA_HZ, rec.role_rotation_deg)
     images = {}
-    for role in ROLES:
+    for role in ROLES if rec.heads else ():
         head_times, frames = rec.heads[role]
         images[role] = np.asarray(frames)[nearest_frames(grid, np.asarray(head_times))]
     return PipelineResult(rec.task, grid, pose, images, keypoints, smoothed, valid, fits, binding)

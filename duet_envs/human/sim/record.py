@@ -87,7 +87,8 @@ def simulated_recording(episode, noise: EstimatorNoise | None = None, seed: int 
     truth = {r: camera_axes(np.asarray(episode.keypoints[r]).reshape(-1, 70, 3), cam_pos, cam_rot) for r in ROLES}
     rec = Recording(task=episode.task, master=episode.master_intrinsics, times=episode.times,
                     depth=episode.master_depth, color=episode.master_rgb,
-                    heads={r: (episode.head_times[r], episode.head_rgb[r]) for r in ROLES},
+                    heads={r: (episode.head_times[r], episode.head_rgb[r]) for r in ROLES}
+                    if all(episode.head_rgb[r].shape[1] for r in ROLES) else {},
                     detections=frames.detections, estimates=frames.estimates,
                     role_rotation_deg=simulated_role_rotation_deg(episode.task, cam_rot))
     scales = {r: np.asarray(frames.scales[r], float) for r in ROLES}
@@ -106,8 +107,9 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
     seed + i, and an attempt succeeds when the task's milestones are all reached without the
     physics going unstable. Only kept attempts go through the estimator's pipeline.
 
-    image_size: the head cameras' square images (px). master_size: the master camera's
-        (height, width) (px).
+    image_size: the head cameras' square images (px); 0: no head cameras (the episodes hold no
+        images: a set for the state track, which reads none, recorded without two of each master
+        frame's renders). master_size: the master camera's (height, width) (px).
     noise: the simulated estimator's noise ("default", "none" or an EstimatorNoise).
     depth_noise: "d435": the master depth as a RealSense D435 gives it (the pipeline then applies
         the paper's depth filters); "none": exact depth.
@@ -130,6 +132,9 @@ def record_human(task: str, episodes: int, seed: int, out: str | Path, *, image_
     noise = EstimatorNoise.named(noise) if isinstance(noise, str) else noise
     if depth_noise not in ("d435", "none"):
         raise ValueError(f"depth_noise must be 'd435' or 'none', got {depth_noise!r}")
+    if image_size == 0 and recording_dir is not None:
+        raise ValueError("a raw recording (recording_dir, --recording-dir) holds the head cameras' frames: "
+                         "record it with an image size above 0")
     scene = HumanScene(task, master_size=master_size, head_size=image_size, depth_noise=depth_noise == "d435")
     names = [m.name for m in scene.task.milestones]
     rotation = simulated_role_rotation_deg(task, scene.master_pose()[1])

@@ -144,7 +144,8 @@ class HumanScene:
 
     task: a task with a human plan (`human_tasks()`); master_size: (height, width) of the master
     camera (the paper's 640 x 480 by default; smaller in tests); head_size: the head cameras'
-    (height, width), the dataset's egocentric image size."""
+    (height, width), the dataset's egocentric image size; 0 or (0, 0): no head cameras are
+    rendered (their frames are empty, `head_intrinsics` None)."""
 
     def __init__(self, task: str = "BoardTilting", master_size: tuple[int, int] = MASTER_SIZE,
                  head_size: tuple[int, int] | int = 224, depth_noise: bool = True):
@@ -199,7 +200,9 @@ class HumanScene:
         # The master's depth as a D435 gives it (duet_envs.human.pipeline.depth); None: exact.
         self.depth_noise = D435Noise(fx=self.master_intrinsics.fx) if depth_noise else None
         self._depth_rng = np.random.default_rng(0)
-        self.head_intrinsics = camera_intrinsics(self.model, self.head_cameras["g1"], *self.head_size)
+        # (0, 0): no head cameras (a recording for the state track, which reads no images).
+        self.head_intrinsics = (camera_intrinsics(self.model, self.head_cameras["g1"], *self.head_size)
+                                if all(self.head_size) else None)
         self._option = mujoco.MjvOption()
         self._option.geomgroup[GRIP_GROUP] = 0
         self._master_renderer: mujoco.Renderer | None = None
@@ -348,7 +351,8 @@ class HumanScene:
         n_steps = int(round(clip * CONTROL_HZ))
         n_frames = int(np.floor(clip * CAMERA_HZ + 1e-9))
         frame_times = np.arange(n_frames) / CAMERA_HZ
-        head_times = {role: frame_times + HEAD_PHASE_S[role] for role in ROLES}
+        head_times = {role: frame_times + HEAD_PHASE_S[role] if all(self.head_size) else frame_times[:0]
+                      for role in ROLES}
         rgb, depth, seg = [], [], []
         heads = {role: [] for role in ROLES}
         keypoints = {role: [] for role in ROLES}
