@@ -282,6 +282,38 @@ def test_resume_continues_bit_for_bit(data, tmp_path):
     assert walls == sorted(walls)  # the resumed command adds to the run's time, not restarts it
 
 
+def test_the_cosine_schedule_decays_to_zero_resumes_bit_for_bit_and_old_runs_still_resume(data, tmp_path):
+    from duet_policies.act.train import lr_factor
+
+    cfg = ACTConfig(task="BoardTilting", **{**TINY, "warmup_steps": 2, "steps": 10, "lr_schedule": "cosine"})
+    factors = [lr_factor(cfg, s) for s in range(11)]
+    assert factors[:2] == [0.5, 1.0]  # the linear warm-up, as with the constant schedule
+    assert factors[2] == 1.0 and factors[6] == pytest.approx(0.5) and factors[10] == pytest.approx(0.0, abs=1e-12)
+    assert all(a >= b for a, b in zip(factors[1:], factors[2:]))
+    assert [lr_factor(cfg.replace(lr_schedule="constant"), s) for s in range(11)] == [0.5] + [1.0] * 10
+    with pytest.raises(ValueError, match="lr_schedule 'linear'"):
+        cfg.replace(lr_schedule="linear")
+    # In a run: the logged rate follows the cosine of its budget, and a resume lands on the same weights.
+    straight = _trainer(data, tmp_path / "a", extra=("--lr-schedule", "cosine"))
+    straight.run(progress=False)
+    lrs = [float(r["lr"]) for r in csv.DictReader((tmp_path / "a" / "log.csv").open())]
+    assert lrs[0] == pytest.approx(TINY["lr"]) and lrs[-1] < lrs[1] < lrs[0]
+    half = _trainer(data, tmp_path / "b", extra=("--lr-schedule", "cosine", "--steps", "4"))
+    half.save_checkpoint()  # step 0
+    resumed = _trainer(data, tmp_path / "b", extra=("--lr-schedule", "cosine", "--resume"))
+    resumed.run(progress=False)
+    a, b = straight.model.state_dict(), resumed.model.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    with pytest.raises(ValueError, match="lr_schedule"):  # a resume must keep the run's schedule
+        _trainer(data, tmp_path / "b", extra=("--steps", "6", "--resume"))
+    # A run recorded before the field existed took the constant schedule, and resumes so.
+    run_json = tmp_path / "a" / "run.json"
+    old = json.loads(run_json.read_text())
+    del old["config"]["lr_schedule"]
+    run_json.write_text(json.dumps(old))
+    assert _trainer(data, tmp_path / "a", extra=("--steps", "6", "--resume")).step == 4
+
+
 def test_as_a_policy_it_acts_and_refuses_a_mismatch(data, tmp_path):
     from duet_envs.env import DuetEnv
     from duet_policies.act.policy import make_policy
@@ -641,4 +673,64 @@ def test_the_clock_token_reads_each_modalitys_phase_and_the_policy_gives_its_own
     later = policy.predict_chunk()
     policy.t = 0
     assert np.array_equal(policy.predict_chunk(), first) and not np.allclose(first, later)
+    env.close()
+
+
+def test_base_frame_objects_are_the_world_poses_seen_from_vega1s_base_in_training_and_acting(tmp_path, state_data):
+    """--base-frame-objects: the objects token also reads each object's pose in Vega1's base
+    frame, from the world poses and the base pose of the proprioception; people (no base pose)
+    read zeros there; the policy builds the same input from the env's observation."""
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.datasets.meta import proprio_rows
+    from duet_envs.env import DuetEnv
+    from duet_envs.human.pipeline.dataset import write_human_dataset
+    from duet_policies.act.policy import make_policy
+    from duet_policies.act.processing import collate, objects_in_base_frame, objects_input
+
+    # The transform on a constructed case: the base at (1, 2) heading +y (yaw pi/2); an object
+    # 1 m ahead of it, turned as the base is, and one 1 m to its right, unturned.
+    proprio = np.zeros(proprio_size())
+    proprio[-6:-3] = [1.0, 2.0, np.pi / 2]  # vega1_base's x, y, yaw: the last of PROPRIO_KEYS
+    objects = np.array([1.0, 3.0, 0.5, np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4), 2.0, 2.0, 0.1, 1, 0, 0, 0])
+    np.testing.assert_allclose(objects_in_base_frame(objects, proprio),
+                               [1, 0, 0.5, 1, 0, 0, 0, 0, -1, 0.1, np.sqrt(0.5), 0, 0, -np.sqrt(0.5)], atol=1e-12)
+    run = tmp_path / "run"
+    trainer = _trainer({"robot": str(state_data), "config": "state"}, run,
+                       extra=("--steps", "4", "--batch-size", "4", "--checkpoint-every", "100", "--base-frame-objects"))
+    cfg, norm = trainer.config, trainer.normalizers["robot"]
+    assert cfg.base_frame_objects and cfg.objects_input_dim == 2 * cfg.object_dim == 70
+    with DemoDataset(state_data) as ds:
+        ep = ds.episode(0)
+        windows = [ds.window(0, t, cfg.history, cfg.horizon, images=False) for t in (0, 120)]
+        base = objects_in_base_frame(ep["obs/objects"], proprio_rows(ep))
+        np.testing.assert_allclose(norm.stats["objects_base_mean"], base.mean(0), rtol=1e-5, atol=1e-6)
+        person = {"pose": ep["obs/pose"][:60], "objects": ep["obs/objects"][:60],
+                  "g1_rgb": np.zeros((60, 8, 8, 3), np.uint8), "vega1_rgb": np.zeros((60, 8, 8, 3), np.uint8)}
+    batch = collate(windows, cfg, norm)["objects"].numpy()
+    np.testing.assert_allclose(batch[1, 35:], norm.objects_base(base[120]), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(batch[1, :35], norm.objects(ep["obs/objects"][120]), rtol=1e-5, atol=1e-5)
+    human = tmp_path / "human.hdf5"
+    write_human_dataset(human, "BoardTilting", [person])
+    people = _trainer({"human": str(human), "config": "state"}, tmp_path / "people", stage="pretrain",
+                      source="human", extra=("--steps", "2", "--batch-size", "4", "--base-frame-objects"))
+    with DemoDataset(human) as ds:
+        batch = collate([ds.window(0, 26, people.config.history, people.config.horizon, images=False)],
+                        people.config, people.normalizers["human"])["objects"].numpy()
+    assert batch.shape == (1, 70) and not batch[0, 35:].any() and batch[0, :35].any()
+    people.run(progress=False)  # a stage-1 run trains on it
+    trainer.run(progress=False)
+    # The policy: the same input from the observation, and the chunk depends on the base frame.
+    policy = make_policy("BoardTilting", run, n_action_steps=1)
+    env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
+    obs, _ = env.reset(seed=3)
+    policy.reset(env=env, seed=3)
+    policy(obs)
+    want = objects_input(policy.objects[None], policy.proprio[None], cfg, policy.normalizer)
+    np.testing.assert_allclose(want[0, 35:], norm.objects_base(objects_in_base_frame(obs["objects"], policy.proprio)),
+                               rtol=1e-5, atol=1e-5)
+    turned = policy.proprio.copy()
+    turned[-6:-3] += [0.0, 0.0, 0.3]  # the same world seen from a base turned by 0.3 rad
+    other = objects_input(policy.objects[None], turned[None], cfg, policy.normalizer)
+    assert np.array_equal(other[0, :35], want[0, :35]) and not np.allclose(other[0, 35:], want[0, 35:])
+    assert policy.predict_chunk().shape == (cfg.horizon, env.action_space.shape[0])
     env.close()

@@ -31,6 +31,9 @@ def paper_task_params(task: str) -> tuple[int, int, int]:
     return tuple(make_task(name).paper_act)
 
 
+LR_SCHEDULES = ("constant", "cosine")  # ACTConfig.lr_schedule
+
+
 @dataclass
 class ACTConfig:
     """Every number that shapes the model, its inputs and its training.
@@ -65,6 +68,13 @@ class ACTConfig:
     # it then never starts the base. False zeroes it in the input (the targets keep it), so the
     # command is read off the state: the base pose in the proprioception and the objects.
     history_base_velocity: bool = True
+    # The objects token also reads every object's pose in Vega1's base frame (x forward, y left
+    # from the base, and its orientation relative to the base's heading), computed from the
+    # world poses and the base pose of the proprioception; human batches, which have no base
+    # pose, read zeros there. The world frame alone leaves the rigid transform between the
+    # base and what it drives to or reaches for for the model to learn from a few hundred demos,
+    # and a few centimetres of it are the difference between a grasp and a miss.
+    base_frame_objects: bool = False
     # The clock token: the phase of the clip, t / clip length (each modality's own: the paper's
     # human clips are 1.5x shorter), as Fourier features. The scripted experts coordinate by a
     # shared clock, and in their holds (Vega1 holding the box before it carries it, G1 waiting for
@@ -106,6 +116,10 @@ class ACTConfig:
     base_velocity_l2: float = 0.0
     grad_clip: float = 10.0
     warmup_steps: int = 0
+    # The learning rate after warm-up: "constant" (ACT's and the paper's), or "cosine", from lr down
+    # to 0 at `steps` (half a cosine). A run continued to more steps than it was started with
+    # (--resume --steps N) follows the cosine of the new N from where it stands.
+    lr_schedule: str = "constant"
     steps: int = 100_000
     checkpoint_every: int = 5000
     log_every: int = 50
@@ -126,6 +140,8 @@ class ACTConfig:
             problems.append(f"dim_model {self.dim_model} is not divisible by n_heads {self.n_heads}")
         if self.backbone_norm not in ("frozen", "batch"):
             problems.append(f"backbone_norm {self.backbone_norm!r}: expected 'frozen' or 'batch'")
+        if self.lr_schedule not in LR_SCHEDULES:
+            problems.append(f"lr_schedule {self.lr_schedule!r}: expected one of {', '.join(LR_SCHEDULES)}")
         if self.temporal_ensemble_coeff is None and not 1 <= self.n_action_steps <= self.horizon:
             problems.append(f"n_action_steps {self.n_action_steps} must be in 1..horizon ({self.horizon})")
         if self.backbone_width < 1:
@@ -136,6 +152,8 @@ class ACTConfig:
             problems.append(f"image_size {self.image_size} is below ResNet-18's 32 px stride")
         if not self.cameras and self.object_dim < 0:
             problems.append(f"object_dim must be >= 0, got {self.object_dim}")
+        if self.base_frame_objects and (self.cameras or not self.proprio_dim):
+            problems.append("base_frame_objects needs the objects and proprioception tokens (the state track)")
         if self.proprio_dim < 0:
             problems.append(f"proprio_dim must be >= 0, got {self.proprio_dim}")
         if not self.base_velocity_l2 >= 0:
@@ -145,6 +163,11 @@ class ACTConfig:
                 problems.append(f"{name} must be at least 1, got {getattr(self, name)}")
         if problems:
             raise ValueError("bad ACT config: " + "; ".join(problems))
+
+    @property
+    def objects_input_dim(self) -> int:
+        """The objects token's input width: object_dim, twice that with base_frame_objects."""
+        return self.object_dim * (2 if self.base_frame_objects else 1)
 
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
@@ -164,8 +187,8 @@ class ACTConfig:
 
     # Fields that fix the weights' shapes (and meaning): a stage-2 init or a resume must agree.
     ARCHITECTURE = ("image_size", "history", "image_history", "horizon", "pose_dim", "cameras", "object_dim",
-                    "proprio_dim", "history_base_velocity", "clock", "backbone_width", "backbone_norm", "dim_model",
-                    "n_heads", "dim_feedforward", "n_encoder_layers", "n_decoder_layers", "n_vae_encoder_layers",
+                    "proprio_dim", "history_base_velocity", "base_frame_objects", "clock", "backbone_width",
+                    "backbone_norm", "dim_model", "n_heads", "dim_feedforward", "n_encoder_layers", "n_decoder_layers", "n_vae_encoder_layers",
                     "latent_dim", "head_hidden")
 
 

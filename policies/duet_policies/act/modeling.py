@@ -226,7 +226,7 @@ class DualHeadACT(nn.Module):
         self.pose_proj = nn.Linear(c.history * c.pose_dim, d)
         self.latent_proj = nn.Linear(c.latent_dim, d)
         if c.object_dim:
-            self.object_proj = nn.Linear(c.object_dim, d)
+            self.object_proj = nn.Linear(c.objects_input_dim, d)
         if c.proprio_dim:
             self.proprio_proj = nn.Linear(c.proprio_dim, d)
             self.proprio_absent = nn.Embedding(1, d)  # the token of data without proprioception (people)
@@ -305,7 +305,8 @@ class DualHeadACT(nn.Module):
         (mu and log_var returned for the KL); otherwise (eval mode: inference) z = 0, or the z
         passed. `heads` names the heads to run: a human batch runs only "pose", so that no
         gradient reaches the joint head. images: None in the state track (no cameras); objects:
-        (B, object_dim), the objects' poses at the current step, where the config has them;
+        (B, object_dim), the objects' poses at the current step, where the config has them
+        (B, 2 object_dim) with base_frame_objects: the world poses, then those in Vega1's base frame;
         proprio: (B, proprio_dim), the robots' proprioception at the current step, or None for data
         without it (a human batch), which takes the learned absent token; phase: (B,), the fraction
         of the clip elapsed (t / clip length), where the config has a clock token."""
@@ -318,9 +319,9 @@ class DualHeadACT(nn.Module):
                 raise ValueError(f"images have shape {got}, expected (B={b}, {', '.join(map(str, expected))})")
         if tuple(pose.shape[1:]) != (c.history, c.pose_dim):
             raise ValueError(f"pose has shape {tuple(pose.shape)}, expected (B, {c.history}, {c.pose_dim})")
-        if c.object_dim and (objects is None or tuple(objects.shape) != (b, c.object_dim)):
+        if c.object_dim and (objects is None or tuple(objects.shape) != (b, c.objects_input_dim)):
             got = None if objects is None else tuple(objects.shape)
-            raise ValueError(f"objects have shape {got}, expected (B={b}, {c.object_dim})")
+            raise ValueError(f"objects have shape {got}, expected (B={b}, {c.objects_input_dim})")
         if proprio is not None and tuple(proprio.shape) != (b, c.proprio_dim):
             raise ValueError(f"proprio has shape {tuple(proprio.shape)}, expected (B={b}, {c.proprio_dim})"
                              + ("" if c.proprio_dim else ": this model has no proprioception token"))

@@ -28,7 +28,7 @@ import torch
 from duet_envs.constants import BASE_VELOCITY_SLICE
 from duet_envs.datasets.meta import PROPRIO_KEYS
 from duet_policies.act.modeling import CheckpointError, load_model
-from duet_policies.act.processing import Normalizer, clip_steps, images_to_tensor
+from duet_policies.act.processing import Normalizer, clip_steps, images_to_tensor, objects_input
 
 EXECUTION_KEYS = ("n_action_steps", "temporal_ensemble_coeff")
 
@@ -132,7 +132,8 @@ class ACTPolicy:
         images = images_to_tensor(np.stack(frames)[None], self.config.image_size) if self.config.cameras else None
         objects = proprio = None
         if self.config.object_dim:
-            objects = torch.from_numpy(self.normalizer.objects(self.objects.astype(np.float32)))[None]
+            objects = torch.from_numpy(objects_input(self.objects[None], self.proprio[None] if self.config.base_frame_objects
+                                                     else None, self.config, self.normalizer))
         if self.config.proprio_dim:
             proprio = torch.from_numpy(self.normalizer.proprio(self.proprio.astype(np.float32)))[None]
         # The clock: the steps since reset over the clip length, as the training windows' phase.

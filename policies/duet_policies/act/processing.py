@@ -25,19 +25,75 @@ from duet_policies.act.configuration import ACTConfig
 Stats = dict[str, dict[str, np.ndarray]]
 
 
+def _proprio_slice(key: str) -> slice:
+    """Where `key` (one of PROPRIO_KEYS) lies in the concatenated proprioception."""
+    from duet_envs.robots import ROBOTS
+
+    start = 0
+    for name in PROPRIO_KEYS:
+        robot, part = name.split("_", 1)
+        r = ROBOTS[robot]
+        width = {"qpos": r.n_joints, "grasp": r.n_grasp, "base": 2 * r.n_base}[part]
+        if name == key:
+            return slice(start, start + width)
+        start += width
+    raise KeyError(key)
+
+
+def objects_in_base_frame(objects: np.ndarray, proprio: np.ndarray) -> np.ndarray:
+    """(..., 7 n) world object poses (position m, quaternion w x y z per object; `obs/objects`)
+    -> the same in Vega1's base frame: positions relative to the base (x along its heading, y to
+    its left, z as in the world) and orientations turned by minus the base's yaw; the base pose
+    (x, y, yaw) is read from `proprio` (..., proprio_size()), as the env's `vega1_base` gives it."""
+    objects = np.asarray(objects, np.float64)
+    base = np.asarray(proprio, np.float64)[..., _proprio_slice("vega1_base")]
+    x, y, yaw = base[..., 0:1], base[..., 1:2], base[..., 2:3]
+    per = objects.reshape(*objects.shape[:-1], -1, 7)
+    c, s = np.cos(yaw), np.sin(yaw)
+    dx, dy = per[..., 0] - x, per[..., 1] - y
+    out = np.empty_like(per)
+    out[..., 0], out[..., 1], out[..., 2] = c * dx + s * dy, -s * dx + c * dy, per[..., 2]
+    # q' = q_z(-yaw) * q (Hamilton product; q_z(-yaw) = (cos(yaw/2), 0, 0, -sin(yaw/2))).
+    ch, sh = np.cos(yaw / 2), -np.sin(yaw / 2)
+    w, qx, qy, qz = per[..., 3], per[..., 4], per[..., 5], per[..., 6]
+    out[..., 3] = ch * w - sh * qz
+    out[..., 4] = ch * qx - sh * qy
+    out[..., 5] = ch * qy + sh * qx
+    out[..., 6] = ch * qz + sh * w
+    return out.reshape(objects.shape)
+
+
+def objects_input(objects: np.ndarray, proprio: np.ndarray | None, config: ACTConfig,
+                  normalizer: "Normalizer") -> np.ndarray:
+    """The objects token's normalised input (B, config.objects_input_dim), float32, from raw
+    world poses (B, object_dim) and, with base_frame_objects, the raw proprioception (B,
+    proprio_dim), or None for data without it (people), whose base-frame part is zeros (the
+    normalised mean)."""
+    world = normalizer.objects(np.asarray(objects, np.float32))
+    if not config.base_frame_objects:
+        return world.astype(np.float32)
+    if proprio is None:
+        base = np.zeros_like(world)
+    else:
+        base = normalizer.objects_base(objects_in_base_frame(objects, proprio).astype(np.float32))
+    return np.concatenate([world, base], axis=-1).astype(np.float32)
+
+
 def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bool = False,
-                  proprio: bool = False) -> Stats:
+                  proprio: bool = False, base_frame_objects: bool = False) -> Stats:
     """Per-modality mean and std of the pose ("pose_*"), for robot data the joint block
     ("joints_*") and with `proprio` the robots' proprioception ("proprio_*", `PROPRIO_KEYS`), and
-    with `objects` the objects' poses ("objects_*"), over every frame of the given datasets (the
-    training split)."""
+    with `objects` the objects' poses ("objects_*"; with `base_frame_objects`, for robot data,
+    also those in Vega1's base frame, "objects_base_*"), over every frame of the given datasets
+    (the training split)."""
     out: Stats = {}
     for modality in sorted({ds.modality for ds in datasets}):
         mine = [ds for ds in datasets if ds.modality == modality]
         robot = modality == "robot"
         keys = ([("pose", "obs/pose")] + ([("joints", "action/joints")] if robot else [])
                 + ([("objects", "obs/objects")] if objects else [])
-                + ([("proprio", None)] if proprio and robot else []))
+                + ([("proprio", None)] if proprio and robot else [])
+                + ([("objects_base", "base")] if base_frame_objects and robot else []))
         entry = {}
         for name, key in keys:
             if key is None:
@@ -45,6 +101,10 @@ def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bo
                 if any(v is None for v in values):
                     raise ValueError(f"the {modality} data lacks some of {list(PROPRIO_KEYS)}; cannot normalise them")
                 values, key = np.concatenate(values).astype(np.float64), "proprioception"
+            elif key == "base":
+                values = np.concatenate([objects_in_base_frame(ds.episode(i)["obs/objects"], ds.proprio(i))
+                                         for ds in mine for i in range(len(ds))])
+                key = "objects in Vega1's base frame"
             else:
                 values = np.concatenate([ds.episode(i)[key] for ds in mine for i in range(len(ds))]).astype(np.float64)
             if not np.isfinite(values).all():
@@ -86,6 +146,9 @@ class Normalizer:
     def proprio(self, x):
         return (x - self._get("proprio_mean", x)) / self._get("proprio_std", x)
 
+    def objects_base(self, x):
+        return (x - self._get("objects_base_mean", x)) / self._get("objects_base_std", x)
+
 
 def images_to_tensor(images: np.ndarray, size: int) -> torch.Tensor:
     """uint8 (..., H, W, 3) -> float (..., 3, size, size), ImageNet-normalised."""
@@ -122,7 +185,10 @@ def collate(windows: Sequence[dict[str, np.ndarray]], config: ACTConfig, normali
         images = np.stack([w["images"][-config.image_history:] for w in windows])  # latest Ki steps
         batch["images"] = images_to_tensor(images, config.image_size)
     if config.object_dim:
-        batch["objects"] = torch.from_numpy(normalizer.objects(np.stack([w["objects"] for w in windows]).astype(np.float32)))
+        proprio = (np.stack([w["proprio"] for w in windows]) if config.base_frame_objects and normalizer.modality == "robot"
+                   else None)
+        batch["objects"] = torch.from_numpy(objects_input(np.stack([w["objects"] for w in windows]), proprio, config,
+                                                          normalizer))
     if config.proprio_dim and normalizer.modality == "robot":  # human data has none: the model's absent token
         proprio = np.stack([w["proprio"] for w in windows]).astype(np.float32)
         batch["proprio"] = torch.from_numpy(normalizer.proprio(proprio))

@@ -53,7 +53,9 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
+import math
 import os
 import shutil
 import signal
@@ -72,7 +74,7 @@ from duet_envs.datasets.reader import DatasetError, DemoDataset
 from duet_envs.fingerprint import check_fingerprint, fingerprint_of
 from duet_envs.io import write_json_atomic, write_text_atomic
 from duet_envs.provenance import provenance
-from duet_policies.act.configuration import ACTConfig, architecture_mismatch, named_config
+from duet_policies.act.configuration import LR_SCHEDULES, ACTConfig, architecture_mismatch, named_config
 from duet_policies.act.modeling import (
     IMAGENET_HOWTO,
     CheckpointError,
@@ -102,6 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--batch-size", type=int)
     p.add_argument("--lr", type=float, help="learning rate of every weight (default: the config's)")
+    p.add_argument("--lr-schedule", choices=LR_SCHEDULES,
+                   help="after warm-up: constant (the paper's) or cosine down to 0 at --steps (default: the config's)")
     p.add_argument("--checkpoint-every", type=int)
     p.add_argument("--time-limit", type=float, help="minutes: checkpoint and stop after this wall time")
     p.add_argument("--n-action-steps", type=int,
@@ -111,6 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--clock", action=argparse.BooleanOptionalAction, default=None,
                    help="a clock token, the phase of the clip t / clip length (ACTConfig.clock; default: "
                         "the config's)")
+    p.add_argument("--base-frame-objects", action=argparse.BooleanOptionalAction, default=None,
+                   help="the state track's objects token also reads the objects' poses in Vega1's base frame "
+                        "(ACTConfig.base_frame_objects; default: the config's, off)")
     p.add_argument("--random-init", "--no-pretrained", dest="no_pretrained", action="store_true",
                    help="random-init the ResNets where the config asks for ImageNet weights (the paper config "
                         "does; without the weights on disk, that is an error unless this is given)")
@@ -247,6 +254,10 @@ def _config_for(args, task: str, joint_dim: int | None, init_config: ACTConfig |
             changes[name] = getattr(args, arg)
     if getattr(args, "clock", None) is not None:
         changes["clock"] = args.clock
+    if getattr(args, "base_frame_objects", None) is not None:
+        changes["base_frame_objects"] = args.base_frame_objects
+    if getattr(args, "lr_schedule", None) is not None:
+        changes["lr_schedule"] = args.lr_schedule
     if args.lr is not None:
         changes.update(lr=args.lr, lr_backbone=args.lr)
     if args.n_action_steps is not None:
@@ -269,6 +280,18 @@ def _config_for(args, task: str, joint_dim: int | None, init_config: ACTConfig |
         if mismatch:
             raise ValueError(f"--config {args.config} does not match the --init run's architecture: " + "; ".join(mismatch))
     return cfg
+
+
+def lr_factor(config: ACTConfig, step: int) -> float:
+    """The learning rate's factor at optimiser step `step` (0-based): a linear warm-up over
+    `warmup_steps`, then 1 ("constant") or half a cosine down to 0 at `steps` ("cosine")."""
+    warmup = max(config.warmup_steps, 0)
+    if warmup and step < warmup:
+        return (step + 1) / warmup
+    if config.lr_schedule == "cosine":
+        span = max(config.steps - warmup, 1)
+        return 0.5 * (1.0 + math.cos(math.pi * min(max(step - warmup, 0) / span, 1.0)))
+    return 1.0
 
 
 class _Stopper:
@@ -388,7 +411,8 @@ class Trainer:
         # Stats of this run's data per modality; a stage-1 run's other modalities are carried along.
         self.stats = {**init_stats, **compute_stats(self.datasets, self.config.std_floor,
                                                      objects=bool(self.config.object_dim),
-                                                     proprio=bool(self.config.proprio_dim))}
+                                                     proprio=bool(self.config.proprio_dim),
+                                                     base_frame_objects=self.config.base_frame_objects)}
         self.by_modality = {m: [ds for ds in self.datasets if ds.modality == m] for m in sorted({ds.modality for ds in self.datasets})}
         self.normalizers = {m: Normalizer(self.stats, m) for m in self.by_modality}
         self.order = list(self.by_modality)
@@ -424,9 +448,7 @@ class Trainer:
         # CPU as on CUDA; the optimiser's state is the same (a run resumed from a checkpoint of the
         # unfused optimiser takes that one's settings back with its state, so stays bit-exact).
         self.optimizer = torch.optim.AdamW(groups, lr=self.config.lr, weight_decay=self.config.weight_decay, fused=True)
-        warmup = max(self.config.warmup_steps, 0)
-        self.schedule = torch.optim.lr_scheduler.LambdaLR(
-            self.optimizer, lambda step: min(1.0, (step + 1) / warmup) if warmup else 1.0)
+        self.schedule = torch.optim.lr_scheduler.LambdaLR(self.optimizer, lambda step: lr_factor(self.config, step))
         self.step = 0
         self.wall_before = 0.0  # training wall time of earlier commands of this run (set on --resume)
         self.run_record = {"stage": args.stage, "shuffle_pose_targets": self.shuffle_targets,
@@ -475,7 +497,10 @@ class Trainer:
             want = recorded.get(key)
             got = self.run_record[key]
             if key == "config":  # the step budget may grow on resume; nothing else may change
-                want = {k: v for k, v in want.items() if k != "steps"}
+                # A field the run's version did not have yet took its default then.
+                defaults = {f.name: f.default for f in dataclasses.fields(ACTConfig)
+                            if f.default is not dataclasses.MISSING and f.name not in want}
+                want = {k: v for k, v in {**defaults, **want}.items() if k != "steps"}
                 got = {k: v for k, v in got.items() if k != "steps"}
             if want != got:
                 raise ValueError(f"--resume: {self.out} was started with {key} = {want!r}, this command gives {got!r}")
@@ -669,9 +694,10 @@ class Trainer:
             torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.config.grad_clip)
         self.scaler.step(self.optimizer)
         self.scaler.update()
+        lr = self.schedule.get_last_lr()[0]  # the rate this step took (the log's), before the next one's
         self.schedule.step()
         return {"loss": loss.item(), "l1_pose": l1_pose.item(), "l1_joints": l1_joints.item(), "kl": kl.item(),
-                "l2_base": l2_base.item()}
+                "l2_base": l2_base.item(), "lr": lr}
 
     def run(self, progress: bool = True) -> dict:
         cfg = self.config
@@ -704,7 +730,7 @@ class Trainer:
                         rate = len(window) * cfg.batch_size / max(now - window_start, 1e-9)
                         writer.writerow([self.step, "+".join(sorted({w["modality"] for w in window})),
                                          *(f"{means[k]:.6g}" for k in ("loss", "l1_pose", "l1_joints", "kl")),
-                                         f"{self.schedule.get_last_lr()[0]:.3g}", f"{rate:.2f}",
+                                         f"{window[-1]['lr']:.3g}", f"{rate:.2f}",
                                          f"{self.wall_before + now - start_wall:.1f}",
                                          f"{float(np.mean([w['l2_base'] for w in window])):.6g}"])
                         log.flush()
