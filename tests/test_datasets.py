@@ -209,6 +209,37 @@ def test_dart_records_the_corrected_action_and_replays_the_executed_one(tmp_path
     assert replay(path, 0)["match"]
 
 
+def test_base_dart_noise_moves_the_base_and_the_chunk_learns_the_clean_command(tmp_path):
+    """--perturb-base: the executed base command carries the noise (so does the pose, which holds
+    the executed command), the dataset's action and the training chunk's base entries hold the
+    expert's clean command, the joints are untouched, and the episode replays."""
+    from duet_envs.constants import BASE_VELOCITY_SLICE
+    from duet_envs.datasets.meta import base_velocity_indices, joint_block_indices
+    from duet_envs.env import DuetEnv
+
+    path = tmp_path / "dart_base.hdf5"
+    record("DollPassing", 1, seed=2, out=path, image_size=0, progress=False, perturb_base=0.05, keep_failures=True)
+    env = DuetEnv(task="DollPassing")
+    base, joints = base_velocity_indices(env.layout), joint_block_indices(env.layout)
+    env.close()
+    with DemoDataset(path) as ds:
+        assert ds.meta["diversity"]["perturb_base"] == 0.05
+        group = ds._file["data"][ds.episode_names[0]]
+        clean, executed = group["action/full"][()], group["action/executed"][()]
+        assert np.array_equal(clean[:, joints], executed[:, joints])
+        noise = executed[:, base] - clean[:, base]
+        assert 0.02 < np.abs(noise).mean() < 0.06
+        ep = ds.episode(0)
+        np.testing.assert_array_equal(ep["obs/pose"][1:, BASE_VELOCITY_SLICE], executed[:-1, base].astype(np.float32))
+        window = ds.window(0, 10, history=2, horizon=5, images=False)
+        np.testing.assert_array_equal(window["action_pose"][:, BASE_VELOCITY_SLICE], ep["action/base_velocity"][10:15])
+        assert not np.array_equal(window["action_pose"][:, BASE_VELOCITY_SLICE],
+                                  ep["obs/pose"][11:16, BASE_VELOCITY_SLICE])
+        np.testing.assert_array_equal(np.delete(window["action_pose"], BASE_VELOCITY_SLICE, axis=1),
+                                      np.delete(ep["obs/pose"][11:16], BASE_VELOCITY_SLICE, axis=1))
+    assert replay(path, 0)["match"]
+
+
 def test_video_puts_both_cameras_side_by_side(recorded, tmp_path):
     av = pytest.importorskip("av")
     path, _ = recorded

@@ -54,7 +54,7 @@ def _cmd_record(args) -> int:
                      image_size=args.image_size, keep_failures=args.keep_failures,
                      max_attempts=args.max_attempts, overwrite=args.overwrite, progress=not args.quiet,
                      vary_tempo=args.vary_tempo, vary_waypoints=args.vary_waypoints, perturb=args.perturb,
-                     resume=args.resume)
+                     perturb_base=args.perturb_base, resume=args.resume)
     _print_summary(summary, args.out)
     return 0 if summary["episodes_kept"] == args.episodes else 1
 
@@ -169,6 +169,9 @@ def register(subparsers) -> None:
                    help="per-episode variation of the expert's waypoint parameters (fraction)")
     p.add_argument("--perturb", type=non_negative_float, default=0.0,
                    help="DART noise (std, rad) added to the executed joint block; the expert's action is recorded")
+    p.add_argument("--perturb-base", type=non_negative_float, default=0.0,
+                   help="DART noise (std; m/s on vx, vy, rad/s on wz) added to Vega1's executed base command; "
+                        "the expert's command is recorded")
     p.add_argument("--source", choices=("robot", "human"), default="robot",
                    help="robot: the policy drives the robots; human: two simulated people, through the human pipeline")
     p.add_argument("--human-noise", default="default", choices=("default", "none"),

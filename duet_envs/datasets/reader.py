@@ -12,6 +12,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from duet_envs.constants import BASE_VELOCITY_SLICE
 from duet_envs.datasets.meta import STATE_OBS_KEYS, proprio_rows
 from duet_envs.datasets.writer import FORMAT, FORMAT_VERSION, IMAGE_KEYS, _complete_episodes
 from duet_envs.errors import DatasetError
@@ -220,6 +221,13 @@ class DemoDataset:
         }
         if "action/joints" in arrays:
             out["action_joints"] = arrays["action/joints"][np.clip(future, 0, length - 1)]
+        if "action/base_velocity" in arrays and length > 1:
+            # The chunk's base-velocity entries are the commands the policy gave (action/base_velocity
+            # at t+k), which the pose at t+k+1 repeats, but for a recording with DART's noise on the
+            # base, whose pose holds the executed (noisy) command. Padded steps repeat the last
+            # pose's, as above.
+            out["action_pose"] = out["action_pose"].copy()
+            out["action_pose"][:, BASE_VELOCITY_SLICE] = arrays["action/base_velocity"][np.clip(future, 0, length - 2)]
         if "obs/objects" in arrays:
             out["objects"] = arrays["obs/objects"][t]
         if self._proprio[episode] is not None:

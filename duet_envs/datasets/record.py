@@ -17,8 +17,8 @@ from typing import Any, NamedTuple
 import mujoco
 import numpy as np
 
-from duet_envs.datasets.meta import (STATE_OBS_KEYS, action_arrays, joint_block_indices, recording_summary,
-                                     robot_meta)
+from duet_envs.datasets.meta import (STATE_OBS_KEYS, action_arrays, base_velocity_indices, joint_block_indices,
+                                     recording_summary, robot_meta)
 from duet_envs.datasets.reader import DemoDataset
 from duet_envs.datasets.writer import DatasetWriter
 from duet_envs.errors import DatasetError
@@ -131,7 +131,8 @@ def state_sizes(env) -> dict[str, int]:
 def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str = "expert",
            image_size: int = 224, keep_failures: bool = False, max_attempts: int | None = None,
            overwrite: bool = False, progress: bool = True, vary_tempo: float = 0.0,
-           vary_waypoints: float = 0.0, perturb: float = 0.0, resume: bool = False) -> dict[str, Any]:
+           vary_waypoints: float = 0.0, perturb: float = 0.0, perturb_base: float = 0.0,
+           resume: bool = False) -> dict[str, Any]:
     """Record `episodes` kept episodes into `out`; returns the summary stored in the metadata.
 
     resume: continue an interrupted (or shorter) recording in `out` made with the same settings,
@@ -143,6 +144,11 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
     perturb: DART-style injected noise: the robots execute the policy's joint block plus Gaussian
         noise of this standard deviation (rad, and grasp units), while the dataset records the
         policy's own, corrected action.
+    perturb_base: the same for Vega1's base velocity command: Gaussian noise of this standard
+        deviation (m/s on vx and vy, rad/s on wz) on the executed command, so that the base
+        strays from the expert's path and the recorded (clean) commands bring it back, which
+        clean demonstrations never show; the training chunk's base entries are the recorded
+        commands (`DemoDataset.window`).
     """
     from duet_envs.env import DuetEnv
     from duet_envs.policy import resolve_policy
@@ -160,10 +166,12 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
 
         agent = load("duet_policies.experts.variation:VariedExpert")(agent, vary_tempo, vary_waypoints)
     joints = joint_block_indices(env.layout)
+    base = base_velocity_indices(env.layout)
     milestone_names = [m.name for m in env.task.milestones]
     meta = robot_meta(task, f"policy:{policy}", env.image_size if images else (0, 0), milestone_names, env.layout,
                       fingerprint=env.fingerprint, state_sizes=state_sizes(env), extra={
-        "diversity": {"vary_tempo": vary_tempo, "vary_waypoints": vary_waypoints, "perturb": perturb}})
+        "diversity": {"vary_tempo": vary_tempo, "vary_waypoints": vary_waypoints, "perturb": perturb,
+                      **({"perturb_base": perturb_base} if perturb_base else {})}})
     try:
         writer = DatasetWriter(out, meta, overwrite=overwrite, resume=resume)
     except BaseException:
@@ -191,9 +199,12 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
             # or with DART's noise on the joint block.
             buffers["action"].append(env.validate_action(action))
             executed = action
-            if perturb > 0:
+            if perturb > 0 or perturb_base > 0:
                 executed = action.copy()
-                executed[joints] += noise_rng.normal(0.0, perturb, size=len(joints))
+                if perturb > 0:
+                    executed[joints] += noise_rng.normal(0.0, perturb, size=len(joints))
+                if perturb_base > 0:
+                    executed[base] += noise_rng.normal(0.0, perturb_base, size=len(base))
                 buffers["executed"].append(env.validate_action(executed))
             obs, reward, terminated, truncated, info = env.step(executed)
             buffers["milestones"].append([info["milestones"][n] for n in milestone_names])
@@ -215,7 +226,7 @@ def record(task: str, episodes: int, seed: int, out: str | Path, *, policy: str 
                       "dones": dones,
                       "states": np.asarray(buffers["states"], dtype=np.float64),
                       "milestones": np.asarray(buffers["milestones"], dtype=bool)}
-            if perturb > 0:
+            if perturb > 0 or perturb_base > 0:
                 # With DART's noise, what the robots actually executed (replay needs it).
                 arrays["action/executed"] = np.asarray(buffers["executed"], dtype=np.float64)
             return arrays
