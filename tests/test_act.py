@@ -734,3 +734,50 @@ def test_base_frame_objects_are_the_world_poses_seen_from_vega1s_base_in_trainin
     assert np.array_equal(other[0, :35], want[0, :35]) and not np.allclose(other[0, 35:], want[0, 35:])
     assert policy.predict_chunk().shape == (cfg.horizon, env.action_space.shape[0])
     env.close()
+
+
+def test_base_pose_targets_train_the_joint_head_on_the_next_base_poses_and_drive_the_base_there(tmp_path, state_data):
+    """--base-pose-targets: the joint head's extra columns are the (normalised) base poses each
+    chunk step leads to, yaw as cos and sin; the policy's base command is the experts' controller
+    toward the pose predicted base_lookahead steps ahead, not the pose head's velocity."""
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.env import DuetEnv
+    from duet_envs.robots.vega1 import VEGA1
+    from duet_policies.act.policy import make_policy
+    from duet_policies.act.processing import base_targets, collate
+    from duet_policies.experts.common import drive_base
+
+    np.testing.assert_allclose(base_targets(np.array([[1.0, 2.0, np.pi]])), [[1, 2, -1, 0]], atol=1e-12)
+    run = tmp_path / "run"
+    trainer = _trainer({"robot": str(state_data), "config": "state"}, run,
+                       extra=("--steps", "4", "--batch-size", "4", "--checkpoint-every", "100", "--base-pose-targets"))
+    cfg, norm = trainer.config, trainer.normalizers["robot"]
+    assert cfg.base_pose_targets and cfg.joint_head_dim == cfg.joint_dim + 4 == 45
+    with DemoDataset(state_data) as ds:
+        base = ds.episode(0)["obs/vega1_base"][:, :3]
+        window = ds.window(0, 30, cfg.history, cfg.horizon, images=False)
+        np.testing.assert_array_equal(window["action_base"], base[31:31 + cfg.horizon])
+        batch = collate([window], cfg, norm)["action_joints"][0].numpy()
+    assert batch.shape == (cfg.horizon, 45)
+    np.testing.assert_allclose(norm.unbase_target(batch[:, 41:]), base_targets(base[31:31 + cfg.horizon]), atol=1e-5)
+    np.testing.assert_allclose(norm.unjoints(batch[:, :41]), window["action_joints"], atol=1e-5)
+    trainer.run(progress=False)
+    for execution in ({}, {"n_action_steps": 5}):
+        policy = make_policy("BoardTilting", run, **execution)
+        env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
+        obs, _ = env.reset(seed=3)
+        policy.reset(env=env, seed=3)
+        for _ in range(3):
+            action = policy(obs)
+            t = policy.t - 1
+            ahead = t + cfg.base_lookahead
+            if execution:  # chunk stepping: the row of the chunk being executed
+                start, chunk = policy.base_chunks[-1]
+                x, y, c, s = chunk[min(ahead - start, cfg.horizon - 1)]
+            else:  # ensembling: every chunk's prediction of that step, weighted as the actions are
+                rows = np.stack([chunk[ahead - start] for start, chunk in policy.base_chunks])
+                x, y, c, s = np.average(rows, axis=0, weights=np.exp(-cfg.temporal_ensemble_coeff * np.arange(len(rows))))
+            want = drive_base(obs["vega1_base"], (x, y), float(np.arctan2(s, c)), VEGA1.base_velocity_limits)
+            np.testing.assert_allclose(action[policy.base_idx], want, atol=1e-6)
+            obs, *_ = env.step(action)
+        env.close()
