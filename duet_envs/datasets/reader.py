@@ -199,8 +199,6 @@ class DemoDataset:
             history_mask:  (K,) False for steps before the episode's start (padded with step 0)
             action_pose:   (H, 57) the pose at steps t+1 .. t+H (the future chunk)
             action_joints: (H, 41) the joint block at steps t .. t+H-1 (robot modality)
-            action_base:   (H, 3) Vega1's base pose (x, y m world, yaw rad) at steps t+1 .. t+H,
-                           where the episode stores it (robot data)
             action_mask:   (H,) True where step t+k+1 exists (padded entries repeat the last one)
             step:          t (10 Hz steps since the episode's start)
         """
@@ -230,8 +228,6 @@ class DemoDataset:
             # pose's, as above.
             out["action_pose"] = out["action_pose"].copy()
             out["action_pose"][:, BASE_VELOCITY_SLICE] = arrays["action/base_velocity"][np.clip(future, 0, length - 2)]
-        if "obs/vega1_base" in arrays:
-            out["action_base"] = arrays["obs/vega1_base"][np.clip(future + 1, 0, length - 1), :3]
         if "obs/objects" in arrays:
             out["objects"] = arrays["obs/objects"][t]
         if self._proprio[episode] is not None:

@@ -32,7 +32,6 @@ def paper_task_params(task: str) -> tuple[int, int, int]:
 
 
 LR_SCHEDULES = ("constant", "cosine")  # ACTConfig.lr_schedule
-BASE_TARGET_SIZE = 4  # x, y, cos(yaw), sin(yaw) of Vega1's base (ACTConfig.base_pose_targets)
 
 
 @dataclass
@@ -76,15 +75,6 @@ class ACTConfig:
     # base and what it drives to or reaches for for the model to learn from a few hundred demos,
     # and a few centimetres of it are the difference between a grasp and a miss.
     base_frame_objects: bool = False
-    # Base-pose targets: the joint head also predicts, per chunk step, the pose Vega1's base will
-    # be at after it (x, y in m, world; cos and sin of the yaw), and the policy drives the base
-    # toward the pose predicted `base_lookahead` steps ahead with the experts' proportional
-    # controller, in place of the pose head's velocity (which is still trained). A velocity
-    # regressed from the state is the difference of two nearly equal numbers once the base is
-    # near its spot: the model predicts ~0 there and the base stops centimetres short, while a
-    # pose target is regressed as the arms' joint targets are.
-    base_pose_targets: bool = False
-    base_lookahead: int = 10
     # The clock token: the phase of the clip, t / clip length (each modality's own: the paper's
     # human clips are 1.5x shorter), as Fourier features. The scripted experts coordinate by a
     # shared clock, and in their holds (Vega1 holding the box before it carries it, G1 waiting for
@@ -164,10 +154,6 @@ class ACTConfig:
             problems.append(f"object_dim must be >= 0, got {self.object_dim}")
         if self.base_frame_objects and (self.cameras or not self.proprio_dim):
             problems.append("base_frame_objects needs the objects and proprioception tokens (the state track)")
-        if self.base_pose_targets and self.cameras:
-            problems.append("base_pose_targets is for the state track (no cameras)")
-        if self.base_pose_targets and not 1 <= self.base_lookahead < self.horizon:
-            problems.append(f"base_lookahead {self.base_lookahead} must be in 1..horizon - 1 ({self.horizon - 1})")
         if self.proprio_dim < 0:
             problems.append(f"proprio_dim must be >= 0, got {self.proprio_dim}")
         if not self.base_velocity_l2 >= 0:
@@ -177,11 +163,6 @@ class ACTConfig:
                 problems.append(f"{name} must be at least 1, got {getattr(self, name)}")
         if problems:
             raise ValueError("bad ACT config: " + "; ".join(problems))
-
-    @property
-    def joint_head_dim(self) -> int:
-        """The joint head's output width: joint_dim, and 4 more with base_pose_targets."""
-        return self.joint_dim + (BASE_TARGET_SIZE if self.base_pose_targets else 0)
 
     @property
     def objects_input_dim(self) -> int:
@@ -206,7 +187,7 @@ class ACTConfig:
 
     # Fields that fix the weights' shapes (and meaning): a stage-2 init or a resume must agree.
     ARCHITECTURE = ("image_size", "history", "image_history", "horizon", "pose_dim", "cameras", "object_dim",
-                    "proprio_dim", "history_base_velocity", "base_frame_objects", "base_pose_targets", "clock", "backbone_width",
+                    "proprio_dim", "history_base_velocity", "base_frame_objects", "clock", "backbone_width",
                     "backbone_norm", "dim_model", "n_heads", "dim_feedforward", "n_encoder_layers", "n_decoder_layers", "n_vae_encoder_layers",
                     "latent_dim", "head_hidden")
 

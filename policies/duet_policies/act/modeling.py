@@ -52,7 +52,7 @@ from torch import nn
 from duet_envs.constants import BASE_VELOCITY_SLICE
 from duet_envs.errors import DuetError
 from duet_envs.io import atomic_path
-from duet_policies.act.configuration import BASE_TARGET_SIZE, ACTConfig
+from duet_policies.act.configuration import ACTConfig
 
 IMAGENET_NOTE_SHOWN = False
 
@@ -241,7 +241,7 @@ class DualHeadACT(nn.Module):
         self.decoder_norm = nn.LayerNorm(d)
         self.query_pos = nn.Embedding(c.horizon, d)
         self.pose_head = mlp_head(d, c.head_hidden, c.pose_dim)
-        self.joint_head = mlp_head(d, c.head_hidden, c.joint_head_dim)
+        self.joint_head = mlp_head(d, c.head_hidden, c.joint_dim)
         # The training-only CVAE encoder.
         self.vae_cls = nn.Embedding(1, d)
         self.vae_pose_proj = nn.Linear(c.history * c.pose_dim, d)
@@ -477,8 +477,6 @@ def _stat_dims(config: ACTConfig, key: str) -> int | None:
         return config.object_dim
     if key.startswith("proprio"):
         return config.proprio_dim
-    if key.startswith("base_target"):
-        return BASE_TARGET_SIZE
     return None
 
 

@@ -28,7 +28,7 @@ import torch
 from duet_envs.constants import BASE_VELOCITY_SLICE
 from duet_envs.datasets.meta import PROPRIO_KEYS
 from duet_policies.act.modeling import CheckpointError, load_model
-from duet_policies.act.processing import Normalizer, proprio_slice, clip_steps, images_to_tensor, objects_input
+from duet_policies.act.processing import Normalizer, clip_steps, images_to_tensor, objects_input
 
 EXECUTION_KEYS = ("n_action_steps", "temporal_ensemble_coeff")
 
@@ -91,7 +91,6 @@ class ACTPolicy:
         self.poses: deque = deque(maxlen=self.config.history)
         self.frames: deque = deque(maxlen=self.config.image_history)
         self.chunks: deque = deque(maxlen=self.config.horizon)  # (step predicted at, (H, A) actions)
-        self.base_chunks: deque = deque(maxlen=self.config.horizon)  # (step, (H, 4) base-pose targets)
         self.queue: deque = deque()
         self.t = 0
 
@@ -141,10 +140,7 @@ class ACTPolicy:
         phase = torch.tensor([self.t / clip_steps(self.task, "robot")]) if self.config.clock else None
         out = self.model(images, pose, heads=("pose", "joints"), objects=objects, proprio=proprio, phase=phase)
         pose_chunk = self.normalizer.unpose(out["pose"][0].numpy())
-        joints_out = out["joints"][0].numpy()
-        joint_chunk = self.normalizer.unjoints(joints_out[:, :self.config.joint_dim])
-        if self.config.base_pose_targets:
-            self.base_chunk = self.normalizer.unbase_target(joints_out[:, self.config.joint_dim:])
+        joint_chunk = self.normalizer.unjoints(out["joints"][0].numpy())
         actions = np.tile(self.hold, (self.config.horizon, 1))
         actions[:, self.joint_idx] = joint_chunk
         actions[:, self.base_idx] = pose_chunk[:, BASE_VELOCITY_SLICE]
@@ -161,39 +157,15 @@ class ACTPolicy:
             self.proprio = np.concatenate([np.asarray(obs[k], np.float64) for k in PROPRIO_KEYS])
         if self.ensemble_coeff is not None:
             self.chunks.append((self.t, self.predict_chunk()))
-            if self.config.base_pose_targets:
-                self.base_chunks.append((self.t, self.base_chunk))
             preds = np.stack([chunk[self.t - start] for start, chunk in self.chunks])  # oldest first
             weights = np.exp(-self.ensemble_coeff * np.arange(len(preds)))
             action = (weights[:, None] * preds).sum(0) / weights.sum()
         else:
             if not self.queue:
                 self.queue.extend(self.predict_chunk()[:self.n_action_steps])
-                if self.config.base_pose_targets:
-                    self.base_chunks.clear()
-                    self.base_chunks.append((self.t, self.base_chunk))
             action = self.queue.popleft()
-        if self.config.base_pose_targets:
-            action = action.copy()
-            action[self.base_idx] = self._drive_to_target()
         self.t += 1
         return action
-
-    def _drive_to_target(self) -> np.ndarray:
-        """Vega1's base command toward the base pose predicted `base_lookahead` steps ahead (the
-        chunks' predictions of that step, weighted as the ensembling weights its actions), with
-        the experts' proportional controller."""
-        from duet_envs.robots.vega1 import VEGA1
-        from duet_policies.experts.common import drive_base
-
-        ahead = self.t + self.config.base_lookahead
-        rows = [(chunk[min(ahead - start, len(chunk) - 1)]) for start, chunk in self.base_chunks
-                if ahead - start < len(chunk) or self.ensemble_coeff is None]
-        coeff = self.ensemble_coeff or 0.0
-        weights = np.exp(-coeff * np.arange(len(rows)))
-        x, y, c, s = (weights[:, None] * np.stack(rows)).sum(0) / weights.sum()
-        return drive_base(self.proprio[proprio_slice("vega1_base")], (x, y), float(np.arctan2(s, c)),
-                          VEGA1.base_velocity_limits)
 
 
 def make_policy(task: str, path: str | Path, allow_stale: bool = False, **kwargs) -> ACTPolicy:

@@ -25,7 +25,7 @@ from duet_policies.act.configuration import ACTConfig
 Stats = dict[str, dict[str, np.ndarray]]
 
 
-def proprio_slice(key: str) -> slice:
+def _proprio_slice(key: str) -> slice:
     """Where `key` (one of PROPRIO_KEYS) lies in the concatenated proprioception."""
     from duet_envs.robots import ROBOTS
 
@@ -46,7 +46,7 @@ def objects_in_base_frame(objects: np.ndarray, proprio: np.ndarray) -> np.ndarra
     its left, z as in the world) and orientations turned by minus the base's yaw; the base pose
     (x, y, yaw) is read from `proprio` (..., proprio_size()), as the env's `vega1_base` gives it."""
     objects = np.asarray(objects, np.float64)
-    base = np.asarray(proprio, np.float64)[..., proprio_slice("vega1_base")]
+    base = np.asarray(proprio, np.float64)[..., _proprio_slice("vega1_base")]
     x, y, yaw = base[..., 0:1], base[..., 1:2], base[..., 2:3]
     per = objects.reshape(*objects.shape[:-1], -1, 7)
     c, s = np.cos(yaw), np.sin(yaw)
@@ -61,19 +61,6 @@ def objects_in_base_frame(objects: np.ndarray, proprio: np.ndarray) -> np.ndarra
     out[..., 5] = ch * qy + sh * qx
     out[..., 6] = ch * qz + sh * w
     return out.reshape(objects.shape)
-
-
-def base_targets(base: np.ndarray) -> np.ndarray:
-    """(..., 3) base poses (x, y, yaw) -> (..., 4) the joint head's base-pose targets (x, y,
-    cos yaw, sin yaw): the yaw as a point on the circle, with no wrap at +-pi."""
-    base = np.asarray(base, np.float64)
-    return np.concatenate([base[..., :2], np.cos(base[..., 2:3]), np.sin(base[..., 2:3])], axis=-1)
-
-
-def episode_base_targets(ds: DemoDataset, episode: int) -> np.ndarray:
-    """(T, 4) the base-pose target of each step of a robot episode: the pose after it."""
-    base = ds.episode(episode)["obs/vega1_base"][:, :3]
-    return base_targets(base[np.minimum(np.arange(1, len(base) + 1), len(base) - 1)])
 
 
 def objects_input(objects: np.ndarray, proprio: np.ndarray | None, config: ACTConfig,
@@ -93,13 +80,12 @@ def objects_input(objects: np.ndarray, proprio: np.ndarray | None, config: ACTCo
 
 
 def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bool = False,
-                  proprio: bool = False, base_frame_objects: bool = False, base_pose: bool = False) -> Stats:
+                  proprio: bool = False, base_frame_objects: bool = False) -> Stats:
     """Per-modality mean and std of the pose ("pose_*"), for robot data the joint block
     ("joints_*") and with `proprio` the robots' proprioception ("proprio_*", `PROPRIO_KEYS`), and
     with `objects` the objects' poses ("objects_*"; with `base_frame_objects`, for robot data,
-    also those in Vega1's base frame, "objects_base_*"), with `base_pose` the base-pose targets
-    ("base_target_*", `base_targets`), over every frame of the given datasets (the training
-    split)."""
+    also those in Vega1's base frame, "objects_base_*"), over every frame of the given datasets
+    (the training split)."""
     out: Stats = {}
     for modality in sorted({ds.modality for ds in datasets}):
         mine = [ds for ds in datasets if ds.modality == modality]
@@ -107,8 +93,7 @@ def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bo
         keys = ([("pose", "obs/pose")] + ([("joints", "action/joints")] if robot else [])
                 + ([("objects", "obs/objects")] if objects else [])
                 + ([("proprio", None)] if proprio and robot else [])
-                + ([("objects_base", "base")] if base_frame_objects and robot else [])
-                + ([("base_target", "base_target")] if base_pose and robot else []))
+                + ([("objects_base", "base")] if base_frame_objects and robot else []))
         entry = {}
         for name, key in keys:
             if key is None:
@@ -120,9 +105,6 @@ def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bo
                 values = np.concatenate([objects_in_base_frame(ds.episode(i)["obs/objects"], ds.proprio(i))
                                          for ds in mine for i in range(len(ds))])
                 key = "objects in Vega1's base frame"
-            elif key == "base_target":
-                values = np.concatenate([episode_base_targets(ds, i) for ds in mine for i in range(len(ds))])
-                key = "Vega1's base poses"
             else:
                 values = np.concatenate([ds.episode(i)[key] for ds in mine for i in range(len(ds))]).astype(np.float64)
             if not np.isfinite(values).all():
@@ -163,12 +145,6 @@ class Normalizer:
 
     def proprio(self, x):
         return (x - self._get("proprio_mean", x)) / self._get("proprio_std", x)
-
-    def base_target(self, x):
-        return (x - self._get("base_target_mean", x)) / self._get("base_target_std", x)
-
-    def unbase_target(self, x):
-        return x * self._get("base_target_std", x) + self._get("base_target_mean", x)
 
     def objects_base(self, x):
         return (x - self._get("objects_base_mean", x)) / self._get("objects_base_std", x)
@@ -225,11 +201,8 @@ def collate(windows: Sequence[dict[str, np.ndarray]], config: ACTConfig, normali
         steps = np.array([w["step"] for w in windows], np.float32)
         batch["phase"] = torch.from_numpy(steps / clip_steps(config.task, normalizer.modality))
     if normalizer.modality == "robot":
-        joints = normalizer.joints(np.stack([w["action_joints"] for w in windows]).astype(np.float32))
-        if config.base_pose_targets:  # the joint head's extra columns: where the base will be
-            base = normalizer.base_target(base_targets(np.stack([w["action_base"] for w in windows])).astype(np.float32))
-            joints = np.concatenate([joints, base], axis=-1)
-        batch["action_joints"] = torch.from_numpy(np.ascontiguousarray(joints, np.float32))
+        batch["action_joints"] = torch.from_numpy(
+            normalizer.joints(np.stack([w["action_joints"] for w in windows]).astype(np.float32)))
     return batch
 
 

@@ -118,9 +118,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--base-frame-objects", action=argparse.BooleanOptionalAction, default=None,
                    help="the state track's objects token also reads the objects' poses in Vega1's base frame "
                         "(ACTConfig.base_frame_objects; default: the config's, off)")
-    p.add_argument("--base-pose-targets", action=argparse.BooleanOptionalAction, default=None,
-                   help="the joint head also predicts Vega1's base pose per chunk step, and the policy drives the "
-                        "base there (ACTConfig.base_pose_targets; default: the config's, off)")
     p.add_argument("--random-init", "--no-pretrained", dest="no_pretrained", action="store_true",
                    help="random-init the ResNets where the config asks for ImageNet weights (the paper config "
                         "does; without the weights on disk, that is an error unless this is given)")
@@ -259,8 +256,6 @@ def _config_for(args, task: str, joint_dim: int | None, init_config: ACTConfig |
         changes["clock"] = args.clock
     if getattr(args, "base_frame_objects", None) is not None:
         changes["base_frame_objects"] = args.base_frame_objects
-    if getattr(args, "base_pose_targets", None) is not None:
-        changes["base_pose_targets"] = args.base_pose_targets
     if getattr(args, "lr_schedule", None) is not None:
         changes["lr_schedule"] = args.lr_schedule
     if args.lr is not None:
@@ -417,8 +412,7 @@ class Trainer:
         self.stats = {**init_stats, **compute_stats(self.datasets, self.config.std_floor,
                                                      objects=bool(self.config.object_dim),
                                                      proprio=bool(self.config.proprio_dim),
-                                                     base_frame_objects=self.config.base_frame_objects,
-                                                     base_pose=self.config.base_pose_targets)}
+                                                     base_frame_objects=self.config.base_frame_objects)}
         self.by_modality = {m: [ds for ds in self.datasets if ds.modality == m] for m in sorted({ds.modality for ds in self.datasets})}
         self.normalizers = {m: Normalizer(self.stats, m) for m in self.by_modality}
         self.order = list(self.by_modality)
