@@ -76,6 +76,25 @@ def _trainer(data, out, stage="robot-only", source="robot", extra=()):
     return trainer
 
 
+def _people_from(ep, tmp_path, *options):
+    """A stage-1 (state config) trainer on a person made of a robot episode's first 6 s (its pose
+    and objects; blank images), and that person's window at step 26 as a batch."""
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.human.pipeline.dataset import write_human_dataset
+    from duet_policies.act.processing import collate
+
+    person = {"pose": ep["obs/pose"][:60], "objects": ep["obs/objects"][:60],
+              "g1_rgb": np.zeros((60, 8, 8, 3), np.uint8), "vega1_rgb": np.zeros((60, 8, 8, 3), np.uint8)}
+    human = tmp_path / "human.hdf5"
+    write_human_dataset(human, "BoardTilting", [person])
+    people = _trainer({"human": str(human), "config": "state"}, tmp_path / "people", stage="pretrain",
+                      source="human", extra=("--steps", "2", "--batch-size", "4", *options))
+    with DemoDataset(human) as ds:
+        batch = collate([ds.window(0, 26, people.config.history, people.config.horizon, images=False)],
+                        people.config, people.normalizers["human"])
+    return people, batch
+
+
 def _tiny_model(**changes):
     torch.manual_seed(0)
     return DualHeadACT(ACTConfig(task="BoardTilting", **{**TINY, **changes}))
@@ -620,7 +639,6 @@ def test_the_clock_token_reads_each_modalitys_phase_and_the_policy_gives_its_own
     policy gives the steps since reset over the robot clip, as the training windows do."""
     from duet_envs.datasets import DemoDataset
     from duet_envs.env import DuetEnv
-    from duet_envs.human.pipeline.dataset import write_human_dataset
     from duet_policies.act.policy import make_policy
     from duet_policies.act.processing import clip_steps, collate
 
@@ -636,15 +654,7 @@ def test_the_clock_token_reads_each_modalitys_phase_and_the_policy_gives_its_own
         batch = collate(windows, trainer.config, trainer.normalizers["robot"])
         assert torch.equal(batch["phase"], torch.tensor([0.0, 0.25, 0.995]))
         ep = ds.episode(0)
-        person = {"pose": ep["obs/pose"][:60], "objects": ep["obs/objects"][:60],
-                  "g1_rgb": np.zeros((60, 8, 8, 3), np.uint8), "vega1_rgb": np.zeros((60, 8, 8, 3), np.uint8)}
-    human = tmp_path / "human.hdf5"
-    write_human_dataset(human, "BoardTilting", [person])
-    people = _trainer({"human": str(human), "config": "state"}, tmp_path / "people", stage="pretrain",
-                      source="human", extra=("--steps", "2", "--batch-size", "4", "--clock"))
-    with DemoDataset(human) as ds:
-        batch = collate([ds.window(0, 26, people.config.history, people.config.horizon, images=False)],
-                        people.config, people.normalizers["human"])
+    _, batch = _people_from(ep, tmp_path, "--clock")
     assert torch.equal(batch["phase"], torch.tensor([0.2]))  # step 26 of the people's 130
     trainer.run(progress=False)
     # The token matters, and a clock model refuses to run without its phase.
@@ -683,7 +693,6 @@ def test_base_frame_objects_are_the_world_poses_seen_from_vega1s_base_in_trainin
     from duet_envs.datasets import DemoDataset
     from duet_envs.datasets.meta import proprio_rows
     from duet_envs.env import DuetEnv
-    from duet_envs.human.pipeline.dataset import write_human_dataset
     from duet_policies.act.policy import make_policy
     from duet_policies.act.processing import collate, objects_in_base_frame, objects_input
 
@@ -704,18 +713,11 @@ def test_base_frame_objects_are_the_world_poses_seen_from_vega1s_base_in_trainin
         windows = [ds.window(0, t, cfg.history, cfg.horizon, images=False) for t in (0, 120)]
         base = objects_in_base_frame(ep["obs/objects"], proprio_rows(ep))
         np.testing.assert_allclose(norm.stats["objects_base_mean"], base.mean(0), rtol=1e-5, atol=1e-6)
-        person = {"pose": ep["obs/pose"][:60], "objects": ep["obs/objects"][:60],
-                  "g1_rgb": np.zeros((60, 8, 8, 3), np.uint8), "vega1_rgb": np.zeros((60, 8, 8, 3), np.uint8)}
     batch = collate(windows, cfg, norm)["objects"].numpy()
     np.testing.assert_allclose(batch[1, 35:], norm.objects_base(base[120]), rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(batch[1, :35], norm.objects(ep["obs/objects"][120]), rtol=1e-5, atol=1e-5)
-    human = tmp_path / "human.hdf5"
-    write_human_dataset(human, "BoardTilting", [person])
-    people = _trainer({"human": str(human), "config": "state"}, tmp_path / "people", stage="pretrain",
-                      source="human", extra=("--steps", "2", "--batch-size", "4", "--base-frame-objects"))
-    with DemoDataset(human) as ds:
-        batch = collate([ds.window(0, 26, people.config.history, people.config.horizon, images=False)],
-                        people.config, people.normalizers["human"])["objects"].numpy()
+    people, batch = _people_from(ep, tmp_path, "--base-frame-objects")
+    batch = batch["objects"].numpy()
     assert batch.shape == (1, 70) and not batch[0, 35:].any() and batch[0, :35].any()
     people.run(progress=False)  # a stage-1 run trains on it
     trainer.run(progress=False)
