@@ -331,6 +331,8 @@ def test_the_cosine_schedule_decays_to_zero_resumes_bit_for_bit_and_old_runs_sti
     del old["config"]["lr_schedule"]
     run_json.write_text(json.dumps(old))
     assert _trainer(data, tmp_path / "a", extra=("--steps", "6", "--resume")).step == 4
+    # The base-velocity weight from the command line, as a config file gives it.
+    assert _trainer(data, tmp_path / "c", extra=("--base-velocity-l2", "10")).config.base_velocity_l2 == 10.0
 
 
 def test_as_a_policy_it_acts_and_refuses_a_mismatch(data, tmp_path):

@@ -115,6 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--clock", action=argparse.BooleanOptionalAction, default=None,
                    help="a clock token, the phase of the clip t / clip length (ACTConfig.clock; default: "
                         "the config's)")
+    p.add_argument("--base-velocity-l2", type=float,
+                   help="weight of the squared error on the base-velocity output (ACTConfig.base_velocity_l2; "
+                        "default: the config's, 1 in the state track)")
     p.add_argument("--base-frame-objects", action=argparse.BooleanOptionalAction, default=None,
                    help="the state track's objects token also reads the objects' poses in Vega1's base frame "
                         "(ACTConfig.base_frame_objects; default: the config's, off)")
@@ -258,6 +261,8 @@ def _config_for(args, task: str, joint_dim: int | None, init_config: ACTConfig |
         changes["base_frame_objects"] = args.base_frame_objects
     if getattr(args, "lr_schedule", None) is not None:
         changes["lr_schedule"] = args.lr_schedule
+    if getattr(args, "base_velocity_l2", None) is not None:
+        changes["base_velocity_l2"] = args.base_velocity_l2
     if args.lr is not None:
         changes.update(lr=args.lr, lr_backbone=args.lr)
     if args.n_action_steps is not None:
