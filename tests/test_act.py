@@ -693,7 +693,7 @@ def test_base_frame_objects_are_the_world_poses_seen_from_vega1s_base_in_trainin
     frame, from the world poses and the base pose of the proprioception; people (no base pose)
     read zeros there; the policy builds the same input from the env's observation."""
     from duet_envs.datasets import DemoDataset
-    from duet_envs.datasets.meta import proprio_rows
+    from duet_envs.datasets.meta import proprio_rows, proprio_slice
     from duet_envs.env import DuetEnv
     from duet_policies.act.policy import make_policy
     from duet_policies.act.processing import collate, objects_in_base_frame, objects_input
@@ -701,7 +701,8 @@ def test_base_frame_objects_are_the_world_poses_seen_from_vega1s_base_in_trainin
     # The transform on a constructed case: the base at (1, 2) heading +y (yaw pi/2); an object
     # 1 m ahead of it, turned as the base is, and one 1 m to its right, unturned.
     proprio = np.zeros(proprio_size())
-    proprio[-6:-3] = [1.0, 2.0, np.pi / 2]  # vega1_base's x, y, yaw: the last of PROPRIO_KEYS
+    base_pose = slice(proprio_slice("vega1_base").start, proprio_slice("vega1_base").start + 3)  # x, y, yaw
+    proprio[base_pose] = [1.0, 2.0, np.pi / 2]
     objects = np.array([1.0, 3.0, 0.5, np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4), 2.0, 2.0, 0.1, 1, 0, 0, 0])
     np.testing.assert_allclose(objects_in_base_frame(objects, proprio),
                                [1, 0, 0.5, 1, 0, 0, 0, 0, -1, 0.1, np.sqrt(0.5), 0, 0, -np.sqrt(0.5)], atol=1e-12)
@@ -733,7 +734,7 @@ def test_base_frame_objects_are_the_world_poses_seen_from_vega1s_base_in_trainin
     np.testing.assert_allclose(want[0, 35:], norm.objects_base(objects_in_base_frame(obs["objects"], policy.proprio)),
                                rtol=1e-5, atol=1e-5)
     turned = policy.proprio.copy()
-    turned[-6:-3] += [0.0, 0.0, 0.3]  # the same world seen from a base turned by 0.3 rad
+    turned[base_pose] += [0.0, 0.0, 0.3]  # the same world seen from a base turned by 0.3 rad
     other = objects_input(policy.objects[None], turned[None], cfg, policy.normalizer)
     assert np.array_equal(other[0, :35], want[0, :35]) and not np.allclose(other[0, 35:], want[0, 35:])
     assert policy.predict_chunk().shape == (cfg.horizon, env.action_space.shape[0])

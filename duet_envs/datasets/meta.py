@@ -60,6 +60,21 @@ def proprio_size() -> int:
     return sum(r.n_joints + r.n_grasp + 2 * r.n_base for r in ROBOTS.values())
 
 
+def proprio_slice(key: str) -> slice:
+    """Where `key` (one of `PROPRIO_KEYS`) lies in the concatenated proprioception."""
+    from duet_envs.robots import ROBOTS
+
+    start = 0
+    for name in PROPRIO_KEYS:
+        robot, part = name.split("_", 1)
+        r = ROBOTS[robot]
+        width = {"qpos": r.n_joints, "grasp": r.n_grasp, "base": 2 * r.n_base}[part]
+        if name == key:
+            return slice(start, start + width)
+        start += width
+    raise KeyError(f"{key!r} is not one of {PROPRIO_KEYS}")
+
+
 def proprio_rows(arrays: dict[str, np.ndarray]) -> np.ndarray | None:
     """(T, proprio_size()) `PROPRIO_KEYS` of an episode's arrays (keyed "obs/<key>", as a dataset
     stores them), concatenated per step; None where the episode lacks any of them (human data)."""

@@ -18,26 +18,11 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from duet_envs.datasets.meta import PROPRIO_KEYS
+from duet_envs.datasets.meta import PROPRIO_KEYS, proprio_slice
 from duet_envs.datasets.reader import IMAGENET_MEAN, IMAGENET_STD, DemoDataset
 from duet_policies.act.configuration import ACTConfig
 
 Stats = dict[str, dict[str, np.ndarray]]
-
-
-def _proprio_slice(key: str) -> slice:
-    """Where `key` (one of PROPRIO_KEYS) lies in the concatenated proprioception."""
-    from duet_envs.robots import ROBOTS
-
-    start = 0
-    for name in PROPRIO_KEYS:
-        robot, part = name.split("_", 1)
-        r = ROBOTS[robot]
-        width = {"qpos": r.n_joints, "grasp": r.n_grasp, "base": 2 * r.n_base}[part]
-        if name == key:
-            return slice(start, start + width)
-        start += width
-    raise KeyError(key)
 
 
 def objects_in_base_frame(objects: np.ndarray, proprio: np.ndarray) -> np.ndarray:
@@ -46,7 +31,7 @@ def objects_in_base_frame(objects: np.ndarray, proprio: np.ndarray) -> np.ndarra
     its left, z as in the world) and orientations turned by minus the base's yaw; the base pose
     (x, y, yaw) is read from `proprio` (..., proprio_size()), as the env's `vega1_base` gives it."""
     objects = np.asarray(objects, np.float64)
-    base = np.asarray(proprio, np.float64)[..., _proprio_slice("vega1_base")]
+    base = np.asarray(proprio, np.float64)[..., proprio_slice("vega1_base")]
     x, y, yaw = base[..., 0:1], base[..., 1:2], base[..., 2:3]
     per = objects.reshape(*objects.shape[:-1], -1, 7)
     c, s = np.cos(yaw), np.sin(yaw)
