@@ -225,8 +225,7 @@ class DemoDataset:
             # The chunk's base-velocity entries are the commands the policy gave (action/base_velocity
             # at t+k), which the pose at t+k+1 repeats, but for a recording with DART's noise on the
             # base, whose pose holds the executed (noisy) command. Padded steps repeat the last
-            # pose's, as above.
-            out["action_pose"] = out["action_pose"].copy()
+            # pose's, as above. (action_pose is already a copy: fancy indexing.)
             out["action_pose"][:, BASE_VELOCITY_SLICE] = arrays["action/base_velocity"][np.clip(future, 0, length - 2)]
         if "obs/objects" in arrays:
             out["objects"] = arrays["obs/objects"][t]

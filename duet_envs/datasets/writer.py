@@ -118,8 +118,6 @@ class DatasetWriter:
         delete a half-written episode, and count the complete ones."""
         try:
             f = _open_for_append(self.path, None)
-        except DatasetError:
-            raise
         except OSError as exc:
             raise DatasetError(f"{self.path}: cannot resume, the file does not open as HDF5 ({exc})") from None
         with _sigint_deferred(), f:

@@ -54,9 +54,9 @@ def objects_input(objects: np.ndarray, proprio: np.ndarray | None, config: ACTCo
     world poses (B, object_dim) and, with base_frame_objects, the raw proprioception (B,
     proprio_dim), or None for data without it (people), whose base-frame part is zeros (the
     normalised mean)."""
-    world = normalizer.objects(np.asarray(objects, np.float32))
+    world = normalizer.objects(np.asarray(objects, np.float32))  # float32 in, float32 out
     if not config.base_frame_objects:
-        return world.astype(np.float32)
+        return world
     if proprio is None:
         base = np.zeros_like(world)
     else:
