@@ -33,6 +33,7 @@ index, units and limits). Targets out of range are clipped to the joint limits, 
 | `g1_qvel`, `vega1_qvel` | (17,), (20,) | all | joint velocities (rad/s) |
 | `g1_grasp`, `vega1_grasp` | (2,) | all | measured closure of each hand, 0 open .. 1 closed |
 | `vega1_base` | (6,) | all | base x, y (m, world), yaw (rad); vx, vy (m/s), wz (rad/s) in the base frame |
+| `g1_root` | (3,) | all | G1's pelvis x, y (m, world) and yaw (rad): where it was placed at reset (it stands still) |
 | `pose` | (57,) | all | the paper's pose: 9 keypoints per robot, head-relative, then Vega1's base velocity command |
 | `objects` | (7 n,) | `state` | each task object's position (m, world) and quaternion (w, x, y, z) |
 | `g1_rgb`, `vega1_rgb` | (H, W, 3) uint8 | `rgb` | G1 head RealSense, Vega1 ZED left eye; 224 x 224 by default (`image_size`) |
@@ -224,6 +225,9 @@ class DuetEnv(gym.Env):
             if r.base_velocity_limits is not None:
                 limit = np.array([OBS_WORLD_M, OBS_WORLD_M, OBS_YAW_RAD] + [OBS_BASE_SPEED] * 3)
                 entries[f"{name}_base"] = box(-limit, limit)
+            else:
+                limit = np.array([OBS_WORLD_M, OBS_WORLD_M, OBS_YAW_RAD])
+                entries[f"{name}_root"] = box(-limit, limit)
         command = np.asarray(ROBOTS["vega1"].base_velocity_limits, float)
         pose_limit = np.concatenate([np.full(POSE_SIZE - 3, OBS_KEYPOINT_M), command])
         entries["pose"] = box(-pose_limit, pose_limit)
@@ -456,6 +460,11 @@ class DuetEnv(gym.Env):
             vw = d.qvel[h.base_dof]
             out[f"{name}_base"] = np.array([d.qpos[h.base_qpos[0]], d.qpos[h.base_qpos[1]], yaw,
                                             c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1], vw[2]])
+        else:
+            # A fixed root (G1 on its mocap): where the task placed it. The state track needs it,
+            # since the tasks draw it at reset and the partner's reach depends on it.
+            pos, rot = h.root_pose(d)
+            out[f"{name}_root"] = np.array([pos[0], pos[1], np.arctan2(rot[1, 0], rot[0, 0])])
         return out
 
     def pose(self) -> np.ndarray:

@@ -739,3 +739,113 @@ def test_base_frame_objects_are_the_world_poses_seen_from_vega1s_base_in_trainin
     assert np.array_equal(other[0, :35], want[0, :35]) and not np.allclose(other[0, 35:], want[0, 35:])
     assert policy.predict_chunk().shape == (cfg.horizon, env.action_space.shape[0])
     env.close()
+
+
+def test_g1_root_is_one_more_object_from_the_env_through_training_to_acting(tmp_path, state_data):
+    """--g1-root: the env observes where G1 was placed (g1_root: x, y, yaw), the recorder stores
+    it, and the objects token reads it as one more pose, in the world and in Vega1's base frame;
+    people (no G1) read a constant; data recorded without it is refused in one line."""
+    import h5py
+
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.datasets.meta import proprio_slice
+    from duet_envs.env import DuetEnv
+    from duet_policies.act.policy import make_policy
+    from duet_policies.act.processing import objects_in_base_frame, with_g1_root
+
+    # The env: the root the task drew at reset, constant over the episode (G1 stands on its mocap).
+    env = DuetEnv(task="BoardTilting", obs_mode="state")
+    obs, _ = env.reset(seed=3)
+    pos, rot = env.root_pose("g1")
+    np.testing.assert_allclose(obs["g1_root"], [pos[0], pos[1], np.arctan2(rot[1, 0], rot[0, 0])])
+    assert obs["g1_root"] in env.observation_space["g1_root"]
+    later, *_ = env.step(env.action_space.sample() * 0)
+    assert np.array_equal(later["g1_root"], obs["g1_root"])
+    assert not np.array_equal(env.reset(seed=4)[0]["g1_root"], obs["g1_root"])  # drawn per episode
+    # The pose: the yaw's quaternion, z = 0; seen from a base at the origin turned by the same yaw,
+    # it faces the base's way.
+    root = with_g1_root(np.zeros(7), np.array([1.0, -2.0, 0.6]))
+    np.testing.assert_allclose(root[7:], [1.0, -2.0, 0.0, np.cos(0.3), 0, 0, np.sin(0.3)])
+    proprio = np.zeros(proprio_size())
+    proprio[proprio_slice("vega1_base").start + 2] = 0.6
+    np.testing.assert_allclose(objects_in_base_frame(root, proprio)[10:], [1, 0, 0, 0], atol=1e-12)
+    np.testing.assert_array_equal(with_g1_root(np.zeros((2, 7)), None)[:, 7:], [[0, 0, 0, 1, 0, 0, 0]] * 2)
+
+    run = tmp_path / "run"
+    trainer = _trainer({"robot": str(state_data), "config": "state"}, run,
+                       extra=("--steps", "4", "--batch-size", "4", "--checkpoint-every", "100",
+                              "--base-frame-objects", "--g1-root"))
+    cfg, norm = trainer.config, trainer.normalizers["robot"]
+    assert cfg.g1_root and cfg.object_dim == 35 and cfg.objects_input_dim == 2 * 42
+    with DemoDataset(state_data) as ds:
+        ep = ds.episode(0)
+        window = ds.window(0, 50, cfg.history, cfg.horizon, images=False)
+    assert np.array_equal(window["g1_root"], ep["obs/g1_root"][50])
+    objects = with_g1_root(ep["obs/objects"][50], ep["obs/g1_root"][50])
+    batch = collate([window], cfg, norm)["objects"].numpy()
+    np.testing.assert_allclose(batch[0, :42], norm.objects(objects), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(batch[0, 42:], norm.objects_base(objects_in_base_frame(objects, window["proprio"])),
+                               rtol=1e-5, atol=1e-5)
+    people, batch = _people_from(ep, tmp_path, "--base-frame-objects", "--g1-root")
+    assert batch["objects"].shape == (1, 84) and not batch["objects"][0, 35:42].any()
+    trainer.run(progress=False)
+    # The policy reads the env's g1_root, and refuses an observation without it.
+    policy = make_policy("BoardTilting", run, n_action_steps=1)
+    env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
+    obs, _ = env.reset(seed=3)
+    policy.reset(env=env, seed=3)
+    policy(obs)
+    np.testing.assert_array_equal(policy.objects, with_g1_root(obs["objects"], obs["g1_root"]))
+    with pytest.raises(ValueError, match="g1_root"):
+        policy({k: v for k, v in obs.items() if k != "g1_root"})
+    env.close()
+    # A dataset recorded before the env observed G1's root: one line, and the file is untouched.
+    old = tmp_path / "old.hdf5"
+    old.write_bytes(state_data.read_bytes())
+    with h5py.File(old, "a") as f:
+        del f["data/demo_0/obs/g1_root"]
+    before = old.read_bytes()
+    with pytest.raises(DatasetError, match="obs/g1_root"):
+        _trainer({"robot": str(old), "config": "state"}, tmp_path / "refused", extra=("--g1-root",))
+    assert old.read_bytes() == before
+
+
+def test_start_objects_are_the_first_steps_poses_with_their_own_stats(tmp_path, state_data):
+    """--start-objects: the objects token also reads the objects' poses at the episode's first
+    step, z-scored with the first steps' stats; the policy keeps its episode's first observation."""
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.env import DuetEnv
+    from duet_policies.act.policy import make_policy
+    from duet_policies.act.processing import objects_input
+
+    run = tmp_path / "run"
+    trainer = _trainer({"robot": str(state_data), "config": "state"}, run,
+                       extra=("--steps", "4", "--batch-size", "4", "--checkpoint-every", "100", "--start-objects"))
+    cfg, norm = trainer.config, trainer.normalizers["robot"]
+    assert cfg.start_objects and cfg.objects_input_dim == 2 * cfg.object_dim == 70
+    with DemoDataset(state_data) as ds:
+        ep = ds.episode(0)
+        window = ds.window(0, 150, cfg.history, cfg.horizon, images=False)
+    first = ep["obs/objects"][0]
+    assert np.array_equal(window["objects_start"], first) and not np.array_equal(window["objects"], first)
+    np.testing.assert_allclose(norm.stats["objects_start_mean"], first, rtol=1e-6)  # one episode: its first step
+    batch = collate([window], cfg, norm)["objects"].numpy()
+    np.testing.assert_allclose(batch[0, :35], norm.objects(ep["obs/objects"][150]), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(batch[0, 35:], norm.objects_start(first), rtol=1e-5, atol=1e-5)
+    with pytest.raises(ValueError, match="first step"):
+        objects_input(first[None], None, cfg, norm)
+    trainer.run(progress=False)
+    policy = make_policy("BoardTilting", run, n_action_steps=1)
+    env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
+    obs, _ = env.reset(seed=3)
+    policy.reset(env=env, seed=3)
+    start = obs["objects"].copy()
+    for _ in range(30):
+        obs, *_ = env.step(policy(obs))
+    policy(obs)
+    assert np.array_equal(policy.objects_start, start) and not np.array_equal(policy.objects, start)
+    policy.reset(env=env, seed=4)
+    obs, _ = env.reset(seed=4)
+    policy(obs)
+    assert np.array_equal(policy.objects_start, obs["objects"])  # a new episode, a new start
+    env.close()

@@ -229,6 +229,9 @@ class DemoDataset:
             out["action_pose"][:, BASE_VELOCITY_SLICE] = arrays["action/base_velocity"][np.clip(future, 0, length - 2)]
         if "obs/objects" in arrays:
             out["objects"] = arrays["obs/objects"][t]
+            out["objects_start"] = arrays["obs/objects"][0]  # the episode's first step
+        if "obs/g1_root" in arrays:
+            out["g1_root"] = arrays["obs/g1_root"][t]
         if self._proprio[episode] is not None:
             out["proprio"] = self._proprio[episode][t]
         if images is False:

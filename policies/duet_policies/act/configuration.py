@@ -75,6 +75,20 @@ class ACTConfig:
     # base and what it drives to or reaches for for the model to learn from a few hundred demos,
     # and a few centimetres of it are the difference between a grasp and a miss.
     base_frame_objects: bool = False
+    # The objects token also reads G1's root pose (the env's `g1_root`: pelvis x, y, yaw) as one
+    # more object (position with z = 0, yaw quaternion), in the world and, with
+    # base_frame_objects, in Vega1's base frame. The tasks draw G1's placement at reset and the
+    # experts plan from it (where Vega1 presents the doll, where G1 reaches): without it the
+    # state track lacks what the expert acts on. Human batches, which have no G1, read a constant.
+    g1_root: bool = False
+    # The objects token also reads the objects' poses at the episode's first step (world; with
+    # g1_root, G1's root too), z-scored with their own statistics, those of the first steps.
+    # The experts plan from that first state (which hand sweeps G1's object out, where Vega1
+    # stops for the doll), and its spread is a few centimetres where the current poses', which
+    # the carrying and the sweeping make, are tens: normalised with the current poses' stats,
+    # what decides the plan is a tenth of a unit, and the model blends the plans instead of
+    # choosing one. A real robot keeps its first observation as easily.
+    start_objects: bool = False
     # The clock token: the phase of the clip, t / clip length (each modality's own: the paper's
     # human clips are 1.5x shorter), as Fourier features. The scripted experts coordinate by a
     # shared clock, and in their holds (Vega1 holding the box before it carries it, G1 waiting for
@@ -154,6 +168,10 @@ class ACTConfig:
             problems.append(f"object_dim must be >= 0, got {self.object_dim}")
         if self.base_frame_objects and (self.cameras or not self.proprio_dim):
             problems.append("base_frame_objects needs the objects and proprioception tokens (the state track)")
+        if self.g1_root and self.cameras:
+            problems.append("g1_root needs the objects token (the state track)")
+        if self.start_objects and self.cameras:
+            problems.append("start_objects needs the objects token (the state track)")
         if self.proprio_dim < 0:
             problems.append(f"proprio_dim must be >= 0, got {self.proprio_dim}")
         if not self.base_velocity_l2 >= 0:
@@ -166,8 +184,10 @@ class ACTConfig:
 
     @property
     def objects_input_dim(self) -> int:
-        """The objects token's input width: object_dim, twice that with base_frame_objects."""
-        return self.object_dim * (2 if self.base_frame_objects else 1)
+        """The objects token's input width: object_dim (plus 7 with g1_root) per part, the world
+        poses, with base_frame_objects those in Vega1's base frame, with start_objects those at
+        the first step."""
+        return (self.object_dim + 7 * self.g1_root) * (1 + self.base_frame_objects + self.start_objects)
 
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
@@ -187,7 +207,8 @@ class ACTConfig:
 
     # Fields that fix the weights' shapes (and meaning): a stage-2 init or a resume must agree.
     ARCHITECTURE = ("image_size", "history", "image_history", "horizon", "pose_dim", "cameras", "object_dim",
-                    "proprio_dim", "history_base_velocity", "base_frame_objects", "clock", "backbone_width",
+                    "proprio_dim", "history_base_velocity", "base_frame_objects", "g1_root", "start_objects",
+                    "clock", "backbone_width",
                     "backbone_norm", "dim_model", "n_heads", "dim_feedforward", "n_encoder_layers", "n_decoder_layers", "n_vae_encoder_layers",
                     "latent_dim", "head_hidden")
 

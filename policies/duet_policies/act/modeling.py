@@ -306,7 +306,8 @@ class DualHeadACT(nn.Module):
         passed. `heads` names the heads to run: a human batch runs only "pose", so that no
         gradient reaches the joint head. images: None in the state track (no cameras); objects:
         (B, object_dim), the objects' poses at the current step, where the config has them
-        (B, 2 object_dim) with base_frame_objects: the world poses, then those in Vega1's base frame;
+        (B, 2 object_dim) with base_frame_objects: the world poses, then those in Vega1's base frame
+        (config.objects_input_dim: with g1_root, G1's root is one more object in each);
         proprio: (B, proprio_dim), the robots' proprioception at the current step, or None for data
         without it (a human batch), which takes the learned absent token; phase: (B,), the fraction
         of the clip elapsed (t / clip length), where the config has a clock token."""
@@ -474,7 +475,7 @@ def _stat_dims(config: ACTConfig, key: str) -> int | None:
     if key.startswith("joints"):
         return config.joint_dim
     if key.startswith("objects"):
-        return config.object_dim
+        return config.object_dim + 7 * config.g1_root  # per frame: world, or Vega1's base
     if key.startswith("proprio"):
         return config.proprio_dim
     return None

@@ -48,37 +48,76 @@ def objects_in_base_frame(objects: np.ndarray, proprio: np.ndarray) -> np.ndarra
     return out.reshape(objects.shape)
 
 
-def objects_input(objects: np.ndarray, proprio: np.ndarray | None, config: ACTConfig,
-                  normalizer: "Normalizer") -> np.ndarray:
-    """The objects token's normalised input (B, config.objects_input_dim), float32, from raw
-    world poses (B, object_dim) and, with base_frame_objects, the raw proprioception (B,
-    proprio_dim), or None for data without it (people), whose base-frame part is zeros (the
-    normalised mean)."""
-    world = normalizer.objects(np.asarray(objects, np.float32))  # float32 in, float32 out
-    if not config.base_frame_objects:
-        return world
-    if proprio is None:
-        base = np.zeros_like(world)
+def with_g1_root(objects: np.ndarray, g1_root: np.ndarray | None) -> np.ndarray:
+    """(..., 7 n) object poses and (..., 3) G1 roots (the env's `g1_root`: x, y, yaw; world)
+    -> (..., 7 (n + 1)) float64, G1's root appended as one more pose: (x, y, 0) and the yaw's
+    quaternion (w x y z). None (human data, which has no G1) appends a constant pose, the world
+    origin: human stats are their own, so it normalises to zero."""
+    objects = np.asarray(objects, np.float64)
+    root = np.zeros((*objects.shape[:-1], 7))
+    if g1_root is None:
+        root[..., 3] = 1.0
     else:
-        base = normalizer.objects_base(objects_in_base_frame(objects, proprio).astype(np.float32))
-    return np.concatenate([world, base], axis=-1).astype(np.float32)
+        g1_root = np.asarray(g1_root, np.float64)
+        half = g1_root[..., 2] / 2
+        root[..., 0], root[..., 1] = g1_root[..., 0], g1_root[..., 1]
+        root[..., 3], root[..., 6] = np.cos(half), np.sin(half)
+    return np.concatenate([objects, root], axis=-1)
+
+
+def objects_input(objects: np.ndarray, proprio: np.ndarray | None, config: ACTConfig,
+                  normalizer: "Normalizer", start: np.ndarray | None = None) -> np.ndarray:
+    """The objects token's normalised input (B, config.objects_input_dim), float32, from raw
+    world poses (B, object_dim; with g1_root, plus G1's root, `with_g1_root`), with
+    base_frame_objects the raw proprioception (B, proprio_dim), or None for data without it
+    (people), whose base-frame part is zeros (the normalised mean), and with start_objects the
+    raw world poses at the episode's first step (B, as `objects`). The parts, in this order:
+    world, base frame, first step."""
+    parts = [normalizer.objects(np.asarray(objects, np.float32))]  # float32 in, float32 out
+    if config.base_frame_objects:
+        if proprio is None:
+            parts.append(np.zeros_like(parts[0]))
+        else:
+            parts.append(normalizer.objects_base(objects_in_base_frame(objects, proprio).astype(np.float32)))
+    if config.start_objects:
+        if start is None:
+            raise ValueError("start_objects: the objects' poses at the first step are missing")
+        parts.append(normalizer.objects_start(np.asarray(start, np.float32)))
+    return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=-1).astype(np.float32)
+
+
+def episode_objects(ds: DemoDataset, index: int, g1_root: bool = False) -> np.ndarray:
+    """(T, 7 n) float64 object poses of one episode, as the objects token reads them (raw):
+    obs/objects, and with `g1_root` G1's root appended (`with_g1_root`; robot data must store
+    obs/g1_root, human data reads the constant)."""
+    arrays = ds.episode(index)
+    if not g1_root:
+        return np.asarray(arrays["obs/objects"], np.float64)
+    root = arrays.get("obs/g1_root")
+    if root is None and ds.modality == "robot":
+        raise ValueError(f"{ds.path} lacks obs/g1_root (recorded before the env observed it): record it again "
+                         "with `duet demos record` to train with g1_root")
+    return with_g1_root(arrays["obs/objects"], root)
 
 
 def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bool = False,
-                  proprio: bool = False, base_frame_objects: bool = False) -> Stats:
+                  proprio: bool = False, base_frame_objects: bool = False, g1_root: bool = False,
+                  start_objects: bool = False) -> Stats:
     """Per-modality mean and std of the pose ("pose_*"), for robot data the joint block
     ("joints_*") and with `proprio` the robots' proprioception ("proprio_*", `PROPRIO_KEYS`), and
     with `objects` the objects' poses ("objects_*"; with `base_frame_objects`, for robot data,
-    also those in Vega1's base frame, "objects_base_*"), over every frame of the given datasets
-    (the training split)."""
+    also those in Vega1's base frame, "objects_base_*"; with `g1_root`, G1's root is one more
+    object, `episode_objects`; with `start_objects`, "objects_start_*" over each episode's first
+    step), over every frame of the given datasets (the training split)."""
     out: Stats = {}
     for modality in sorted({ds.modality for ds in datasets}):
         mine = [ds for ds in datasets if ds.modality == modality]
         robot = modality == "robot"
         keys = ([("pose", "obs/pose")] + ([("joints", "action/joints")] if robot else [])
-                + ([("objects", "obs/objects")] if objects else [])
+                + ([("objects", "objects")] if objects else [])
                 + ([("proprio", None)] if proprio and robot else [])
-                + ([("objects_base", "base")] if base_frame_objects and robot else []))
+                + ([("objects_base", "base")] if base_frame_objects and robot else [])
+                + ([("objects_start", "start")] if start_objects else []))
         entry = {}
         for name, key in keys:
             if key is None:
@@ -87,9 +126,15 @@ def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bo
                     raise ValueError(f"the {modality} data lacks some of {list(PROPRIO_KEYS)}; cannot normalise them")
                 values, key = np.concatenate(values).astype(np.float64), "proprioception"
             elif key == "base":
-                values = np.concatenate([objects_in_base_frame(ds.episode(i)["obs/objects"], ds.proprio(i))
+                values = np.concatenate([objects_in_base_frame(episode_objects(ds, i, g1_root), ds.proprio(i))
                                          for ds in mine for i in range(len(ds))])
                 key = "objects in Vega1's base frame"
+            elif key == "start":
+                values = np.stack([episode_objects(ds, i, g1_root)[0] for ds in mine for i in range(len(ds))])
+                key = "objects at the first step"
+            elif key == "objects":
+                values = np.concatenate([episode_objects(ds, i, g1_root) for ds in mine for i in range(len(ds))])
+                key = "obs/objects"
             else:
                 values = np.concatenate([ds.episode(i)[key] for ds in mine for i in range(len(ds))]).astype(np.float64)
             if not np.isfinite(values).all():
@@ -134,6 +179,9 @@ class Normalizer:
     def objects_base(self, x):
         return (x - self._get("objects_base_mean", x)) / self._get("objects_base_std", x)
 
+    def objects_start(self, x):
+        return (x - self._get("objects_start_mean", x)) / self._get("objects_start_std", x)
+
 
 def images_to_tensor(images: np.ndarray, size: int) -> torch.Tensor:
     """uint8 (..., H, W, 3) -> float (..., 3, size, size), ImageNet-normalised."""
@@ -172,8 +220,13 @@ def collate(windows: Sequence[dict[str, np.ndarray]], config: ACTConfig, normali
     if config.object_dim:
         proprio = (np.stack([w["proprio"] for w in windows]) if config.base_frame_objects and normalizer.modality == "robot"
                    else None)
-        batch["objects"] = torch.from_numpy(objects_input(np.stack([w["objects"] for w in windows]), proprio, config,
-                                                          normalizer))
+        objects = np.stack([w["objects"] for w in windows])
+        start = np.stack([w["objects_start"] for w in windows]) if config.start_objects else None
+        if config.g1_root:
+            root = np.stack([w["g1_root"] for w in windows]) if normalizer.modality == "robot" else None
+            objects = with_g1_root(objects, root)
+            start = None if start is None else with_g1_root(start, root)  # G1 stands still
+        batch["objects"] = torch.from_numpy(objects_input(objects, proprio, config, normalizer, start))
     if config.proprio_dim and normalizer.modality == "robot":  # human data has none: the model's absent token
         proprio = np.stack([w["proprio"] for w in windows]).astype(np.float32)
         batch["proprio"] = torch.from_numpy(normalizer.proprio(proprio))

@@ -121,6 +121,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--base-frame-objects", action=argparse.BooleanOptionalAction, default=None,
                    help="the state track's objects token also reads the objects' poses in Vega1's base frame "
                         "(ACTConfig.base_frame_objects; default: the config's, off)")
+    p.add_argument("--start-objects", action=argparse.BooleanOptionalAction, default=None,
+                   help="the state track's objects token also reads the objects' poses at the episode's first "
+                        "step, with their own stats (ACTConfig.start_objects; default: the config's, off)")
+    p.add_argument("--g1-root", action=argparse.BooleanOptionalAction, default=None,
+                   help="the state track's objects token also reads G1's root pose, the env's g1_root "
+                        "(ACTConfig.g1_root; default: the config's, off)")
     p.add_argument("--random-init", "--no-pretrained", dest="no_pretrained", action="store_true",
                    help="random-init the ResNets where the config asks for ImageNet weights (the paper config "
                         "does; without the weights on disk, that is an error unless this is given)")
@@ -259,6 +265,10 @@ def _config_for(args, task: str, joint_dim: int | None, init_config: ACTConfig |
         changes["clock"] = args.clock
     if getattr(args, "base_frame_objects", None) is not None:
         changes["base_frame_objects"] = args.base_frame_objects
+    if getattr(args, "g1_root", None) is not None:
+        changes["g1_root"] = args.g1_root
+    if getattr(args, "start_objects", None) is not None:
+        changes["start_objects"] = args.start_objects
     if getattr(args, "lr_schedule", None) is not None:
         changes["lr_schedule"] = args.lr_schedule
     if getattr(args, "base_velocity_l2", None) is not None:
@@ -397,6 +407,11 @@ class Trainer:
                 raise ValueError(f"the --init run's objects token takes {init_config.object_dim} numbers, the data "
                                  f"{width}")
             self.config = self.config.replace(object_dim=width)
+            lacking = [str(ds.path) for ds in self.datasets
+                       if self.config.g1_root and ds.modality == "robot" and "obs/g1_root" not in ds.episode(0)]
+            if lacking:
+                raise DatasetError(f"g1_root reads G1's root pose per step (obs/g1_root), which {lacking} lack "
+                                   "(recorded before the env observed it): record them again (`duet demos record`)")
             if self.config.proprio_dim:
                 first = {str(ds.path): ds.proprio(0) for ds in self.datasets if ds.modality == "robot"}
                 lacking = [path for path, rows in first.items() if rows is None]
@@ -417,7 +432,9 @@ class Trainer:
         self.stats = {**init_stats, **compute_stats(self.datasets, self.config.std_floor,
                                                      objects=bool(self.config.object_dim),
                                                      proprio=bool(self.config.proprio_dim),
-                                                     base_frame_objects=self.config.base_frame_objects)}
+                                                     base_frame_objects=self.config.base_frame_objects,
+                                                     g1_root=self.config.g1_root,
+                                                     start_objects=self.config.start_objects)}
         self.by_modality = {m: [ds for ds in self.datasets if ds.modality == m] for m in sorted({ds.modality for ds in self.datasets})}
         self.normalizers = {m: Normalizer(self.stats, m) for m in self.by_modality}
         self.order = list(self.by_modality)
