@@ -34,6 +34,7 @@ index, units and limits). Targets out of range are clipped to the joint limits, 
 | `g1_grasp`, `vega1_grasp` | (2,) | all | measured closure of each hand, 0 open .. 1 closed |
 | `vega1_base` | (6,) | all | base x, y (m, world), yaw (rad); vx, vy (m/s), wz (rad/s) in the base frame |
 | `g1_root` | (3,) | all | G1's pelvis x, y (m, world) and yaw (rad): where it was placed at reset (it stands still) |
+| `g1_hands`, `vega1_hands` | (14,) | all | each hand's grasp site (between the pads; left, right): position (m, world) and quaternion (w, x, y, z) |
 | `pose` | (57,) | all | the paper's pose: 9 keypoints per robot, head-relative, then Vega1's base velocity command |
 | `objects` | (7 n,) | `state` | each task object's position (m, world) and quaternion (w, x, y, z) |
 | `g1_rgb`, `vega1_rgb` | (H, W, 3) uint8 | `rgb` | G1 head RealSense, Vega1 ZED left eye; 224 x 224 by default (`image_size`) |
@@ -222,6 +223,8 @@ class DuetEnv(gym.Env):
             entries[f"{name}_qpos"] = box(r.joint_limits[:, 0] - OBS_JOINT_MARGIN_RAD, r.joint_limits[:, 1] + OBS_JOINT_MARGIN_RAD)
             entries[f"{name}_qvel"] = box(np.full(n, -OBS_JOINT_SPEED), np.full(n, OBS_JOINT_SPEED))
             entries[f"{name}_grasp"] = box(np.zeros(r.n_grasp), np.ones(r.n_grasp))
+            entries[f"{name}_hands"] = box(*(np.tile(np.array([sign * OBS_WORLD_M] * 3 + [sign] * 4), r.n_grasp)
+                                              for sign in (-1.0, 1.0)))
             if r.base_velocity_limits is not None:
                 limit = np.array([OBS_WORLD_M, OBS_WORLD_M, OBS_YAW_RAD] + [OBS_BASE_SPEED] * 3)
                 entries[f"{name}_base"] = box(-limit, limit)
@@ -454,6 +457,11 @@ class DuetEnv(gym.Env):
             f"{name}_qvel": d.qvel[h.joint_dof],
             f"{name}_grasp": np.minimum(np.maximum(closed, 0.0), 1.0),
         }
+        # The hands' end-effector frames (robosuite's eef_pos and eef_quat, per hand).
+        quat = np.empty((len(h.grasp_sites), 4))
+        for i, site in enumerate(h.grasp_sites):
+            mujoco.mju_mat2Quat(quat[i], d.site_xmat[site])
+        out[f"{name}_hands"] = np.concatenate([d.site_xpos[h.grasp_sites], quat], axis=1).ravel()
         if r.base_velocity_limits is not None:
             yaw = d.qpos[h.base_qpos[2]]
             c, s = np.cos(yaw), np.sin(yaw)

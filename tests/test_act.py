@@ -849,3 +849,57 @@ def test_start_objects_are_the_first_steps_poses_with_their_own_stats(tmp_path, 
     policy(obs)
     assert np.array_equal(policy.objects_start, obs["objects"])  # a new episode, a new start
     env.close()
+
+
+def test_hand_objects_are_each_object_seen_from_each_hand(tmp_path, state_data):
+    """--hand-objects: the env observes each hand's grasp-site frame, and the objects token reads
+    each object's position in each hand's frame, z-scored and squashed; people read zeros."""
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.env import DuetEnv
+    from duet_envs.robots import ROBOTS
+    from duet_policies.act.configuration import HAND_NEAR_M, N_HANDS
+    from duet_policies.act.policy import make_policy
+    from duet_policies.act.processing import HAND_KEYS, objects_in_hand_frames, quat_to_matrix
+
+    assert N_HANDS == sum(r.n_grasp for r in ROBOTS.values())
+    # A hand at (1, 0, 0) turned 90 degrees about z sees an object at (1, 1, 0.5) straight ahead
+    # of it (its x), 0.5 above; a second hand, unturned at the origin, sees it where it is.
+    h = np.sqrt(0.5)
+    hands = np.array([1.0, 0, 0, h, 0, 0, h, 0, 0, 0, 1, 0, 0, 0])
+    np.testing.assert_allclose(objects_in_hand_frames(np.array([1.0, 1, 0.5, 1, 0, 0, 0]), hands),
+                               [1, 0, 0.5, 1, 1, 0.5], atol=1e-12)
+    env = DuetEnv(task="BoardTilting", obs_mode="state")
+    obs, _ = env.reset(seed=3)
+    vega = env.robots["vega1"]
+    np.testing.assert_allclose(obs["vega1_hands"].reshape(2, 7)[:, :3], env.data.site_xpos[vega.grasp_sites])
+    rot = obs["vega1_hands"].reshape(2, 7)[0, 3:]
+    site = env.data.site_xmat[vega.grasp_sites[0]].reshape(3, 3)
+    np.testing.assert_allclose(quat_to_matrix(rot), site, atol=1e-9)
+    env.close()
+
+    run = tmp_path / "run"
+    trainer = _trainer({"robot": str(state_data), "config": "state"}, run,
+                       extra=("--steps", "4", "--batch-size", "4", "--checkpoint-every", "100", "--hand-objects"))
+    cfg, norm = trainer.config, trainer.normalizers["robot"]
+    assert cfg.hand_features == 2 * 3 * 4 * 5 and cfg.objects_input_dim == 35 + 120
+    with DemoDataset(state_data) as ds:
+        ep = ds.episode(0)
+        window = ds.window(0, 80, cfg.history, cfg.horizon, images=False)
+    frames = np.concatenate([ep[f"obs/{k}"][80] for k in HAND_KEYS])
+    assert np.array_equal(window["hands"], frames)
+    local = objects_in_hand_frames(ep["obs/objects"][80], frames)
+    batch = collate([window], cfg, norm)["objects"].numpy()[0]
+    np.testing.assert_allclose(batch[35:95], norm.objects_hand(local), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(batch[95:], np.tanh(local / HAND_NEAR_M), rtol=1e-5, atol=1e-6)
+    people, batch = _people_from(ep, tmp_path, "--hand-objects")
+    assert batch["objects"].shape == (1, 155) and not batch["objects"][0, 35:].any()
+    trainer.run(progress=False)
+    policy = make_policy("BoardTilting", run, n_action_steps=1)
+    env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
+    obs, _ = env.reset(seed=3)
+    policy.reset(env=env, seed=3)
+    policy(obs)
+    assert np.array_equal(policy.hands, np.concatenate([obs[k] for k in HAND_KEYS]))
+    with pytest.raises(ValueError, match="hands"):
+        policy({k: v for k, v in obs.items() if k != "vega1_hands"})
+    env.close()

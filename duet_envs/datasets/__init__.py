@@ -11,9 +11,10 @@ Layout (format version 1):
         obs/vega1_rgb        (T, H, W, 3) uint8
         obs/pose             (T, 57) float32: the paper's pose at each step (observation)
         obs/g1_qpos ...      (T, n) float64, robot datasets recorded by `duet demos record`: the
-                             env's proprioception (g1_qpos, g1_qvel, g1_grasp, g1_root,
-                             vega1_qpos, vega1_qvel, vega1_grasp, vega1_base; units as the env's
-                             observation; datasets recorded before g1_root existed lack it)
+                             env's proprioception (g1_qpos, g1_qvel, g1_grasp, g1_hands,
+                             g1_root, vega1_qpos, vega1_qvel, vega1_grasp, vega1_hands,
+                             vega1_base; units as the env's observation; datasets recorded
+                             before g1_root and the hands existed lack them)
         obs/objects          (T, 7 n) float64: each task object's position (m) and quaternion
                              (robot datasets, and human ones recorded from the simulated people;
                              a real human recording has none)

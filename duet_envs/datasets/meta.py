@@ -44,8 +44,8 @@ from duet_envs.provenance import provenance, versions
 
 # The env's proprioceptive observation keys a robot dataset stores per step as obs/<key>
 # (`duet demos record`), in this order.
-STATE_OBS_KEYS = ("g1_qpos", "g1_qvel", "g1_grasp", "g1_root", "vega1_qpos", "vega1_qvel", "vega1_grasp",
-                  "vega1_base")
+STATE_OBS_KEYS = ("g1_qpos", "g1_qvel", "g1_grasp", "g1_hands", "g1_root", "vega1_qpos", "vega1_qvel",
+                  "vega1_grasp", "vega1_hands", "vega1_base")
 
 # The proprioception the state-track ACT reads at the current step, concatenated in this order
 # (the joint positions, the hands' measured closure and Vega1's base pose and velocity; no joint

@@ -232,6 +232,8 @@ class DemoDataset:
             out["objects_start"] = arrays["obs/objects"][0]  # the episode's first step
         if "obs/g1_root" in arrays:
             out["g1_root"] = arrays["obs/g1_root"][t]
+        if "obs/g1_hands" in arrays and "obs/vega1_hands" in arrays:
+            out["hands"] = np.concatenate([arrays["obs/g1_hands"][t], arrays["obs/vega1_hands"][t]])
         if self._proprio[episode] is not None:
             out["proprio"] = self._proprio[episode][t]
         if images is False:

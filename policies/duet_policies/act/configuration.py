@@ -13,6 +13,9 @@ from typing import Any
 
 from duet_envs.constants import BASE_VELOCITY_SLICE, POSE_SIZE
 
+N_HANDS = 4  # G1's two and Vega1's two: the env's g1_hands and vega1_hands, 7 numbers a hand
+HAND_NEAR_M = 0.05  # m: hand_objects' squashing scale, about a gripper's opening (8 cm)
+
 # Names other modules import from here; the values live in duet_envs.constants.
 POSE_DIM = POSE_SIZE  # the shared pose space: G1's 9 keypoints, Vega1's 9, Vega1's base command
 BASE_SLICE = BASE_VELOCITY_SLICE  # Vega1's base velocity command (vx, vy m/s, wz rad/s) inside the pose
@@ -89,6 +92,14 @@ class ACTConfig:
     # what decides the plan is a tenth of a unit, and the model blends the plans instead of
     # choosing one. A real robot keeps its first observation as easily.
     start_objects: bool = False
+    # The objects token also reads each object's position in each hand's grasp-site frame (the
+    # env's `g1_hands` and `vega1_hands`; robosuite's object-to-eef features), twice: z-scored,
+    # and squashed as tanh(d / HAND_NEAR_M), which resolves the last centimetres of a reach. A
+    # grasp needs the hand within a centimetre or two of its spot, and what the model must
+    # otherwise infer (forward kinematics from the joints, minus the object's pose) is a small
+    # difference of large inputs: the arm stalled with a finger against the doll's torso, 2 cm
+    # to the side. Human batches read zeros there.
+    hand_objects: bool = False
     # The clock token: the phase of the clip, t / clip length (each modality's own: the paper's
     # human clips are 1.5x shorter), as Fourier features. The scripted experts coordinate by a
     # shared clock, and in their holds (Vega1 holding the box before it carries it, G1 waiting for
@@ -172,6 +183,8 @@ class ACTConfig:
             problems.append("g1_root needs the objects token (the state track)")
         if self.start_objects and self.cameras:
             problems.append("start_objects needs the objects token (the state track)")
+        if self.hand_objects and (self.cameras or not self.proprio_dim):
+            problems.append("hand_objects needs the objects and proprioception tokens (the state track)")
         if self.proprio_dim < 0:
             problems.append(f"proprio_dim must be >= 0, got {self.proprio_dim}")
         if not self.base_velocity_l2 >= 0:
@@ -186,8 +199,14 @@ class ACTConfig:
     def objects_input_dim(self) -> int:
         """The objects token's input width: object_dim (plus 7 with g1_root) per part, the world
         poses, with base_frame_objects those in Vega1's base frame, with start_objects those at
-        the first step."""
-        return (self.object_dim + 7 * self.g1_root) * (1 + self.base_frame_objects + self.start_objects)
+        the first step; with hand_objects, `hand_features` more."""
+        return (self.object_dim + 7 * self.g1_root) * (1 + self.base_frame_objects + self.start_objects) + self.hand_features
+
+    @property
+    def hand_features(self) -> int:
+        """hand_objects' width: each task object's position (3) in each hand's frame (N_HANDS),
+        z-scored and squashed."""
+        return 2 * 3 * N_HANDS * (self.object_dim // 7) if self.hand_objects else 0
 
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
@@ -207,7 +226,7 @@ class ACTConfig:
 
     # Fields that fix the weights' shapes (and meaning): a stage-2 init or a resume must agree.
     ARCHITECTURE = ("image_size", "history", "image_history", "horizon", "pose_dim", "cameras", "object_dim",
-                    "proprio_dim", "history_base_velocity", "base_frame_objects", "g1_root", "start_objects",
+                    "proprio_dim", "history_base_velocity", "base_frame_objects", "g1_root", "start_objects", "hand_objects",
                     "clock", "backbone_width",
                     "backbone_norm", "dim_model", "n_heads", "dim_feedforward", "n_encoder_layers", "n_decoder_layers", "n_vae_encoder_layers",
                     "latent_dim", "head_hidden")

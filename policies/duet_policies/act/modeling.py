@@ -474,8 +474,10 @@ def _stat_dims(config: ACTConfig, key: str) -> int | None:
         return config.pose_dim
     if key.startswith("joints"):
         return config.joint_dim
+    if key.startswith("objects_hand"):
+        return config.hand_features // 2
     if key.startswith("objects"):
-        return config.object_dim + 7 * config.g1_root  # per frame: world, or Vega1's base
+        return config.object_dim + 7 * config.g1_root  # per frame: world, Vega1's base, the first step
     if key.startswith("proprio"):
         return config.proprio_dim
     return None

@@ -28,7 +28,8 @@ import torch
 from duet_envs.constants import BASE_VELOCITY_SLICE
 from duet_envs.datasets.meta import PROPRIO_KEYS
 from duet_policies.act.modeling import CheckpointError, load_model
-from duet_policies.act.processing import Normalizer, clip_steps, images_to_tensor, objects_input, with_g1_root
+from duet_policies.act.processing import (HAND_KEYS, Normalizer, clip_steps, images_to_tensor, objects_input,
+                                          with_g1_root)
 
 EXECUTION_KEYS = ("n_action_steps", "temporal_ensemble_coeff")
 
@@ -113,6 +114,8 @@ class ACTPolicy:
                                  f"({self.config.object_dim},)")
             if self.config.g1_root and np.shape(obs.get("g1_root")) != (3,):
                 raise ValueError("the observation has no 'g1_root' (3,): this policy reads G1's root pose")
+            if self.config.hand_objects and any(np.shape(obs.get(k)) != (14,) for k in HAND_KEYS):
+                raise ValueError(f"the observation lacks {list(HAND_KEYS)} (14,) each: this policy reads the hands' frames")
         if self.config.proprio_dim:
             missing = [k for k in PROPRIO_KEYS if k not in obs]
             if missing:
@@ -136,7 +139,8 @@ class ACTPolicy:
         if self.config.object_dim:
             objects = torch.from_numpy(objects_input(self.objects[None], self.proprio[None] if self.config.base_frame_objects
                                                      else None, self.config, self.normalizer,
-                                                     self.objects_start[None] if self.config.start_objects else None))
+                                                     self.objects_start[None] if self.config.start_objects else None,
+                                                     self.hands[None] if self.config.hand_objects else None))
         if self.config.proprio_dim:
             proprio = torch.from_numpy(self.normalizer.proprio(self.proprio.astype(np.float32)))[None]
         # The clock: the steps since reset over the clip length, as the training windows' phase.
@@ -159,6 +163,8 @@ class ACTPolicy:
                             else np.asarray(obs["objects"], np.float64))
             if self.t == 0:  # the episode's first step: start_objects reads it to the end
                 self.objects_start = self.objects
+            if self.config.hand_objects:
+                self.hands = np.concatenate([np.asarray(obs[k], np.float64) for k in HAND_KEYS])
         if self.config.proprio_dim:
             self.proprio = np.concatenate([np.asarray(obs[k], np.float64) for k in PROPRIO_KEYS])
         if self.ensemble_coeff is not None:

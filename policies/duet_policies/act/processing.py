@@ -20,7 +20,7 @@ import torch.nn.functional as F
 
 from duet_envs.datasets.meta import PROPRIO_KEYS, proprio_slice
 from duet_envs.datasets.reader import IMAGENET_MEAN, IMAGENET_STD, DemoDataset
-from duet_policies.act.configuration import ACTConfig
+from duet_policies.act.configuration import HAND_NEAR_M, ACTConfig
 
 Stats = dict[str, dict[str, np.ndarray]]
 
@@ -48,6 +48,33 @@ def objects_in_base_frame(objects: np.ndarray, proprio: np.ndarray) -> np.ndarra
     return out.reshape(objects.shape)
 
 
+HAND_KEYS = ("g1_hands", "vega1_hands")  # the env's hand frames, concatenated in this order
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """(..., 4) unit quaternions (w, x, y, z) -> (..., 3, 3) rotation matrices."""
+    w, x, y, z = (q[..., i] for i in range(4))
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def objects_in_hand_frames(objects: np.ndarray, hands: np.ndarray) -> np.ndarray:
+    """(..., 7 n) world object poses and (..., 7 h) world hand frames (position, quaternion w x
+    y z each; `HAND_KEYS` concatenated) -> (..., h n 3): each object's position in each hand's
+    frame (m), hand-major: R_hand^T (p_object - p_hand)."""
+    objects = np.asarray(objects, np.float64)
+    hands = np.asarray(hands, np.float64)
+    per_obj = objects.reshape(*objects.shape[:-1], -1, 7)[..., :3]          # (..., n, 3)
+    per_hand = hands.reshape(*hands.shape[:-1], -1, 7)                        # (..., h, 7)
+    rot = quat_to_matrix(per_hand[..., 3:])                                   # (..., h, 3, 3)
+    diff = per_obj[..., None, :, :] - per_hand[..., :, None, :3]              # (..., h, n, 3)
+    local = np.einsum("...hji,...hnj->...hni", rot, diff)                     # R^T diff
+    return local.reshape(*objects.shape[:-1], -1)
+
+
 def with_g1_root(objects: np.ndarray, g1_root: np.ndarray | None) -> np.ndarray:
     """(..., 7 n) object poses and (..., 3) G1 roots (the env's `g1_root`: x, y, yaw; world)
     -> (..., 7 (n + 1)) float64, G1's root appended as one more pose: (x, y, 0) and the yaw's
@@ -66,13 +93,16 @@ def with_g1_root(objects: np.ndarray, g1_root: np.ndarray | None) -> np.ndarray:
 
 
 def objects_input(objects: np.ndarray, proprio: np.ndarray | None, config: ACTConfig,
-                  normalizer: "Normalizer", start: np.ndarray | None = None) -> np.ndarray:
+                  normalizer: "Normalizer", start: np.ndarray | None = None,
+                  hands: np.ndarray | None = None) -> np.ndarray:
     """The objects token's normalised input (B, config.objects_input_dim), float32, from raw
     world poses (B, object_dim; with g1_root, plus G1's root, `with_g1_root`), with
     base_frame_objects the raw proprioception (B, proprio_dim), or None for data without it
     (people), whose base-frame part is zeros (the normalised mean), and with start_objects the
-    raw world poses at the episode's first step (B, as `objects`). The parts, in this order:
-    world, base frame, first step."""
+    raw world poses at the episode's first step (B, as `objects`), and with hand_objects the raw
+    hand frames (B, 7 N_HANDS; `HAND_KEYS`), or None for data without them (people): zeros.
+    The parts, in this order: world, base frame, first step, in the hands' frames (z-scored,
+    then squashed)."""
     parts = [normalizer.objects(np.asarray(objects, np.float32))]  # float32 in, float32 out
     if config.base_frame_objects:
         if proprio is None:
@@ -83,6 +113,12 @@ def objects_input(objects: np.ndarray, proprio: np.ndarray | None, config: ACTCo
         if start is None:
             raise ValueError("start_objects: the objects' poses at the first step are missing")
         parts.append(normalizer.objects_start(np.asarray(start, np.float32)))
+    if config.hand_objects:
+        if hands is None:
+            parts.append(np.zeros((*parts[0].shape[:-1], config.hand_features), np.float32))
+        else:
+            local = objects_in_hand_frames(np.asarray(objects)[..., :config.object_dim], hands)
+            parts += [normalizer.objects_hand(local.astype(np.float32)), np.tanh(local / HAND_NEAR_M).astype(np.float32)]
     return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=-1).astype(np.float32)
 
 
@@ -100,15 +136,25 @@ def episode_objects(ds: DemoDataset, index: int, g1_root: bool = False) -> np.nd
     return with_g1_root(arrays["obs/objects"], root)
 
 
+def episode_hands(ds: DemoDataset, index: int) -> np.ndarray | None:
+    """(T, 7 N_HANDS) the hands' frames of one episode (`HAND_KEYS` concatenated), or None where
+    it lacks them (human data, and robot data recorded before the env observed them)."""
+    arrays = ds.episode(index)
+    if not all(f"obs/{k}" in arrays for k in HAND_KEYS):
+        return None
+    return np.concatenate([np.asarray(arrays[f"obs/{k}"], np.float64) for k in HAND_KEYS], axis=-1)
+
+
 def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bool = False,
                   proprio: bool = False, base_frame_objects: bool = False, g1_root: bool = False,
-                  start_objects: bool = False) -> Stats:
+                  start_objects: bool = False, hand_objects: bool = False) -> Stats:
     """Per-modality mean and std of the pose ("pose_*"), for robot data the joint block
     ("joints_*") and with `proprio` the robots' proprioception ("proprio_*", `PROPRIO_KEYS`), and
     with `objects` the objects' poses ("objects_*"; with `base_frame_objects`, for robot data,
     also those in Vega1's base frame, "objects_base_*"; with `g1_root`, G1's root is one more
     object, `episode_objects`; with `start_objects`, "objects_start_*" over each episode's first
-    step), over every frame of the given datasets (the training split)."""
+    step; with `hand_objects`, for robot data, "objects_hand_*" of the objects in the hands'
+    frames), over every frame of the given datasets (the training split)."""
     out: Stats = {}
     for modality in sorted({ds.modality for ds in datasets}):
         mine = [ds for ds in datasets if ds.modality == modality]
@@ -117,7 +163,8 @@ def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bo
                 + ([("objects", "objects")] if objects else [])
                 + ([("proprio", None)] if proprio and robot else [])
                 + ([("objects_base", "base")] if base_frame_objects and robot else [])
-                + ([("objects_start", "start")] if start_objects else []))
+                + ([("objects_start", "start")] if start_objects else [])
+                + ([("objects_hand", "hand")] if hand_objects and robot else []))
         entry = {}
         for name, key in keys:
             if key is None:
@@ -129,6 +176,16 @@ def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bo
                 values = np.concatenate([objects_in_base_frame(episode_objects(ds, i, g1_root), ds.proprio(i))
                                          for ds in mine for i in range(len(ds))])
                 key = "objects in Vega1's base frame"
+            elif key == "hand":
+                values = []
+                for ds in mine:
+                    for i in range(len(ds)):
+                        hands = episode_hands(ds, i)
+                        if hands is None:
+                            raise ValueError(f"{ds.path} lacks {['obs/' + k for k in HAND_KEYS]}; cannot normalise "
+                                             "the objects in the hands' frames")
+                        values.append(objects_in_hand_frames(ds.episode(i)["obs/objects"], hands))
+                values, key = np.concatenate(values), "objects in the hands' frames"
             elif key == "start":
                 values = np.stack([episode_objects(ds, i, g1_root)[0] for ds in mine for i in range(len(ds))])
                 key = "objects at the first step"
@@ -179,6 +236,9 @@ class Normalizer:
     def objects_base(self, x):
         return (x - self._get("objects_base_mean", x)) / self._get("objects_base_std", x)
 
+    def objects_hand(self, x):
+        return (x - self._get("objects_hand_mean", x)) / self._get("objects_hand_std", x)
+
     def objects_start(self, x):
         return (x - self._get("objects_start_mean", x)) / self._get("objects_start_std", x)
 
@@ -226,7 +286,9 @@ def collate(windows: Sequence[dict[str, np.ndarray]], config: ACTConfig, normali
             root = np.stack([w["g1_root"] for w in windows]) if normalizer.modality == "robot" else None
             objects = with_g1_root(objects, root)
             start = None if start is None else with_g1_root(start, root)  # G1 stands still
-        batch["objects"] = torch.from_numpy(objects_input(objects, proprio, config, normalizer, start))
+        hands = (np.stack([w["hands"] for w in windows]) if config.hand_objects and normalizer.modality == "robot"
+                 else None)
+        batch["objects"] = torch.from_numpy(objects_input(objects, proprio, config, normalizer, start, hands))
     if config.proprio_dim and normalizer.modality == "robot":  # human data has none: the model's absent token
         proprio = np.stack([w["proprio"] for w in windows]).astype(np.float32)
         batch["proprio"] = torch.from_numpy(normalizer.proprio(proprio))

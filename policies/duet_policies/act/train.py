@@ -124,6 +124,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start-objects", action=argparse.BooleanOptionalAction, default=None,
                    help="the state track's objects token also reads the objects' poses at the episode's first "
                         "step, with their own stats (ACTConfig.start_objects; default: the config's, off)")
+    p.add_argument("--hand-objects", action=argparse.BooleanOptionalAction, default=None,
+                   help="the state track's objects token also reads each object's position in each hand's frame "
+                        "(ACTConfig.hand_objects; default: the config's, off)")
     p.add_argument("--g1-root", action=argparse.BooleanOptionalAction, default=None,
                    help="the state track's objects token also reads G1's root pose, the env's g1_root "
                         "(ACTConfig.g1_root; default: the config's, off)")
@@ -269,6 +272,8 @@ def _config_for(args, task: str, joint_dim: int | None, init_config: ACTConfig |
         changes["g1_root"] = args.g1_root
     if getattr(args, "start_objects", None) is not None:
         changes["start_objects"] = args.start_objects
+    if getattr(args, "hand_objects", None) is not None:
+        changes["hand_objects"] = args.hand_objects
     if getattr(args, "lr_schedule", None) is not None:
         changes["lr_schedule"] = args.lr_schedule
     if getattr(args, "base_velocity_l2", None) is not None:
@@ -412,6 +417,12 @@ class Trainer:
             if lacking:
                 raise DatasetError(f"g1_root reads G1's root pose per step (obs/g1_root), which {lacking} lack "
                                    "(recorded before the env observed it): record them again (`duet demos record`)")
+            lacking = [str(ds.path) for ds in self.datasets if self.config.hand_objects and ds.modality == "robot"
+                       and not {"obs/g1_hands", "obs/vega1_hands"} <= set(ds.episode(0))]
+            if lacking:
+                raise DatasetError(f"hand_objects reads the hands' frames per step (obs/g1_hands, obs/vega1_hands), "
+                                   f"which {lacking} lack (recorded before the env observed them): record them again "
+                                   "(`duet demos record`)")
             if self.config.proprio_dim:
                 first = {str(ds.path): ds.proprio(0) for ds in self.datasets if ds.modality == "robot"}
                 lacking = [path for path, rows in first.items() if rows is None]
@@ -434,7 +445,8 @@ class Trainer:
                                                      proprio=bool(self.config.proprio_dim),
                                                      base_frame_objects=self.config.base_frame_objects,
                                                      g1_root=self.config.g1_root,
-                                                     start_objects=self.config.start_objects)}
+                                                     start_objects=self.config.start_objects,
+                                                     hand_objects=self.config.hand_objects)}
         self.by_modality = {m: [ds for ds in self.datasets if ds.modality == m] for m in sorted({ds.modality for ds in self.datasets})}
         self.normalizers = {m: Normalizer(self.stats, m) for m in self.by_modality}
         self.order = list(self.by_modality)
