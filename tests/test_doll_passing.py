@@ -151,6 +151,36 @@ def test_expert_lifts_the_doll_and_hands_it_over():
     env.close()
 
 
+def test_expert_puts_vegas_hand_where_the_plan_does_in_the_world_from_a_base_off_its_spot():
+    """Near its planned spot, Vega1's hand target moves into the frame of the base where it
+    stands: the same world pose as planned. Far from it, the plan's own frame (the arm holds
+    still in transit); in between, a blend."""
+    from duet_envs.tasks.base import RootPose
+    from duet_policies.experts.common import rot_z
+
+    env = duet_envs.make("DollPassing")
+    expert = resolve_policy("expert", "DollPassing")
+    env.reset(seed=3)
+    expert.reset(env=env, seed=3)
+    planned = RootPose(0.3, -0.2, 2.5)
+    target = (np.array([0.46, 0.12, 0.3]), rot_z(0.4))
+
+    def world(pose, base):
+        return rot_z(base[2]) @ pose[0] + [base[0], base[1], 0.0], rot_z(base[2]) @ pose[1]
+
+    near = np.array([0.3 + 0.02, -0.2 - 0.03, 2.5 + 0.05, 0, 0, 0])
+    moved = expert._on_actual_base(target, planned, near)
+    for got, want in zip(world(moved, near), world(target, (planned.x, planned.y, planned.yaw))):
+        np.testing.assert_allclose(got, want, atol=1e-12)
+    far = np.array([0.3 + 0.2, -0.2, 2.5, 0, 0, 0])
+    assert all(np.array_equal(a, b) for a, b in zip(expert._on_actual_base(target, planned, far), target))
+    between = np.array([0.3 + 0.1, -0.2, 2.5, 0, 0, 0])
+    shift = expert._on_actual_base(target, planned, between)[0] - target[0]
+    full = rot_z(-2.5) @ [-0.1, 0.0, 0.0]  # the planned origin seen from the actual base
+    np.testing.assert_allclose(shift, 0.5 * full, atol=1e-12)  # halfway between near and far: half
+    env.close()
+
+
 def test_random_actions_within_the_bounds_keep_the_doll_stable():
     """A fast arm's strike once spun the light doll into divergence (6 of 100 random episodes);
     the doll's damped tumbling keeps every episode finite, as the other tasks are."""

@@ -16,8 +16,11 @@ Plan (times in seconds of the 30 s clip):
 Coordination is by a shared clock, with the capture keyed to where the doll really is: the doll's
 pose at reset and at the start of G1's approach is privileged information the expert reads from
 the simulator (as ACT's scripted experts do). Vega1's hand targets are planned in the frame of the
-base pose it is driving to, so the hand arrives with the base; each hand motion runs from the
-previous target to the next along a minimum-jerk profile (positions straight, rotations slerped).
+base pose it is driving to, so the hand arrives with the base; once the base is near that pose,
+they move into the frame of the base where it actually stands, so that a base a few centimetres
+off its spot (DART's noise on the base) still puts the hand where the plan does in the world.
+Each hand motion runs from the previous target to the next along a minimum-jerk profile
+(positions straight, rotations slerped).
 """
 
 from __future__ import annotations
@@ -73,6 +76,10 @@ class DollPassingPlan:
     # force limit holds the doll anywhere along the closing axis, so it drifts in the hand; a set
     # squeeze (10 N per pad on Vega1, 8 N on G1, well under the limits) keeps it centred.
     squeeze: float = 0.004
+    # Vega1's hand targets follow the base's actual pose fully within compensate_near of its
+    # planned spot, not at all beyond compensate_far (m): see DollPassingExpert._on_actual_base.
+    compensate_near: float = 0.05
+    compensate_far: float = 0.15
 
 
 @dataclasses.dataclass
@@ -210,6 +217,24 @@ class DollPassingExpert:
         seg = segments[index]
         return interpolate(self.start_pose[name], self.goal_pose[name], phase(t, seg.start, seg.end))
 
+    def _on_actual_base(self, target: Pose, planned: RootPose, base_obs: np.ndarray) -> Pose:
+        """Vega1's hand target (planned base frame) moved into the frame of the base where it
+        stands, near the planned pose: the hand goes where the plan puts it in the world, so a
+        base a few centimetres off its spot (DART's noise on the base) still grasps and hands
+        over. The correction fades in from `compensate_far` to `compensate_near` of the spot, so
+        that in transit the arm holds still in the base's frame, as planned."""
+        p = self.plan
+        x, y, yaw = base_obs[:3]
+        off = np.array([planned.x - x, planned.y - y])
+        w = 1.0 - phase(float(np.hypot(*off)), p.compensate_near, p.compensate_far)
+        if w <= 0.0:
+            return target
+        dyaw = w * ((planned.yaw - yaw + np.pi) % (2 * np.pi) - np.pi)
+        d = w * (rot_z(-yaw)[:2, :2] @ off)  # planned origin in the actual base frame
+        turn = rot_z(dyaw)
+        pos, rot = target
+        return turn @ pos + np.array([d[0], d[1], 0.0]), turn @ rot
+
     # ------------------------------------------------------------------ acting
     def __call__(self, observation) -> np.ndarray:
         env, p, t = self.env, self.plan, self.t
@@ -223,7 +248,10 @@ class DollPassingExpert:
         }
         for name, ik in self.ik.items():
             self.current[name] = self._hand_target(name, t)
-            ik.set_target(self.hand[name], *self.current[name])
+            target = self.current[name]
+            if name == "vega1":
+                target = self._on_actual_base(target, base_goal, observation["vega1_base"])
+            ik.set_target(self.hand[name], *target)
             q = ik.solve(self.dt, iterations=2)
             parts[name]["joints"][:] = self.lead(q) if name == "vega1" else q
             parts[name]["grasp"][self.hand[name]] = grasp[name]
