@@ -76,6 +76,26 @@ def _trainer(data, out, stage="robot-only", source="robot", extra=()):
     return trainer
 
 
+def _state_trainer(state_data, run, *options):
+    """A 4-step state-track trainer on `state_data` with `options`, its config and robot normaliser."""
+    trainer = _trainer({"robot": str(state_data), "config": "state"}, run,
+                       extra=("--steps", "4", "--batch-size", "4", "--checkpoint-every", "100", *options))
+    return trainer, trainer.config, trainer.normalizers["robot"]
+
+
+def _acting(run, seed=3):
+    """The trained run's policy (one action per chunk) on a BoardTilting env made for it, both
+    reset with `seed`, and the first observation."""
+    from duet_envs.env import DuetEnv
+    from duet_policies.act.policy import make_policy
+
+    policy = make_policy("BoardTilting", run, n_action_steps=1)
+    env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
+    obs, _ = env.reset(seed=seed)
+    policy.reset(env=env, seed=seed)
+    return policy, env, obs
+
+
 def _people_from(ep, tmp_path, *options):
     """A stage-1 (state config) trainer on a person made of a robot episode's first 6 s (its pose
     and objects; blank images), and that person's window at step 26 as a batch."""
@@ -640,8 +660,6 @@ def test_the_clock_token_reads_each_modalitys_phase_and_the_policy_gives_its_own
     """--clock: the phase of the clip (t over the modality's clip length) enters as a token; the
     policy gives the steps since reset over the robot clip, as the training windows do."""
     from duet_envs.datasets import DemoDataset
-    from duet_envs.env import DuetEnv
-    from duet_policies.act.policy import make_policy
     from duet_policies.act.processing import clip_steps, collate
 
     # The clips: Board Tilting's robots 20 s, its people 13 s (the paper's 1.5x shorter), at 10 Hz.
@@ -673,10 +691,7 @@ def test_the_clock_token_reads_each_modalitys_phase_and_the_policy_gives_its_own
     assert not hasattr(_tiny_model(), "clock_proj") and hasattr(model, "clock_proj")
     # The policy's phase is its step count over the robot clip: the same observation at step 0 and
     # at step 100 gives the chunks the model gives at phases 0 and 0.5.
-    policy = make_policy("BoardTilting", run, n_action_steps=1)
-    env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
-    obs, _ = env.reset(seed=3)
-    policy.reset(env=env, seed=3)
+    policy, env, obs = _acting(run)
     policy.poses.append(np.asarray(obs["pose"], np.float32))
     policy.objects = np.asarray(obs["objects"], np.float64)
     policy.proprio = np.concatenate([np.asarray(obs[k], np.float64) for k in PROPRIO_KEYS])
@@ -694,8 +709,6 @@ def test_base_frame_objects_are_the_world_poses_seen_from_vega1s_base_in_trainin
     read zeros there; the policy builds the same input from the env's observation."""
     from duet_envs.datasets import DemoDataset
     from duet_envs.datasets.meta import proprio_rows, proprio_slice
-    from duet_envs.env import DuetEnv
-    from duet_policies.act.policy import make_policy
     from duet_policies.act.processing import collate, objects_in_base_frame, objects_input
 
     # The transform on a constructed case: the base at (1, 2) heading +y (yaw pi/2); an object
@@ -707,9 +720,7 @@ def test_base_frame_objects_are_the_world_poses_seen_from_vega1s_base_in_trainin
     np.testing.assert_allclose(objects_in_base_frame(objects, proprio),
                                [1, 0, 0.5, 1, 0, 0, 0, 0, -1, 0.1, np.sqrt(0.5), 0, 0, -np.sqrt(0.5)], atol=1e-12)
     run = tmp_path / "run"
-    trainer = _trainer({"robot": str(state_data), "config": "state"}, run,
-                       extra=("--steps", "4", "--batch-size", "4", "--checkpoint-every", "100", "--base-frame-objects"))
-    cfg, norm = trainer.config, trainer.normalizers["robot"]
+    trainer, cfg, norm = _state_trainer(state_data, run, "--base-frame-objects")
     assert cfg.base_frame_objects and cfg.objects_input_dim == 2 * cfg.object_dim == 70
     with DemoDataset(state_data) as ds:
         ep = ds.episode(0)
@@ -725,10 +736,7 @@ def test_base_frame_objects_are_the_world_poses_seen_from_vega1s_base_in_trainin
     people.run(progress=False)  # a stage-1 run trains on it
     trainer.run(progress=False)
     # The policy: the same input from the observation, and the chunk depends on the base frame.
-    policy = make_policy("BoardTilting", run, n_action_steps=1)
-    env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
-    obs, _ = env.reset(seed=3)
-    policy.reset(env=env, seed=3)
+    policy, env, obs = _acting(run)
     policy(obs)
     want = objects_input(policy.objects[None], policy.proprio[None], cfg, policy.normalizer)
     np.testing.assert_allclose(want[0, 35:], norm.objects_base(objects_in_base_frame(obs["objects"], policy.proprio)),
@@ -750,7 +758,6 @@ def test_g1_root_is_one_more_object_from_the_env_through_training_to_acting(tmp_
     from duet_envs.datasets import DemoDataset
     from duet_envs.datasets.meta import proprio_slice
     from duet_envs.env import DuetEnv
-    from duet_policies.act.policy import make_policy
     from duet_policies.act.processing import objects_in_base_frame, with_g1_root
 
     # The env: the root the task drew at reset, constant over the episode (G1 stands on its mocap).
@@ -772,10 +779,7 @@ def test_g1_root_is_one_more_object_from_the_env_through_training_to_acting(tmp_
     np.testing.assert_array_equal(with_g1_root(np.zeros((2, 7)), None)[:, 7:], [[0, 0, 0, 1, 0, 0, 0]] * 2)
 
     run = tmp_path / "run"
-    trainer = _trainer({"robot": str(state_data), "config": "state"}, run,
-                       extra=("--steps", "4", "--batch-size", "4", "--checkpoint-every", "100",
-                              "--base-frame-objects", "--g1-root"))
-    cfg, norm = trainer.config, trainer.normalizers["robot"]
+    trainer, cfg, norm = _state_trainer(state_data, run, "--base-frame-objects", "--g1-root")
     assert cfg.g1_root and cfg.object_dim == 35 and cfg.objects_input_dim == 2 * 42
     with DemoDataset(state_data) as ds:
         ep = ds.episode(0)
@@ -790,10 +794,7 @@ def test_g1_root_is_one_more_object_from_the_env_through_training_to_acting(tmp_
     assert batch["objects"].shape == (1, 84) and not batch["objects"][0, 35:42].any()
     trainer.run(progress=False)
     # The policy reads the env's g1_root, and refuses an observation without it.
-    policy = make_policy("BoardTilting", run, n_action_steps=1)
-    env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
-    obs, _ = env.reset(seed=3)
-    policy.reset(env=env, seed=3)
+    policy, env, obs = _acting(run)
     policy(obs)
     np.testing.assert_array_equal(policy.objects, with_g1_root(obs["objects"], obs["g1_root"]))
     with pytest.raises(ValueError, match="g1_root"):
@@ -814,14 +815,10 @@ def test_start_objects_are_the_first_steps_poses_with_their_own_stats(tmp_path, 
     """--start-objects: the objects token also reads the objects' poses at the episode's first
     step, z-scored with the first steps' stats; the policy keeps its episode's first observation."""
     from duet_envs.datasets import DemoDataset
-    from duet_envs.env import DuetEnv
-    from duet_policies.act.policy import make_policy
     from duet_policies.act.processing import objects_input
 
     run = tmp_path / "run"
-    trainer = _trainer({"robot": str(state_data), "config": "state"}, run,
-                       extra=("--steps", "4", "--batch-size", "4", "--checkpoint-every", "100", "--start-objects"))
-    cfg, norm = trainer.config, trainer.normalizers["robot"]
+    trainer, cfg, norm = _state_trainer(state_data, run, "--start-objects")
     assert cfg.start_objects and cfg.objects_input_dim == 2 * cfg.object_dim == 70
     with DemoDataset(state_data) as ds:
         ep = ds.episode(0)
@@ -835,10 +832,7 @@ def test_start_objects_are_the_first_steps_poses_with_their_own_stats(tmp_path, 
     with pytest.raises(ValueError, match="first step"):
         objects_input(first[None], None, cfg, norm)
     trainer.run(progress=False)
-    policy = make_policy("BoardTilting", run, n_action_steps=1)
-    env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
-    obs, _ = env.reset(seed=3)
-    policy.reset(env=env, seed=3)
+    policy, env, obs = _acting(run)
     start = obs["objects"].copy()
     for _ in range(30):
         obs, *_ = env.step(policy(obs))
@@ -858,7 +852,6 @@ def test_hand_objects_are_each_object_seen_from_each_hand(tmp_path, state_data):
     from duet_envs.env import DuetEnv
     from duet_envs.robots import ROBOTS
     from duet_policies.act.configuration import HAND_NEAR_M, N_HANDS
-    from duet_policies.act.policy import make_policy
     from duet_policies.act.processing import HAND_KEYS, objects_in_hand_frames, quat_to_matrix
 
     assert N_HANDS == sum(r.n_grasp for r in ROBOTS.values())
@@ -878,9 +871,7 @@ def test_hand_objects_are_each_object_seen_from_each_hand(tmp_path, state_data):
     env.close()
 
     run = tmp_path / "run"
-    trainer = _trainer({"robot": str(state_data), "config": "state"}, run,
-                       extra=("--steps", "4", "--batch-size", "4", "--checkpoint-every", "100", "--hand-objects"))
-    cfg, norm = trainer.config, trainer.normalizers["robot"]
+    trainer, cfg, norm = _state_trainer(state_data, run, "--hand-objects")
     assert cfg.hand_features == 2 * 3 * 4 * 5 and cfg.objects_input_dim == 35 + 120
     with DemoDataset(state_data) as ds:
         ep = ds.episode(0)
@@ -894,10 +885,7 @@ def test_hand_objects_are_each_object_seen_from_each_hand(tmp_path, state_data):
     people, batch = _people_from(ep, tmp_path, "--hand-objects")
     assert batch["objects"].shape == (1, 155) and not batch["objects"][0, 35:].any()
     trainer.run(progress=False)
-    policy = make_policy("BoardTilting", run, n_action_steps=1)
-    env = DuetEnv(task="BoardTilting", **policy.env_kwargs)
-    obs, _ = env.reset(seed=3)
-    policy.reset(env=env, seed=3)
+    policy, env, obs = _acting(run)
     policy(obs)
     assert np.array_equal(policy.hands, np.concatenate([obs[k] for k in HAND_KEYS]))
     with pytest.raises(ValueError, match="hands"):

@@ -92,6 +92,16 @@ VALIDATION_FIELDS = ("step", "episodes", "seed", "success_rate", "mean_points", 
 KEEP_CHECKPOINTS = 2
 
 
+# The state track's optional inputs of the objects token (ACTConfig fields, each a --flag /
+# --no-flag): what each adds.
+STATE_INPUT_OPTIONS = {
+    "base_frame_objects": "the objects' poses in Vega1's base frame",
+    "g1_root": "G1's root pose, the env's g1_root, as one more object",
+    "start_objects": "the objects' poses at the episode's first step, with their own stats",
+    "hand_objects": "each object's position in each hand's frame",
+}
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="duet train", description="Train the dual-head ACT (policies/act).")
     p.add_argument("--stage", required=True, choices=STAGES)
@@ -118,18 +128,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--base-velocity-l2", type=float,
                    help="weight of the squared error on the base-velocity output (ACTConfig.base_velocity_l2; "
                         "default: the config's, 1 in the state track)")
-    p.add_argument("--base-frame-objects", action=argparse.BooleanOptionalAction, default=None,
-                   help="the state track's objects token also reads the objects' poses in Vega1's base frame "
-                        "(ACTConfig.base_frame_objects; default: the config's, off)")
-    p.add_argument("--start-objects", action=argparse.BooleanOptionalAction, default=None,
-                   help="the state track's objects token also reads the objects' poses at the episode's first "
-                        "step, with their own stats (ACTConfig.start_objects; default: the config's, off)")
-    p.add_argument("--hand-objects", action=argparse.BooleanOptionalAction, default=None,
-                   help="the state track's objects token also reads each object's position in each hand's frame "
-                        "(ACTConfig.hand_objects; default: the config's, off)")
-    p.add_argument("--g1-root", action=argparse.BooleanOptionalAction, default=None,
-                   help="the state track's objects token also reads G1's root pose, the env's g1_root "
-                        "(ACTConfig.g1_root; default: the config's, off)")
+    for field, what in STATE_INPUT_OPTIONS.items():
+        p.add_argument("--" + field.replace("_", "-"), action=argparse.BooleanOptionalAction, default=None,
+                       help=f"the state track's objects token also reads {what} (ACTConfig.{field}; default: "
+                            "the config's, off)")
     p.add_argument("--random-init", "--no-pretrained", dest="no_pretrained", action="store_true",
                    help="random-init the ResNets where the config asks for ImageNet weights (the paper config "
                         "does; without the weights on disk, that is an error unless this is given)")
@@ -264,16 +266,9 @@ def _config_for(args, task: str, joint_dim: int | None, init_config: ACTConfig |
                       ("horizon", "horizon")):
         if getattr(args, arg) is not None:
             changes[name] = getattr(args, arg)
-    if getattr(args, "clock", None) is not None:
-        changes["clock"] = args.clock
-    if getattr(args, "base_frame_objects", None) is not None:
-        changes["base_frame_objects"] = args.base_frame_objects
-    if getattr(args, "g1_root", None) is not None:
-        changes["g1_root"] = args.g1_root
-    if getattr(args, "start_objects", None) is not None:
-        changes["start_objects"] = args.start_objects
-    if getattr(args, "hand_objects", None) is not None:
-        changes["hand_objects"] = args.hand_objects
+    for field in ("clock", *STATE_INPUT_OPTIONS):
+        if getattr(args, field, None) is not None:
+            changes[field] = getattr(args, field)
     if getattr(args, "lr_schedule", None) is not None:
         changes["lr_schedule"] = args.lr_schedule
     if getattr(args, "base_velocity_l2", None) is not None:
