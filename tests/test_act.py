@@ -852,7 +852,8 @@ def test_hand_objects_are_each_object_seen_from_each_hand(tmp_path, state_data):
     from duet_envs.env import DuetEnv
     from duet_envs.robots import ROBOTS
     from duet_policies.act.configuration import HAND_NEAR_M, N_HANDS
-    from duet_policies.act.processing import HAND_KEYS, objects_in_hand_frames, quat_to_matrix
+    from duet_envs.datasets.meta import HAND_KEYS
+    from duet_policies.act.processing import objects_in_hand_frames, quat_to_matrix
 
     assert N_HANDS == sum(r.n_grasp for r in ROBOTS.values())
     # A hand at (1, 0, 0) turned 90 degrees about z sees an object at (1, 1, 0.5) straight ahead

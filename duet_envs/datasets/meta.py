@@ -76,12 +76,27 @@ def proprio_slice(key: str) -> slice:
     raise KeyError(f"{key!r} is not one of {PROPRIO_KEYS}")
 
 
+# The env's hand frames (each grasp site's position and quaternion), concatenated in this order.
+HAND_KEYS = ("g1_hands", "vega1_hands")
+
+
+def _rows(arrays: dict[str, np.ndarray], keys: tuple[str, ...]) -> np.ndarray | None:
+    if not all(f"obs/{k}" in arrays for k in keys):
+        return None
+    return np.concatenate([np.asarray(arrays[f"obs/{k}"]) for k in keys], axis=-1)
+
+
 def proprio_rows(arrays: dict[str, np.ndarray]) -> np.ndarray | None:
     """(T, proprio_size()) `PROPRIO_KEYS` of an episode's arrays (keyed "obs/<key>", as a dataset
     stores them), concatenated per step; None where the episode lacks any of them (human data)."""
-    if not all(f"obs/{k}" in arrays for k in PROPRIO_KEYS):
-        return None
-    return np.concatenate([np.asarray(arrays[f"obs/{k}"]) for k in PROPRIO_KEYS], axis=-1)
+    return _rows(arrays, PROPRIO_KEYS)
+
+
+def hand_rows(arrays: dict[str, np.ndarray]) -> np.ndarray | None:
+    """(T, 28) `HAND_KEYS` of an episode's arrays, concatenated per step; None where the episode
+    lacks them (human data, and robot data recorded before the env observed them)."""
+    return _rows(arrays, HAND_KEYS)
+
 
 IMAGE_FEATURES = ("obs/g1_rgb", "obs/vega1_rgb")
 

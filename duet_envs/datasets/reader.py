@@ -13,7 +13,7 @@ import h5py
 import numpy as np
 
 from duet_envs.constants import BASE_VELOCITY_SLICE
-from duet_envs.datasets.meta import STATE_OBS_KEYS, proprio_rows
+from duet_envs.datasets.meta import STATE_OBS_KEYS, hand_rows, proprio_rows
 from duet_envs.datasets.writer import FORMAT, FORMAT_VERSION, IMAGE_KEYS, _complete_episodes
 from duet_envs.errors import DatasetError
 
@@ -97,6 +97,7 @@ class DemoDataset:
         self.lengths = np.array([len(a["obs/pose"]) for a in self._arrays], dtype=int)
         # Each episode's proprioception concatenated once here, not per training window.
         self._proprio = [proprio_rows(a) for a in self._arrays]
+        self._hands = [hand_rows(a) for a in self._arrays]  # likewise the hands' frames
         self.stats = {key: {s: f["stats"][key][s][()] for s in ("mean", "std")}
                       for key in (f["stats"] if "stats" in f else [])}
 
@@ -156,6 +157,11 @@ class DemoDataset:
         """(T, 47) the robots' proprioception of one episode (`meta.PROPRIO_KEYS` concatenated), or
         None where the episode lacks it (human data)."""
         return self._proprio[episode]
+
+    def hands(self, episode: int) -> np.ndarray | None:
+        """(T, 28) the hands' frames of one episode (`meta.HAND_KEYS` concatenated), or None where
+        the episode lacks them."""
+        return self._hands[episode]
 
     @property
     def has_images(self) -> bool:
@@ -232,8 +238,8 @@ class DemoDataset:
             out["objects_start"] = arrays["obs/objects"][0]  # the episode's first step
         if "obs/g1_root" in arrays:
             out["g1_root"] = arrays["obs/g1_root"][t]
-        if "obs/g1_hands" in arrays and "obs/vega1_hands" in arrays:
-            out["hands"] = np.concatenate([arrays["obs/g1_hands"][t], arrays["obs/vega1_hands"][t]])
+        if self._hands[episode] is not None:
+            out["hands"] = self._hands[episode][t]
         if self._proprio[episode] is not None:
             out["proprio"] = self._proprio[episode][t]
         if images is False:

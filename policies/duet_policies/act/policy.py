@@ -26,10 +26,9 @@ import numpy as np
 import torch
 
 from duet_envs.constants import BASE_VELOCITY_SLICE
-from duet_envs.datasets.meta import PROPRIO_KEYS
+from duet_envs.datasets.meta import HAND_KEYS, PROPRIO_KEYS
 from duet_policies.act.modeling import CheckpointError, load_model
-from duet_policies.act.processing import (HAND_KEYS, Normalizer, clip_steps, images_to_tensor, objects_input,
-                                          with_g1_root)
+from duet_policies.act.processing import Normalizer, clip_steps, images_to_tensor, objects_input, with_g1_root
 
 EXECUTION_KEYS = ("n_action_steps", "temporal_ensemble_coeff")
 

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from duet_envs.datasets.meta import PROPRIO_KEYS, proprio_slice
+from duet_envs.datasets.meta import HAND_KEYS, PROPRIO_KEYS, proprio_slice
 from duet_envs.datasets.reader import IMAGENET_MEAN, IMAGENET_STD, DemoDataset
 from duet_policies.act.configuration import HAND_NEAR_M, ACTConfig
 
@@ -46,9 +46,6 @@ def objects_in_base_frame(objects: np.ndarray, proprio: np.ndarray) -> np.ndarra
     out[..., 5] = ch * qy + sh * qx
     out[..., 6] = ch * qz + sh * w
     return out.reshape(objects.shape)
-
-
-HAND_KEYS = ("g1_hands", "vega1_hands")  # the env's hand frames, concatenated in this order
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
@@ -136,15 +133,6 @@ def episode_objects(ds: DemoDataset, index: int, g1_root: bool = False) -> np.nd
     return with_g1_root(arrays["obs/objects"], root)
 
 
-def episode_hands(ds: DemoDataset, index: int) -> np.ndarray | None:
-    """(T, 7 N_HANDS) the hands' frames of one episode (`HAND_KEYS` concatenated), or None where
-    it lacks them (human data, and robot data recorded before the env observed them)."""
-    arrays = ds.episode(index)
-    if not all(f"obs/{k}" in arrays for k in HAND_KEYS):
-        return None
-    return np.concatenate([np.asarray(arrays[f"obs/{k}"], np.float64) for k in HAND_KEYS], axis=-1)
-
-
 def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bool = False,
                   proprio: bool = False, base_frame_objects: bool = False, g1_root: bool = False,
                   start_objects: bool = False, hand_objects: bool = False) -> Stats:
@@ -180,7 +168,7 @@ def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bo
                 values = []
                 for ds in mine:
                     for i in range(len(ds)):
-                        hands = episode_hands(ds, i)
+                        hands = ds.hands(i)
                         if hands is None:
                             raise ValueError(f"{ds.path} lacks {['obs/' + k for k in HAND_KEYS]}; cannot normalise "
                                              "the objects in the hands' frames")

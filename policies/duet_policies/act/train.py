@@ -412,8 +412,8 @@ class Trainer:
             if lacking:
                 raise DatasetError(f"g1_root reads G1's root pose per step (obs/g1_root), which {lacking} lack "
                                    "(recorded before the env observed it): record them again (`duet demos record`)")
-            lacking = [str(ds.path) for ds in self.datasets if self.config.hand_objects and ds.modality == "robot"
-                       and not {"obs/g1_hands", "obs/vega1_hands"} <= set(ds.episode(0))]
+            lacking = [str(ds.path) for ds in self.datasets
+                       if self.config.hand_objects and ds.modality == "robot" and ds.hands(0) is None]
             if lacking:
                 raise DatasetError(f"hand_objects reads the hands' frames per step (obs/g1_hands, obs/vega1_hands), "
                                    f"which {lacking} lack (recorded before the env observed them): record them again "
