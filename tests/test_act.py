@@ -892,3 +892,142 @@ def test_hand_objects_are_each_object_seen_from_each_hand(tmp_path, state_data):
     with pytest.raises(ValueError, match="hands"):
         policy({k: v for k, v in obs.items() if k != "vega1_hands"})
     env.close()
+
+
+def test_ee_targets_are_the_commanded_hand_poses_and_ik_moves_the_arms_to_them(tmp_path, state_data):
+    """--ee-targets: the joint head also predicts the hand poses the joint targets command (the
+    forward kinematics of the recorded targets, root frame, as the experts' IK commanded them);
+    acting, the arms are moved toward the predicted poses from the predicted joint targets."""
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.datasets.meta import joint_block_indices
+    from duet_envs.robots import ROBOTS
+    from duet_envs.robots.ik import ArmIK
+    from duet_policies.act.configuration import EE_FEATURES, N_HANDS
+    from duet_policies.act.policy import make_policy
+    from duet_policies.act.processing import commanded_hand_poses, hand_targets
+
+    run = tmp_path / "run"
+    trainer, cfg, norm = _state_trainer(state_data, run, "--ee-targets")
+    assert cfg.ee_targets and cfg.ee_dim == EE_FEATURES * N_HANDS == 36
+    with DemoDataset(state_data) as ds:
+        ep = ds.episode(0)
+        window = ds.window(0, 80, cfg.history, cfg.horizon, images=False)
+    assert window["episode"] == 0
+    ee = commanded_hand_poses(ep["action/joints"])
+    # The features are the poses the expert's IK held when it sent those joint targets.
+    g1, vega = ROBOTS["g1"], ROBOTS["vega1"]
+    ik = ArmIK(vega)
+    ik.reset(ep["action/joints"][80, g1.n_joints + g1.n_grasp:][:vega.n_joints])
+    targets = hand_targets(ee[80])
+    assert [(name, hand) for name, hand, *_ in targets] == [("g1", 0), ("g1", 1), ("vega1", 0), ("vega1", 1)]
+    for hand in (0, 1):
+        position, rotation = ik.hand_pose(hand)
+        np.testing.assert_allclose(targets[2 + hand][2], position, atol=1e-12)
+        np.testing.assert_allclose(targets[2 + hand][3], rotation, atol=1e-9)
+    np.testing.assert_allclose(norm.stats["ee_mean"], ee.mean(0), rtol=1e-5, atol=1e-6)
+    batch = trainer.sample("robot")
+    assert batch["action_ee"].shape == (4, cfg.horizon, 36)
+    trainer.run(progress=False)
+    assert float(open(run / "log.csv").read().splitlines()[-1].split(",")[-1]) > 0  # l1_ee is logged
+
+    policy, env, obs = _acting(run)
+    assert policy(obs).shape == env.action_space.shape and policy.predict_chunk().shape == (cfg.horizon, 44 + 36)
+    jidx = joint_block_indices(env.layout)
+    row = np.concatenate([env.hold_action(), ee[80]])
+    row[jidx] = ep["action/joints"][80]
+    np.testing.assert_array_equal(policy._toward_hands(row)[jidx], ep["action/joints"][80])  # at the poses: as is
+    arm = policy.robot_joint_idx["vega1"][np.isin(vega.joints, vega.arm_joints)]
+    off = row.copy()
+    off[arm] += 0.05
+    moved = policy._toward_hands(off)
+    reached = commanded_hand_poses(moved[jidx][None])[0]
+    assert np.abs(commanded_hand_poses(off[jidx][None])[0][18:21] - ee[80][18:21]).max() > 0.01
+    np.testing.assert_allclose(reached[18:21], ee[80][18:21], atol=1e-3)  # Vega1's left hand back on its pose
+    torso = policy.robot_joint_idx["vega1"][~np.isin(vega.joints, vega.arm_joints)]
+    np.testing.assert_array_equal(moved[torso], off[torso])  # torso and head as predicted
+    plain = make_policy("BoardTilting", run, ee_correction=False)  # the joint targets as predicted
+    plain.reset(env=env, seed=3)
+    np.testing.assert_array_equal(plain._toward_hands(off), off[:44])
+    env.close()
+
+
+@pytest.fixture(scope="module")
+def doll_data(tmp_path_factory):
+    """One recorded Doll Passing episode without images (its hands reach a small object)."""
+    from duet_envs.datasets.record import record
+
+    path = tmp_path_factory.mktemp("doll") / "doll.hdf5"
+    record("DollPassing", 1, seed=0, out=path, image_size=0, progress=False)
+    return path
+
+
+def test_ee_objects_take_a_near_hands_pose_from_the_objects_frame(tmp_path, doll_data):
+    """--ee-objects: the labels are each commanded hand pose in each object's frame; acting, a
+    hand near an object takes its pose from that object's frame where the object is now, a far
+    one keeps its root-frame pose, and a closed hand holds the correction it had."""
+    from duet_envs.datasets import DemoDataset
+    from duet_envs.env import DuetEnv
+    from duet_policies.act.configuration import EE_OBJECT_FAR_M, EE_OBJECT_NEAR_M
+    from duet_policies.act.policy import EE_OBJECT_LATCH, make_policy
+    from duet_policies.act.processing import ee_labels, hand_targets, root_frames
+
+    run = tmp_path / "run"
+    trainer, cfg, norm = _state_trainer(doll_data, run, "--ee-targets", "--ee-objects")
+    n_objects = cfg.object_dim // 7
+    assert cfg.ee_dim == 36 * (1 + n_objects)
+    with DemoDataset(doll_data) as ds:
+        ep, proprio = ds.episode(0), ds.proprio(0)
+        labels = ee_labels(ds, 0, cfg)
+    trainer.run(progress=False)
+    policy = make_policy("DollPassing", run)
+    env = DuetEnv(task="DollPassing", **policy.env_kwargs)
+    env.reset(seed=0)
+    policy.reset(env=env, seed=0)
+    grasp = ep["action/joints"][:, [17, 18, 39, 40]]  # G1 left, right, Vega1 left, right
+    # A step with an open hand within EE_OBJECT_FAR_M of an object, and one far from all.
+    near = far = None
+    for t in range(len(labels)):
+        policy.raw_objects = ep["obs/objects"][t]
+        policy.roots = {k: (p[0], r[0]) for k, (p, r) in root_frames(proprio[t][None], ep["obs/g1_root"][t][None]).items()}
+        objects = policy.raw_objects.reshape(-1, 7)[:, :3]
+        for i, (name, _, position, _) in enumerate(hand_targets(labels[t, :36])):
+            root_pos, root_rot = policy.roots[name]
+            d = np.linalg.norm(objects - (root_pos + root_rot @ position), axis=1).min()
+            if (near is None or d < near[2]) and grasp[t, i] <= EE_OBJECT_LATCH:
+                near = (t, i, d)
+            if far is None and d > 0.5:
+                far = (t, i, d)
+    assert near[2] < EE_OBJECT_FAR_M - 0.03 and far is not None
+    action = env.hold_action()
+    shift = np.array([0.01, -0.01, 0.0])  # the root-frame prediction 1.4 cm off
+    for t, i, _ in (near, far):
+        policy.corrections = {}
+        policy.raw_objects = ep["obs/objects"][t]
+        policy.roots = {k: (p[0], r[0]) for k, (p, r) in root_frames(proprio[t][None], ep["obs/g1_root"][t][None]).items()}
+        action[policy.grasp_idx] = grasp[t]
+        exact = hand_targets(labels[t, :36])
+        off = labels[t].copy()
+        off[9 * i:9 * i + 3] += shift
+        d = np.linalg.norm(off[36:].reshape(4, n_objects, 9)[i, :, :3], axis=1).min()  # as predicted in the objects' frames
+        weight = np.clip((EE_OBJECT_FAR_M - d) / (EE_OBJECT_FAR_M - EE_OBJECT_NEAR_M), 0, 1)
+        got = policy._near_objects(hand_targets(off[:36]), off[36:], action)
+        np.testing.assert_allclose(got[i][2], exact[i][2] + (1 - weight) * shift, atol=1e-9)  # pulled back by weight
+        np.testing.assert_allclose(got[i][3], exact[i][3], atol=1e-9)
+        assert (weight > 0.3) == (t == near[0] and i == near[1])
+    # Closed: the correction of the last open step is held, whatever the object's frame says now.
+    t, i, _ = near
+    policy.corrections = {}
+    policy.raw_objects = ep["obs/objects"][t]
+    policy.roots = {k: (p[0], r[0]) for k, (p, r) in root_frames(proprio[t][None], ep["obs/g1_root"][t][None]).items()}
+    off = labels[t].copy()
+    off[9 * i:9 * i + 3] += shift
+    action[policy.grasp_idx] = 0.0
+    policy._near_objects(hand_targets(off[:36]), off[36:], action)
+    held = policy.corrections[i][0].copy()
+    action[policy.grasp_idx] = 1.0
+    moved = off.copy()
+    moved[36:] += 0.05
+    got = policy._near_objects(hand_targets(off[:36]), moved[36:], action)
+    np.testing.assert_allclose(got[i][2], hand_targets(off[:36])[i][2] + held, atol=1e-12)
+    assert np.abs(held).max() > 0.003
+    env.close()

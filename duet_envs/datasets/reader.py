@@ -207,6 +207,7 @@ class DemoDataset:
             action_joints: (H, 41) the joint block at steps t .. t+H-1 (robot modality)
             action_mask:   (H,) True where step t+k+1 exists (padded entries repeat the last one)
             step:          t (10 Hz steps since the episode's start)
+            episode:       the episode's index
         """
         arrays = self._arrays[episode]
         length = int(self.lengths[episode])
@@ -224,6 +225,7 @@ class DemoDataset:
             "action_pose": arrays["obs/pose"][np.clip(future + 1, 0, length - 1)],
             "action_mask": future + 1 < length,
             "step": t,
+            "episode": episode,
         }
         if "action/joints" in arrays:
             out["action_joints"] = arrays["action/joints"][np.clip(future, 0, length - 1)]

@@ -12,6 +12,7 @@ configuration as joint targets, so the commands are smooth whatever the measured
 from __future__ import annotations
 
 import mink
+import mujoco
 import numpy as np
 
 from duet_envs.robots import Robot
@@ -69,3 +70,31 @@ class ArmIK:
                                 limits=self.limits, constraints=constraints)
             self.configuration.integrate_inplace(vel, dt)
         return self.configuration.q[self.joint_qpos].copy()
+
+
+class HandFK:
+    """Forward kinematics of `robot`'s hand sites in its root frame, on the fixed-root model IK
+    runs on: the pose a set of joint targets commands (the inverse of `ArmIK`, so what the ee
+    control mode would have been sent for the same motion)."""
+
+    def __init__(self, robot: Robot):
+        self.robot = robot
+        self.model = robot.build(fixed_root=True).compile()
+        self.data = mujoco.MjData(self.model)
+        self.joint_qpos = np.array([self.model.joint(j).qposadr[0] for j in robot.joints])
+        self.sites = [self.model.site(s).id for s in robot.grasp_sites]
+
+    def __call__(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """joints (T, n_joints) rad, action order -> positions (T, hands, 3) m and rotation
+        matrices (T, hands, 3, 3) of the grasp sites, root frame."""
+        joints = np.asarray(joints, np.float64)
+        if joints.ndim != 2 or joints.shape[1] != self.robot.n_joints:
+            raise ValueError(f"joints must be (T, {self.robot.n_joints}), got {joints.shape}")
+        pos = np.empty((len(joints), len(self.sites), 3))
+        rot = np.empty((len(joints), len(self.sites), 3, 3))
+        for t, q in enumerate(joints):
+            self.data.qpos[self.joint_qpos] = q
+            mujoco.mj_kinematics(self.model, self.data)
+            pos[t] = self.data.site_xpos[self.sites]
+            rot[t] = self.data.site_xmat[self.sites].reshape(-1, 3, 3)
+        return pos, rot

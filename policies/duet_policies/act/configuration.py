@@ -14,6 +14,8 @@ from typing import Any
 from duet_envs.constants import BASE_VELOCITY_SLICE, POSE_SIZE
 
 N_HANDS = 4  # G1's two and Vega1's two: the env's g1_hands and vega1_hands, 7 numbers a hand
+EE_FEATURES = 9  # ee_targets, per hand: the grasp site's position (3) and 6D rotation (two columns)
+EE_OBJECT_NEAR_M, EE_OBJECT_FAR_M = 0.05, 0.15  # ee_objects: where an object's frame takes over
 HAND_NEAR_M = 0.05  # m: hand_objects' squashing scale, about a gripper's opening (8 cm)
 
 # Names other modules import from here; the values live in duet_envs.constants.
@@ -100,6 +102,24 @@ class ACTConfig:
     # difference of large inputs: the arm stalled with a finger against the doll's torso, 2 cm
     # to the side. Human batches read zeros there.
     hand_objects: bool = False
+    # The joint head also predicts, per chunk step, the pose each hand's grasp site is commanded
+    # to (`processing.commanded_hand_poses` of the joint targets: the robot's root frame), and
+    # acting, each robot's arms are moved from the predicted joint targets toward the predicted
+    # poses by the env's differential IK (`ArmIK`; the waist, torso and head as predicted). A
+    # grasp that a regressed joint vector misses by 2-5 cm is a near-linear function of the
+    # object's pose in the root frame in hand coordinates, and a nonlinear one (the arm's inverse
+    # kinematics) in joint coordinates. False: the joint targets as predicted (the paper's).
+    ee_targets: bool = False
+    # With ee_targets, the joint head also predicts each hand's commanded pose in each task
+    # object's frame. Acting, a hand whose predicted pose lies within EE_OBJECT_FAR_M of an object
+    # (fully within EE_OBJECT_NEAR_M) is moved toward the pose that object's frame gives, where the
+    # object is now; the correction is held while the hand is closed (an object in the hand moves
+    # with it, so its frame says nothing new), as the Doll Passing expert moves its targets into
+    # the frame of the base where it stands. A model that read the objects' poses regressed the
+    # root-frame targets of a grasp with no dependence on where the object was (d target / d
+    # doll 0.02 where the expert's is 1); in the object's frame that dependence is exact by
+    # construction, and what is left to learn is nearly constant.
+    ee_objects: bool = False
     # The clock token: the phase of the clip, t / clip length (each modality's own: the paper's
     # human clips are 1.5x shorter), as Fourier features. The scripted experts coordinate by a
     # shared clock, and in their holds (Vega1 holding the box before it carries it, G1 waiting for
@@ -183,6 +203,8 @@ class ACTConfig:
             problems.append("g1_root needs the objects token (the state track)")
         if self.start_objects and self.cameras:
             problems.append("start_objects needs the objects token (the state track)")
+        if self.ee_objects and (self.cameras or not self.ee_targets):
+            problems.append("ee_objects needs ee_targets and the objects token (the state track)")
         if self.hand_objects and (self.cameras or not self.proprio_dim):
             problems.append("hand_objects needs the objects and proprioception tokens (the state track)")
         if self.proprio_dim < 0:
@@ -201,6 +223,14 @@ class ACTConfig:
         poses, with base_frame_objects those in Vega1's base frame, with start_objects those at
         the first step; with hand_objects, `hand_features` more."""
         return (self.object_dim + 7 * self.g1_root) * (1 + self.base_frame_objects + self.start_objects) + self.hand_features
+
+    @property
+    def ee_dim(self) -> int:
+        """ee_targets' width: EE_FEATURES per hand (N_HANDS) in the roots' frames, and with
+        ee_objects as many per task object; or 0."""
+        if not self.ee_targets:
+            return 0
+        return EE_FEATURES * N_HANDS * (1 + (self.object_dim // 7 if self.ee_objects else 0))
 
     @property
     def hand_features(self) -> int:
@@ -227,7 +257,7 @@ class ACTConfig:
     # Fields that fix the weights' shapes (and meaning): a stage-2 init or a resume must agree.
     ARCHITECTURE = ("image_size", "history", "image_history", "horizon", "pose_dim", "cameras", "object_dim",
                     "proprio_dim", "history_base_velocity", "base_frame_objects", "g1_root", "start_objects", "hand_objects",
-                    "clock", "backbone_width",
+                    "ee_targets", "ee_objects", "clock", "backbone_width",
                     "backbone_norm", "dim_model", "n_heads", "dim_feedforward", "n_encoder_layers", "n_decoder_layers", "n_vae_encoder_layers",
                     "latent_dim", "head_hidden")
 

@@ -4,7 +4,9 @@ Inputs (normalised, see processing.py):
     images: (B, Ki, C, 3, S, S) float, the latest Ki = image_history steps (oldest first) of the
             C cameras (config.cameras order: G1, Vega1), ImageNet-normalised.
     pose:   (B, K, 57) the pose history t-K+1 .. t, z-scored per dimension.
-Outputs: the chunk of H steps: pose (B, H, 57) and joint block (B, H, joint_dim), z-scored.
+Outputs: the chunk of H steps: pose (B, H, 57) and joint block (B, H, joint_dim), z-scored; with
+    config.ee_targets also "ee" (B, H, ee_dim), the commanded hand poses, z-scored (the joint
+    head's last ee_dim outputs).
 
 Layout (ACT, as lerobot writes it, with the paper's two changes: pose-only CVAE and two heads):
 - Per camera a torchvision ResNet-18 (layers 1-4, stride 32, 512 channels; the cpu config's is
@@ -241,7 +243,7 @@ class DualHeadACT(nn.Module):
         self.decoder_norm = nn.LayerNorm(d)
         self.query_pos = nn.Embedding(c.horizon, d)
         self.pose_head = mlp_head(d, c.head_hidden, c.pose_dim)
-        self.joint_head = mlp_head(d, c.head_hidden, c.joint_dim)
+        self.joint_head = mlp_head(d, c.head_hidden, c.joint_dim + c.ee_dim)
         # The training-only CVAE encoder.
         self.vae_cls = nn.Embedding(1, d)
         self.vae_pose_proj = nn.Linear(c.history * c.pose_dim, d)
@@ -367,7 +369,10 @@ class DualHeadACT(nn.Module):
         if "pose" in heads:
             out["pose"] = self.pose_head(x)
         if "joints" in heads:
-            out["joints"] = self.joint_head(x)
+            joints = self.joint_head(x)
+            out["joints"] = joints[..., :self.config.joint_dim]
+            if self.config.ee_dim:
+                out["ee"] = joints[..., self.config.joint_dim:]
         return out
 
 
@@ -474,6 +479,8 @@ def _stat_dims(config: ACTConfig, key: str) -> int | None:
         return config.pose_dim
     if key.startswith("joints"):
         return config.joint_dim
+    if key.startswith("ee_"):
+        return config.ee_dim
     if key.startswith("objects_hand"):
         return config.hand_features // 2
     if key.startswith("objects"):

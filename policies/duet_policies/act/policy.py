@@ -6,6 +6,13 @@ averaged with weights exp(-coeff * i), i = 0 for the oldest, as ACT), or chunk s
 every n_action_steps steps, its first n_action_steps actions executed in turn). The joint block of
 the action (joint targets and grasp commands) comes from the joint head; Vega1's base velocity
 command from the pose head's base-velocity pseudo-joint (pose[54:57]), as the paper drives it.
+A model trained with ee_targets also predicts each hand's commanded pose; the executed (ensembled)
+step's arm targets are then moved toward the executed step's hand poses by differential IK
+(`duet_envs.robots.ik.ArmIK`, 3 iterations from the predicted joint targets, which stay the posture
+it regularises toward; waist, torso and head as predicted); "ee_correction": false in policy.json
+(or the keyword) executes the joint targets as predicted. With ee_objects, a hand's pose near an
+object is taken from that object's frame (`ACTConfig.ee_objects`); "ee_objects": false uses the
+root-frame poses only.
 
 The run's config says the execution; a RUN/policy.json with "n_action_steps" and/or
 "temporal_ensemble_coeff" overrides it (to compare executions of one trained model).
@@ -22,15 +29,21 @@ import json
 from collections import deque
 from pathlib import Path
 
+import mink
 import numpy as np
 import torch
 
 from duet_envs.constants import BASE_VELOCITY_SLICE
 from duet_envs.datasets.meta import HAND_KEYS, PROPRIO_KEYS
 from duet_policies.act.modeling import CheckpointError, load_model
-from duet_policies.act.processing import Normalizer, clip_steps, images_to_tensor, objects_input, with_g1_root
+from duet_policies.act.configuration import EE_FEATURES, EE_OBJECT_FAR_M, EE_OBJECT_NEAR_M, N_HANDS
+from duet_policies.act.processing import (Normalizer, clip_steps, hand_targets, images_to_tensor, objects_input,
+                                          quat_to_matrix, root_frames, rotation_fraction, six_d_to_matrix,
+                                          with_g1_root)
 
-EXECUTION_KEYS = ("n_action_steps", "temporal_ensemble_coeff")
+EXECUTION_KEYS = ("n_action_steps", "temporal_ensemble_coeff", "ee_correction", "ee_objects")
+EE_IK_ITERATIONS = 3  # as the env's ee control mode
+EE_OBJECT_LATCH = 0.2  # ee_objects: a hand whose grasp command is above this holds its correction
 
 
 class ACTPolicy:
@@ -69,6 +82,14 @@ class ACTPolicy:
         if self.ensemble_coeff is None and not 1 <= self.n_action_steps <= self.config.horizon:
             raise ValueError(f"n_action_steps {self.n_action_steps} must be in 1..{self.config.horizon}")
         self.normalizer = Normalizer(self.stats, "robot")
+        self.ik = {}
+        if self.config.ee_targets and overrides.get("ee_correction", True):
+            from duet_envs.robots import ROBOTS
+            from duet_envs.robots.ik import ArmIK
+
+            self.ik = {name: ArmIK(r, frozen=tuple(j for j in r.joints if j not in r.arm_joints))
+                       for name, r in ROBOTS.items()}
+        self.use_ee_objects = bool(self.ik) and self.config.ee_objects and overrides.get("ee_objects", True)
         # The state track acts on the state observation (it has the objects' poses).
         self.env_kwargs = ({"obs_mode": "rgb", "image_size": self.config.image_size} if self.config.cameras
                            else {"obs_mode": "state"})
@@ -86,11 +107,16 @@ class ACTPolicy:
         if len(base) != 1 or base[0].stop - base[0].start != 3:
             raise ValueError("the env's action has no 3-number base velocity command for the pose head's base velocity")
         self.base_idx = np.arange(base[0].start, base[0].stop)
+        self.robot_joint_idx = {s.robot: np.arange(s.start, s.stop) for s in layout.segments if s.kind == "joints"}
+        self.grasp_idx = np.concatenate([np.arange(s.start, s.stop) for s in layout.segments if s.kind == "grasp"])
+        self.corrections: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # ee_objects, per hand
+        self.dt = env.dt
         self.action_size = env.action_space.shape[0]
         self.hold = np.asarray(env.hold_action(), float)
         self.poses: deque = deque(maxlen=self.config.history)
         self.frames: deque = deque(maxlen=self.config.image_history)
         self.chunks: deque = deque(maxlen=self.config.horizon)  # (step predicted at, (H, A) actions)
+        self.ik_failures = 0  # ee_targets: steps of this episode whose IK found no solution
         self.queue: deque = deque()
         self.t = 0
 
@@ -113,6 +139,8 @@ class ACTPolicy:
                                  f"({self.config.object_dim},)")
             if self.config.g1_root and np.shape(obs.get("g1_root")) != (3,):
                 raise ValueError("the observation has no 'g1_root' (3,): this policy reads G1's root pose")
+            if self.use_ee_objects and np.shape(obs.get("g1_root")) != (3,):
+                raise ValueError("the observation has no 'g1_root' (3,): this policy places G1's hands in the world")
             if self.config.hand_objects and any(np.shape(obs.get(k)) != (14,) for k in HAND_KEYS):
                 raise ValueError(f"the observation lacks {list(HAND_KEYS)} (14,) each: this policy reads the hands' frames")
         if self.config.proprio_dim:
@@ -128,7 +156,8 @@ class ACTPolicy:
     @torch.no_grad()
     def predict_chunk(self) -> np.ndarray:
         """(H, action size) actions from the current history; steps before the episode's start
-        repeat its first observation (as the training windows pad)."""
+        repeat its first observation (as the training windows pad). With ee_targets each row also
+        has the commanded hand poses appended (`processing.commanded_hand_poses`' columns)."""
         k, ki = self.config.history, self.config.image_history
         poses = [self.poses[0]] * (k - len(self.poses)) + list(self.poses)
         frames = [self.frames[0]] * (ki - len(self.frames)) + list(self.frames) if self.config.cameras else []
@@ -150,7 +179,59 @@ class ACTPolicy:
         actions = np.tile(self.hold, (self.config.horizon, 1))
         actions[:, self.joint_idx] = joint_chunk
         actions[:, self.base_idx] = pose_chunk[:, BASE_VELOCITY_SLICE]
+        if self.config.ee_targets:
+            actions = np.concatenate([actions, self.normalizer.unee(out["ee"][0].numpy())], 1)
         return actions
+
+    def _toward_hands(self, row: np.ndarray) -> np.ndarray:
+        """An executed row (action, then hand poses) -> the action with each robot's arm targets
+        moved toward its hands' predicted poses by IK from the predicted joint targets."""
+        action = row[:self.action_size].copy()
+        if not self.ik:
+            return action
+        ee = row[self.action_size:]
+        targets = hand_targets(ee[:EE_FEATURES * N_HANDS])
+        if self.use_ee_objects:
+            targets = self._near_objects(targets, ee[EE_FEATURES * N_HANDS:], action)
+        for name, ik in self.ik.items():
+            idx = self.robot_joint_idx[name]
+            limits = ik.robot.joint_limits
+            # Within the limits (the env clips the targets there too), where mink's limit starts.
+            action[idx] = np.clip(action[idx], limits[:, 0], limits[:, 1])
+            ik.reset(action[idx])
+            for robot, hand, position, rotation in targets:
+                if robot == name:
+                    ik.set_target(hand, position, rotation)
+            try:
+                action[idx] = ik.solve(self.dt, iterations=EE_IK_ITERATIONS)
+            except mink.NoSolutionFound:  # the step keeps its predicted joint targets
+                self.ik_failures += 1
+        return action
+
+    def _near_objects(self, targets, relative: np.ndarray, action: np.ndarray):
+        """ee_objects: each hand's root-frame target moved toward the pose predicted in the frame of
+        the object it is predicted nearest to (in that frame), by a weight from 1 (within
+        EE_OBJECT_NEAR_M) to 0 (beyond EE_OBJECT_FAR_M); while the hand's grasp command is above
+        EE_OBJECT_LATCH the correction (in the root frame) is the one it had when it closed."""
+        objects = self.raw_objects.reshape(-1, 7)
+        rotations = quat_to_matrix(objects[:, 3:])
+        relative = relative.reshape(len(targets), len(objects), EE_FEATURES)
+        out = []
+        for i, (name, hand, position, rotation) in enumerate(targets):
+            root_pos, root_rot = self.roots[name]
+            # How near: the hand's predicted position in each object's frame (the root-frame one
+            # carries the error this corrects).
+            distance = np.linalg.norm(relative[i, :, :3], axis=1)
+            k = int(np.argmin(distance))
+            if action[self.grasp_idx[i]] <= EE_OBJECT_LATCH:
+                weight = float(np.clip((EE_OBJECT_FAR_M - distance[k]) / (EE_OBJECT_FAR_M - EE_OBJECT_NEAR_M), 0, 1))
+                world = objects[k, :3] + rotations[k] @ relative[i, k, :3]
+                to_pos = root_rot.T @ (world - root_pos)
+                to_rot = root_rot.T @ rotations[k] @ six_d_to_matrix(relative[i, k, 3:])
+                self.corrections[i] = (weight * (to_pos - position), rotation_fraction(to_rot @ rotation.T, weight))
+            shift, turn = self.corrections.get(i, (np.zeros(3), np.eye(3)))
+            out.append((name, hand, position + shift, turn @ rotation))
+        return out
 
     def __call__(self, obs) -> np.ndarray:
         self._check(obs)
@@ -166,17 +247,20 @@ class ACTPolicy:
                 self.hands = np.concatenate([np.asarray(obs[k], np.float64) for k in HAND_KEYS])
         if self.config.proprio_dim:
             self.proprio = np.concatenate([np.asarray(obs[k], np.float64) for k in PROPRIO_KEYS])
+        if self.use_ee_objects:
+            self.raw_objects = np.asarray(obs["objects"], np.float64)
+            self.roots = root_frames(self.proprio, np.asarray(obs["g1_root"], np.float64))
         if self.ensemble_coeff is not None:
             self.chunks.append((self.t, self.predict_chunk()))
             preds = np.stack([chunk[self.t - start] for start, chunk in self.chunks])  # oldest first
             weights = np.exp(-self.ensemble_coeff * np.arange(len(preds)))
-            action = (weights[:, None] * preds).sum(0) / weights.sum()
+            row = (weights[:, None] * preds).sum(0) / weights.sum()
         else:
             if not self.queue:
                 self.queue.extend(self.predict_chunk()[:self.n_action_steps])
-            action = self.queue.popleft()
+            row = self.queue.popleft()
         self.t += 1
-        return action
+        return self._toward_hands(row) if self.config.ee_targets else row
 
 
 def make_policy(task: str, path: str | Path, allow_stale: bool = False, **kwargs) -> ACTPolicy:

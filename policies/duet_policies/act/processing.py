@@ -20,7 +20,7 @@ import torch.nn.functional as F
 
 from duet_envs.datasets.meta import HAND_KEYS, PROPRIO_KEYS, proprio_slice
 from duet_envs.datasets.reader import IMAGENET_MEAN, IMAGENET_STD, DemoDataset
-from duet_policies.act.configuration import HAND_NEAR_M, ACTConfig
+from duet_policies.act.configuration import EE_FEATURES, HAND_NEAR_M, ACTConfig
 
 Stats = dict[str, dict[str, np.ndarray]]
 
@@ -133,16 +133,151 @@ def episode_objects(ds: DemoDataset, index: int, g1_root: bool = False) -> np.nd
     return with_g1_root(arrays["obs/objects"], root)
 
 
+@functools.lru_cache(maxsize=None)
+def _hand_kinematics() -> tuple[tuple[str, slice, "HandFK"], ...]:
+    """Per robot (action order): its name, its joint targets' columns in the joint block
+    (`action/joints`: each robot's joint targets, then its grasp commands) and its `HandFK`."""
+    from duet_envs.action import ActionLayout
+    from duet_envs.robots import ROBOTS
+    from duet_envs.robots.ik import HandFK
+
+    out, col = [], 0
+    for seg in ActionLayout(ROBOTS.values(), "joint").segments:
+        if seg.kind == "joints":
+            out.append((seg.robot, slice(col, col + seg.stop - seg.start), HandFK(ROBOTS[seg.robot])))
+        if seg.kind in ("joints", "grasp"):
+            col += seg.stop - seg.start
+    return tuple(out)
+
+
+def commanded_hand_poses(joint_block: np.ndarray) -> np.ndarray:
+    """(T, 41) joint blocks (joint targets and grasps, `action/joints`) -> (T, EE_FEATURES *
+    N_HANDS) the grasp-site pose each robot's joint targets command, per hand (G1 left, right,
+    Vega1 left, right), in the robot's root frame: the position (m), then the rotation's first
+    two columns (the continuous 6D representation of Zhou et al., 2019)."""
+    parts = []
+    for _, cols, fk in _hand_kinematics():
+        pos, rot = fk(np.asarray(joint_block)[:, cols])
+        parts.append(np.concatenate([pos, rot[..., :, 0], rot[..., :, 1]], -1))  # (T, hands, 9)
+    out = np.concatenate(parts, 1)
+    return out.reshape(len(out), -1)
+
+
+@functools.lru_cache(maxsize=None)
+def root_heights() -> dict[str, float]:
+    """Per robot the world height (m) of its root frame, which stays constant (G1's pelvis on its
+    mocap, Vega1's base on the floor): the observations give only x, y and yaw."""
+    import mujoco
+
+    from duet_envs.robots import ROBOTS
+
+    out = {}
+    for name, r in ROBOTS.items():
+        model = r.build(fixed_root=False).compile()
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        out[name] = float(data.xpos[model.body(r.root_body).id][2])
+    return out
+
+
+def root_frames(proprio: np.ndarray, g1_root: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Each robot's root frame in the world from the observations: {name: (position (..., 3),
+    rotation (..., 3, 3))}; G1's from `g1_root` (x, y, yaw), Vega1's from the proprioception's
+    `vega1_base` (x, y, yaw first), each turned about z only, at `root_heights`."""
+    heights = root_heights()
+    out = {}
+    for name, pose in (("g1", np.asarray(g1_root, np.float64)),
+                       ("vega1", np.asarray(proprio, np.float64)[..., proprio_slice("vega1_base")])):
+        c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+        zero, one = np.zeros_like(c), np.ones_like(c)
+        rot = np.stack([np.stack([c, -s, zero], -1), np.stack([s, c, zero], -1),
+                        np.stack([zero, zero, one], -1)], -2)
+        out[name] = (np.concatenate([pose[..., :2], np.full_like(pose[..., :1], heights[name])], -1), rot)
+    return out
+
+
+def hand_poses_in_objects(hands: np.ndarray, objects: np.ndarray, proprio: np.ndarray,
+                          g1_root: np.ndarray) -> np.ndarray:
+    """(T, EE_FEATURES * N_HANDS) commanded hand poses in the roots' frames
+    (`commanded_hand_poses`), the objects' world poses (T, 7 n) and the roots' (`root_frames`)
+    -> (T, EE_FEATURES * N_HANDS * n): each hand's pose in each object's frame, hand-major
+    (position, then the rotation's first two columns, as `commanded_hand_poses`)."""
+    roots = root_frames(proprio, g1_root)
+    per = np.asarray(hands, np.float64).reshape(len(hands), -1, EE_FEATURES)
+    obj = np.asarray(objects, np.float64).reshape(len(objects), -1, 7)
+    obj_rot = quat_to_matrix(obj[..., 3:])  # (T, n, 3, 3)
+    out = []
+    for i, name in enumerate(name for name, _, fk in _hand_kinematics() for _ in fk.sites):
+        root_pos, root_rot = roots[name]
+        pos = root_pos + np.einsum("tij,tj->ti", root_rot, per[:, i, :3])
+        cols = np.einsum("tij,tjc->tic", root_rot, np.stack([per[:, i, 3:6], per[:, i, 6:9]], -1))
+        rel_pos = np.einsum("tkji,tkj->tki", obj_rot, pos[:, None] - obj[..., :3])
+        rel_cols = np.einsum("tkji,tjc->tkic", obj_rot, cols)
+        out.append(np.concatenate([rel_pos, rel_cols[..., 0], rel_cols[..., 1]], -1))  # (T, n, 9)
+    return np.stack(out, 1).reshape(len(hands), -1)
+
+
+def ee_labels(ds: DemoDataset, episode: int, config: ACTConfig) -> np.ndarray:
+    """(T, config.ee_dim) an ee_targets run's extra targets for one robot episode: the commanded
+    hand poses, then with ee_objects the same in each object's frame."""
+    arrays = ds.episode(episode)
+    hands = commanded_hand_poses(arrays["action/joints"])
+    if not config.ee_objects:
+        return hands
+    if "obs/g1_root" not in arrays or ds.proprio(episode) is None:
+        raise ValueError(f"{ds.path} lacks obs/g1_root or the proprioception, which ee_objects reads to place "
+                         "the hands in the world: record it again with `duet demos record`")
+    return np.concatenate([hands, hand_poses_in_objects(hands, arrays["obs/objects"], ds.proprio(episode),
+                                                        arrays["obs/g1_root"])], 1)
+
+
+def hand_targets(features: np.ndarray) -> list[tuple[str, int, np.ndarray, np.ndarray]]:
+    """One step's `commanded_hand_poses` (EE_FEATURES * N_HANDS,) -> per hand (robot, hand index,
+    position (3,), rotation matrix (3, 3)); the two columns are made orthonormal (Gram-Schmidt)."""
+    per = np.asarray(features, np.float64).reshape(-1, EE_FEATURES)
+    out, i = [], 0
+    for name, _, fk in _hand_kinematics():
+        for hand in range(len(fk.sites)):
+            out.append((name, hand, per[i, :3].copy(), six_d_to_matrix(per[i, 3:])))
+            i += 1
+    return out
+
+
+def rotation_fraction(rotation: np.ndarray, fraction: float) -> np.ndarray:
+    """The rotation about the same axis by `fraction` of the angle of `rotation` (3, 3)."""
+    import mujoco
+
+    quat, vel, out = np.empty(4), np.empty(3), np.array([1.0, 0.0, 0.0, 0.0])
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rotation, np.float64).ravel())
+    mujoco.mju_quat2Vel(vel, quat, 1.0)  # the rotation vector
+    mujoco.mju_quatIntegrate(out, vel, fraction)
+    matrix = np.empty(9)
+    mujoco.mju_quat2Mat(matrix, out)
+    return matrix.reshape(3, 3)
+
+
+def six_d_to_matrix(six: np.ndarray) -> np.ndarray:
+    """A rotation's first two columns (6,), as predicted -> the nearest rotation matrix
+    (Gram-Schmidt; the third column their cross product)."""
+    a, b = np.asarray(six[:3], np.float64), np.asarray(six[3:6], np.float64)
+    x = a / max(np.linalg.norm(a), 1e-9)
+    y = b - x * (x @ b)
+    y /= max(np.linalg.norm(y), 1e-9)
+    return np.stack([x, y, np.cross(x, y)], 1)
+
+
 def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bool = False,
                   proprio: bool = False, base_frame_objects: bool = False, g1_root: bool = False,
-                  start_objects: bool = False, hand_objects: bool = False) -> Stats:
+                  start_objects: bool = False, hand_objects: bool = False,
+                  ee: Sequence[np.ndarray] | None = None) -> Stats:
     """Per-modality mean and std of the pose ("pose_*"), for robot data the joint block
     ("joints_*") and with `proprio` the robots' proprioception ("proprio_*", `PROPRIO_KEYS`), and
     with `objects` the objects' poses ("objects_*"; with `base_frame_objects`, for robot data,
     also those in Vega1's base frame, "objects_base_*"; with `g1_root`, G1's root is one more
     object, `episode_objects`; with `start_objects`, "objects_start_*" over each episode's first
     step; with `hand_objects`, for robot data, "objects_hand_*" of the objects in the hands'
-    frames), over every frame of the given datasets (the training split)."""
+    frames); with `ee` (the robot episodes' `commanded_hand_poses`), "ee_*", over every frame of
+    the given datasets (the training split)."""
     out: Stats = {}
     for modality in sorted({ds.modality for ds in datasets}):
         mine = [ds for ds in datasets if ds.modality == modality]
@@ -152,7 +287,8 @@ def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bo
                 + ([("proprio", None)] if proprio and robot else [])
                 + ([("objects_base", "base")] if base_frame_objects and robot else [])
                 + ([("objects_start", "start")] if start_objects else [])
-                + ([("objects_hand", "hand")] if hand_objects and robot else []))
+                + ([("objects_hand", "hand")] if hand_objects and robot else [])
+                + ([("ee", "ee")] if ee is not None and robot else []))
         entry = {}
         for name, key in keys:
             if key is None:
@@ -174,6 +310,8 @@ def compute_stats(datasets: Sequence[DemoDataset], std_floor: float, objects: bo
                                              "the objects in the hands' frames")
                         values.append(objects_in_hand_frames(ds.episode(i)["obs/objects"], hands))
                 values, key = np.concatenate(values), "objects in the hands' frames"
+            elif key == "ee":
+                values, key = np.concatenate(list(ee)), "the commanded hand poses"
             elif key == "start":
                 values = np.stack([episode_objects(ds, i, g1_root)[0] for ds in mine for i in range(len(ds))])
                 key = "objects at the first step"
@@ -214,6 +352,12 @@ class Normalizer:
 
     def unjoints(self, x):
         return x * self._get("joints_std", x) + self._get("joints_mean", x)
+
+    def ee(self, x):
+        return (x - self._get("ee_mean", x)) / self._get("ee_std", x)
+
+    def unee(self, x):
+        return x * self._get("ee_std", x) + self._get("ee_mean", x)
 
     def objects(self, x):
         return (x - self._get("objects_mean", x)) / self._get("objects_std", x)
@@ -291,6 +435,8 @@ def collate(windows: Sequence[dict[str, np.ndarray]], config: ACTConfig, normali
     if normalizer.modality == "robot":
         batch["action_joints"] = torch.from_numpy(
             normalizer.joints(np.stack([w["action_joints"] for w in windows]).astype(np.float32)))
+        if config.ee_targets:
+            batch["action_ee"] = torch.from_numpy(normalizer.ee(np.stack([w["action_ee"] for w in windows]).astype(np.float32)))
     return batch
 
 

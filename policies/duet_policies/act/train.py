@@ -26,7 +26,7 @@ and `duet eval --policy RUN` checks it against the env's.
 
 The run directory: run.json (the arguments, config and data fingerprint), log.csv (one row per log_every steps:
 step, modality, loss, l1_pose, l1_joints, kl, lr, samples_per_s, wall_s: the run's training
-time so far, over resumes, l2_base), checkpoints/NNNNNNN/
+time so far, over resumes, l2_base, l1_ee), checkpoints/NNNNNNN/
 {model.safetensors (weights, config, normalisation stats), train_state.pt (optimizer, schedule,
 RNG states)} and checkpoints/last.json. Checkpoints are written atomically (a directory renamed
 into place); SIGINT / SIGTERM finish the current step, write a checkpoint and stop, and
@@ -84,10 +84,11 @@ from duet_policies.act.modeling import (
     read_checkpoint,
     save_model,
 )
-from duet_policies.act.processing import Normalizer, collate, compute_stats, masked_l1, masked_l2
+from duet_policies.act.processing import Normalizer, collate, compute_stats, ee_labels, masked_l1, masked_l2
 
 STAGES = ("pretrain", "finetune", "robot-only")
-LOG_FIELDS = ("step", "modality", "loss", "l1_pose", "l1_joints", "kl", "lr", "samples_per_s", "wall_s", "l2_base")
+LOG_FIELDS = ("step", "modality", "loss", "l1_pose", "l1_joints", "kl", "lr", "samples_per_s", "wall_s", "l2_base",
+              "l1_ee")
 VALIDATION_FIELDS = ("step", "episodes", "seed", "success_rate", "mean_points", "train_loss", "wall_s")
 KEEP_CHECKPOINTS = 2
 
@@ -128,6 +129,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--base-velocity-l2", type=float,
                    help="weight of the squared error on the base-velocity output (ACTConfig.base_velocity_l2; "
                         "default: the config's, 1 in the state track)")
+    p.add_argument("--ee-targets", action=argparse.BooleanOptionalAction, default=None,
+                   help="the joint head also predicts each hand's commanded pose, and acting, the arms are moved "
+                        "toward it by IK (ACTConfig.ee_targets; default: the config's, off)")
+    p.add_argument("--ee-objects", action=argparse.BooleanOptionalAction, default=None,
+                   help="with --ee-targets, also each hand's pose in each object's frame, which takes over near "
+                        "the object (ACTConfig.ee_objects; default: the config's, off)")
     for field, what in STATE_INPUT_OPTIONS.items():
         p.add_argument("--" + field.replace("_", "-"), action=argparse.BooleanOptionalAction, default=None,
                        help=f"the state track's objects token also reads {what} (ACTConfig.{field}; default: "
@@ -266,7 +273,7 @@ def _config_for(args, task: str, joint_dim: int | None, init_config: ACTConfig |
                       ("horizon", "horizon")):
         if getattr(args, arg) is not None:
             changes[name] = getattr(args, arg)
-    for field in ("clock", *STATE_INPUT_OPTIONS):
+    for field in ("clock", "ee_targets", "ee_objects", *STATE_INPUT_OPTIONS):
         if getattr(args, field, None) is not None:
             changes[field] = getattr(args, field)
     if getattr(args, "lr_schedule", None) is not None:
@@ -434,6 +441,9 @@ class Trainer:
             if lacking:
                 raise DatasetError(f"--config {args.config} reads the egocentric images, which {lacking} lack "
                                    "(recorded with --image-size 0): record with images, or train --config state")
+        # ee_targets: each robot episode's commanded hand poses, computed once (the windows slice them).
+        self.ee = ({id(ds): [ee_labels(ds, i, self.config) for i in range(len(ds))]
+                    for ds in self.datasets if ds.modality == "robot"} if self.config.ee_targets else {})
         # Stats of this run's data per modality; a stage-1 run's other modalities are carried along.
         self.stats = {**init_stats, **compute_stats(self.datasets, self.config.std_floor,
                                                      objects=bool(self.config.object_dim),
@@ -441,7 +451,8 @@ class Trainer:
                                                      base_frame_objects=self.config.base_frame_objects,
                                                      g1_root=self.config.g1_root,
                                                      start_objects=self.config.start_objects,
-                                                     hand_objects=self.config.hand_objects)}
+                                                     hand_objects=self.config.hand_objects,
+                                                     ee=[e for per in self.ee.values() for e in per] or None)}
         self.by_modality = {m: [ds for ds in self.datasets if ds.modality == m] for m in sorted({ds.modality for ds in self.datasets})}
         self.normalizers = {m: Normalizer(self.stats, m) for m in self.by_modality}
         self.order = list(self.by_modality)
@@ -682,6 +693,10 @@ class Trainer:
                        for i in picks]
         else:
             windows = [self._shuffled_window(datasets[i], images) for i in picks]
+        if self.config.ee_targets and modality == "robot":
+            for w, i in zip(windows, picks):  # the chunk's steps t .. t+H-1, padded as action_joints
+                ee = self.ee[id(datasets[i])][w["episode"]]
+                w["action_ee"] = ee[np.clip(np.arange(w["step"], w["step"] + self.config.horizon), 0, len(ee) - 1)]
         return collate(windows, self.config, self.normalizers[modality])
 
     def _shuffled_window(self, ds: DemoDataset, images: bool | int) -> dict:
@@ -712,8 +727,10 @@ class Trainer:
                             batch["action_mask"])
         l1_joints = (masked_l1(out["joints"], batch["action_joints"], batch["action_mask"]) if robot
                      else torch.zeros((), device=self.device))
+        l1_ee = (masked_l1(out["ee"], batch["action_ee"], batch["action_mask"]) if robot and self.config.ee_targets
+                 else torch.zeros((), device=self.device))
         kl = kl_divergence(out["mu"], out["log_var"])
-        loss = l1_pose + l1_joints + self.config.kl_weight * kl + self.config.base_velocity_l2 * l2_base
+        loss = l1_pose + l1_joints + l1_ee + self.config.kl_weight * kl + self.config.base_velocity_l2 * l2_base
         if not torch.isfinite(loss):
             raise FloatingPointError(f"step {self.step}: the loss is {loss.item()} (diverged); lower --lr")
         self.optimizer.zero_grad(set_to_none=True)
@@ -726,7 +743,7 @@ class Trainer:
         lr = self.schedule.get_last_lr()[0]  # the rate this step took (the log's), before the next one's
         self.schedule.step()
         return {"loss": loss.item(), "l1_pose": l1_pose.item(), "l1_joints": l1_joints.item(), "kl": kl.item(),
-                "l2_base": l2_base.item(), "lr": lr}
+                "l2_base": l2_base.item(), "l1_ee": l1_ee.item(), "lr": lr}
 
     def run(self, progress: bool = True) -> dict:
         cfg = self.config
@@ -761,7 +778,8 @@ class Trainer:
                                          *(f"{means[k]:.6g}" for k in ("loss", "l1_pose", "l1_joints", "kl")),
                                          f"{window[-1]['lr']:.3g}", f"{rate:.2f}",
                                          f"{self.wall_before + now - start_wall:.1f}",
-                                         f"{float(np.mean([w['l2_base'] for w in window])):.6g}"])
+                                         f"{float(np.mean([w['l2_base'] for w in window])):.6g}",
+                                         f"{float(np.mean([w['l1_ee'] for w in window])):.6g}"])
                         log.flush()
                         if bar is not None:
                             bar.set_postfix(loss=f"{means['loss']:.4f}", kl=f"{means['kl']:.3f}")
