@@ -105,10 +105,11 @@ class ACTConfig:
     # The joint head also predicts, per chunk step, the pose each hand's grasp site is commanded
     # to (`processing.commanded_hand_poses` of the joint targets: the robot's root frame), and
     # acting, each robot's arms are moved from the predicted joint targets toward the predicted
-    # poses by the env's differential IK (`ArmIK`; the waist, torso and head as predicted). A
-    # grasp that a regressed joint vector misses by 2-5 cm is a near-linear function of the
-    # object's pose in the root frame in hand coordinates, and a nonlinear one (the arm's inverse
-    # kinematics) in joint coordinates. False: the joint targets as predicted (the paper's).
+    # poses by the env's differential IK (`ArmIK`; the waist, torso and head as predicted). In
+    # hand coordinates a grasp is close to a linear function of the object's pose, in joint
+    # coordinates the arm's inverse kinematics of it; alone, though, it did not lift Doll Passing
+    # (the root-frame poses too were regressed as the demos' mean path): ee_objects builds on it.
+    # False: the joint targets as predicted (the paper's).
     ee_targets: bool = False
     # With ee_targets, the joint head also predicts each hand's commanded pose in each task
     # object's frame. Acting, a hand whose predicted pose lies within EE_OBJECT_FAR_M of an object
