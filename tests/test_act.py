@@ -949,6 +949,15 @@ def test_ee_targets_are_the_commanded_hand_poses_and_ik_moves_the_arms_to_them(t
     plain.reset(env=env, seed=3)
     np.testing.assert_array_equal(plain._toward_hands(off), off[:44])
     env.close()
+    # Stage 2 starts its joint head afresh, so a finetune may add the hand poses to a stage-1 run.
+    people, _ = _people_from(ep, tmp_path)
+    people.run(progress=False)
+    tuned = _trainer({"robot": str(state_data), "config": "state"}, tmp_path / "tuned", stage="finetune",
+                     extra=("--init", str(tmp_path / "people"), "--steps", "2", "--batch-size", "4", "--ee-targets"))
+    assert tuned.config.ee_targets and tuned.model.joint_head[-1].out_features == 41 + 36
+    with pytest.raises(ValueError, match="architecture"):  # an input the stage-1 run lacks is still refused
+        _trainer({"robot": str(state_data), "config": "state"}, tmp_path / "other", stage="finetune",
+                 extra=("--init", str(tmp_path / "people"), "--steps", "2", "--hand-objects"))
 
 
 @pytest.fixture(scope="module")

@@ -356,8 +356,14 @@ def named_config(name: str, task: str) -> ACTConfig:
     raise ValueError(f"unknown ACT config {name!r}; expected one of {sorted(CONFIGS)} or a .json file")
 
 
+# Architecture fields that shape only the joint head, which a finetune (stage 2) starts afresh:
+# a warm start may differ from its --init run in them.
+JOINT_HEAD_FIELDS = ("ee_targets", "ee_objects")
+
+
 def architecture_mismatch(a: ACTConfig, b: ACTConfig) -> list[str]:
-    """The architecture fields in which two configs differ, as 'name: a != b' lines."""
+    """The architecture fields in which a finetune's config `a` and its --init run's `b` differ
+    (but those of the fresh joint head, JOINT_HEAD_FIELDS), as 'name: a != b' lines."""
     return [f"{k}: {getattr(a, k)!r} != {getattr(b, k)!r}" for k in ACTConfig.ARCHITECTURE
-            if getattr(a, k) != getattr(b, k)]
+            if k not in JOINT_HEAD_FIELDS and getattr(a, k) != getattr(b, k)]
 

@@ -19,6 +19,7 @@ import torch
 import torch.nn.functional as F
 
 from duet_envs.datasets.meta import HAND_KEYS, PROPRIO_KEYS, proprio_slice
+from duet_envs.datasets import DatasetError
 from duet_envs.datasets.reader import IMAGENET_MEAN, IMAGENET_STD, DemoDataset
 from duet_policies.act.configuration import EE_FEATURES, HAND_NEAR_M, ACTConfig
 
@@ -225,8 +226,8 @@ def ee_labels(ds: DemoDataset, episode: int, config: ACTConfig) -> np.ndarray:
     if not config.ee_objects:
         return hands
     if "obs/g1_root" not in arrays or ds.proprio(episode) is None:
-        raise ValueError(f"{ds.path} lacks obs/g1_root or the proprioception, which ee_objects reads to place "
-                         "the hands in the world: record it again with `duet demos record`")
+        raise DatasetError(f"{ds.path} lacks obs/g1_root or the proprioception, which ee_objects reads to place "
+                           "the hands in the world: record it again with `duet demos record`")
     return np.concatenate([hands, hand_poses_in_objects(hands, arrays["obs/objects"], ds.proprio(episode),
                                                         arrays["obs/g1_root"])], 1)
 
