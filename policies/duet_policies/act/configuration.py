@@ -16,6 +16,7 @@ from duet_envs.constants import BASE_VELOCITY_SLICE, POSE_SIZE
 N_HANDS = 4  # G1's two and Vega1's two: the env's g1_hands and vega1_hands, 7 numbers a hand
 EE_FEATURES = 9  # ee_targets, per hand: the grasp site's position (3) and 6D rotation (two columns)
 EE_OBJECT_NEAR_M, EE_OBJECT_FAR_M = 0.05, 0.15  # ee_objects: where an object's frame takes over
+EE_OBJECT_LATCH = 0.2  # ee_objects: a hand whose grasp command is above this holds its correction
 HAND_NEAR_M = 0.05  # m: hand_objects' squashing scale, about a gripper's opening (8 cm)
 
 # Names other modules import from here; the values live in duet_envs.constants.

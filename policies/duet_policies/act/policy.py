@@ -36,14 +36,13 @@ import torch
 from duet_envs.constants import BASE_VELOCITY_SLICE
 from duet_envs.datasets.meta import HAND_KEYS, PROPRIO_KEYS
 from duet_policies.act.modeling import CheckpointError, load_model
-from duet_policies.act.configuration import EE_FEATURES, EE_OBJECT_FAR_M, EE_OBJECT_NEAR_M, N_HANDS
+from duet_policies.act.configuration import EE_FEATURES, EE_OBJECT_FAR_M, EE_OBJECT_LATCH, EE_OBJECT_NEAR_M, N_HANDS
 from duet_policies.act.processing import (Normalizer, clip_steps, hand_targets, images_to_tensor, objects_input,
                                           quat_to_matrix, root_frames, rotation_fraction, six_d_to_matrix,
                                           with_g1_root)
 
 EXECUTION_KEYS = ("n_action_steps", "temporal_ensemble_coeff", "ee_correction", "ee_objects")
 EE_IK_ITERATIONS = 3  # as the env's ee control mode
-EE_OBJECT_LATCH = 0.2  # ee_objects: a hand whose grasp command is above this holds its correction
 
 
 class ACTPolicy:

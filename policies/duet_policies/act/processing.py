@@ -164,36 +164,21 @@ def commanded_hand_poses(joint_block: np.ndarray) -> np.ndarray:
     return out.reshape(len(out), -1)
 
 
-@functools.lru_cache(maxsize=None)
-def root_heights() -> dict[str, float]:
-    """Per robot the world height (m) of its root frame, which stays constant (G1's pelvis on its
-    mocap, Vega1's base on the floor): the observations give only x, y and yaw."""
-    import mujoco
-
-    from duet_envs.robots import ROBOTS
-
-    out = {}
-    for name, r in ROBOTS.items():
-        model = r.build(fixed_root=False).compile()
-        data = mujoco.MjData(model)
-        mujoco.mj_forward(model, data)
-        out[name] = float(data.xpos[model.body(r.root_body).id][2])
-    return out
-
-
 def root_frames(proprio: np.ndarray, g1_root: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Each robot's root frame in the world from the observations: {name: (position (..., 3),
     rotation (..., 3, 3))}; G1's from `g1_root` (x, y, yaw), Vega1's from the proprioception's
-    `vega1_base` (x, y, yaw first), each turned about z only, at `root_heights`."""
-    heights = root_heights()
+    `vega1_base` (x, y, yaw first), each turned about z only, at its constant root height (G1's
+    pelvis on its mocap, Vega1's base on the floor; the observations give only x, y and yaw)."""
+    from duet_envs.robots.g1 import PELVIS_HEIGHT
+    from duet_envs.robots.vega1 import BASE_HEIGHT
+
     out = {}
-    for name, pose in (("g1", np.asarray(g1_root, np.float64)),
-                       ("vega1", np.asarray(proprio, np.float64)[..., proprio_slice("vega1_base")])):
-        c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
-        zero, one = np.zeros_like(c), np.ones_like(c)
-        rot = np.stack([np.stack([c, -s, zero], -1), np.stack([s, c, zero], -1),
-                        np.stack([zero, zero, one], -1)], -2)
-        out[name] = (np.concatenate([pose[..., :2], np.full_like(pose[..., :1], heights[name])], -1), rot)
+    for name, pose, height in (("g1", np.asarray(g1_root, np.float64), PELVIS_HEIGHT),
+                               ("vega1", np.asarray(proprio, np.float64)[..., proprio_slice("vega1_base")],
+                                BASE_HEIGHT)):
+        half, zero = pose[..., 2] / 2, np.zeros_like(pose[..., 2])
+        rot = quat_to_matrix(np.stack([np.cos(half), zero, zero, np.sin(half)], -1))
+        out[name] = (np.concatenate([pose[..., :2], np.full_like(pose[..., :1], height)], -1), rot)
     return out
 
 
