@@ -282,3 +282,21 @@ def test_expert_reaches_the_first_milestone(env):
             break
     assert info["milestones"]["clear_and_secure"], info
     assert info["object_cleared"] and info["box_held"] and info["g1_cleared"] and not info["vega1_interfered"]
+
+
+def test_expert_sweeps_with_one_hand_unless_told_the_nearer(env):
+    """The expert sweeps with its left hand toward +y wherever the object lies (one mode for a
+    learner to copy); sweep_hand="nearer" picks the hand on the side of the region's nearer edge."""
+    from duet_policies.experts.box_organization import BoxOrganizationExpert, BoxOrganizationPlan
+
+    sides = {}
+    for seed in range(8):
+        env.reset(seed=seed)
+        y = env.data.body("object").xpos[1]
+        for rule in ("left", "nearer"):
+            expert = BoxOrganizationExpert(plan=BoxOrganizationPlan(sweep_hand=rule))
+            expert.reset(env=env, seed=seed)
+            sides[rule, y >= 0] = sides.get((rule, y >= 0), set()) | {expert.sweep_hand}
+    assert sides == {("left", True): {0}, ("left", False): {0}, ("nearer", True): {0}, ("nearer", False): {1}}
+    with pytest.raises(ValueError, match="sweep_hand"):
+        BoxOrganizationExpert(plan=BoxOrganizationPlan(sweep_hand="both")).reset(env=env, seed=0)

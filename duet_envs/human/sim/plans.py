@@ -437,7 +437,8 @@ class Track:
 class BoxOrganizationHumans(HumanPlan):
     """T2 Box Organization by two people (40 s), on the expert's geometry
     (policies/duet_policies/experts/box_organization.py) at 2/3 of its times: G1's person makes
-    fists and sweeps the object sideways out of the workspace region with the side of one palm;
+    fists and sweeps the object sideways out of the workspace region with the side of the left palm
+    (`sweep_hand`, as the expert's);
     Vega1's person walks to the stand, squats, pinches the box's two tabs (fingers above and
     below), lifts it, walks sideways to the table's +x side and sets it down past the boundary line
     (the "perception boundary"), planned from where the box sits in the hands, opens and backs off;
@@ -458,6 +459,7 @@ class BoxOrganizationHumans(HumanPlan):
     set_down_hover, set_down_press, hand_withdraw = 0.02, 0.004, 0.12
     place_overshoot, place_y = (0.01, 0.04), (-0.02, 0.02)
     nudge_spread, nudge_back, nudge_margin = 0.06, 0.06, 0.03
+    sweep_hand = "left"         # as the expert's plan: the left hand sweeps the object to +y
     g1_stand_x = -0.44          # m: G1's person's pelvis (world x), behind the table's -x edge
     g1_lean, g1_drop = 0.50, 0.10
     hold_ahead = 0.42           # Vega1's person: grasp sites ahead of the pelvis
@@ -477,7 +479,7 @@ class BoxOrganizationHumans(HumanPlan):
         self.g1_root = np.array([self.g1_stand_x, g1.y, g1.yaw])
         fist = rot_z(g1.yaw)  # approach forward, fingers above and below
         obj = d.body("object").xpos.copy()
-        s = 1.0 if obj[1] >= 0.0 else -1.0
+        s = 1.0 if self.sweep_hand == "left" or (self.sweep_hand == "nearer" and obj[1] >= 0.0) else -1.0
         self.sweep_side = "left" if s > 0 else "right"
         yaw = np.arctan2(d.body("object").xmat[3], d.body("object").xmat[0])
         palm_half_side = GRIP.palm_half[1]

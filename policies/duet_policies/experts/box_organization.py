@@ -2,8 +2,9 @@
 
 Plan (times in seconds of the 60 s clip):
 G1
-1. 0 - 2.0    Close both hands into fists; the sweeping hand (left for an object at y >= 0,
-              pushing it to +y; right otherwise) rises above the table's edge.
+1. 0 - 2.0    Close both hands into fists; the sweeping hand (`sweep_hand`: the left, pushing the
+              object to +y, wherever it lies, so that the demonstrations show one way to do it)
+              rises above the table's edge.
 2. 2.0 - 7.0  It goes over the object's inner side and down, the palm 8 mm above the table.
 3. 7.0 - 11   It sweeps the object sideways, out of the workspace region.
 4. 11 - 14.5  It backs off, withdraws toward G1 and waits, with the other hand, in front of the chest.
@@ -100,7 +101,9 @@ class Track:
 class BoxOrganizationPlan:
     """Expert parameters. Times are seconds from the start of the episode; lengths in metres."""
 
-    # G1's sweep.
+    # G1's sweep. sweep_hand: "left" (pushes the object to +y), "right" (to -y), or "nearer" (the
+    # hand on the side of the region's nearer edge).
+    sweep_hand: str = "left"
     raise_end: float = 2.0
     sweep_reach_end: float = 4.5
     sweep_lower_end: float = 6.0
@@ -188,8 +191,11 @@ class BoxOrganizationExpert:
         root_pos, root_rot = self.env.root_pose("g1")
         fist = root_rot  # grasp site axes = pelvis axes: approach forward, fingers above and below
         obj = d.body("object").xpos.copy()
-        # Sweep toward the nearer side edge of the region, with the hand on that side.
-        s = 1.0 if obj[1] >= 0.0 else -1.0
+        # Which hand sweeps, and toward which side edge of the region: the left hand pushes to +y.
+        if p.sweep_hand not in ("nearer", "left", "right"):
+            raise ValueError(f"sweep_hand must be 'nearer', 'left' or 'right', not {p.sweep_hand!r}")
+        nearer_left = obj[1] >= 0.0
+        s = 1.0 if p.sweep_hand == "left" or (p.sweep_hand == "nearer" and nearer_left) else -1.0
         self.sweep_hand = 0 if s > 0 else 1
         yaw = np.arctan2(d.body("object").xmat[3], d.body("object").xmat[0])
         reach_y = T.OBJECT_HALF[0] * (abs(np.cos(yaw)) + abs(np.sin(yaw))) + G1_PALM_HALF_SIDE
