@@ -1032,11 +1032,48 @@ def test_ee_objects_take_a_near_hands_pose_from_the_objects_frame(tmp_path, doll
     off[9 * i:9 * i + 3] += shift
     action[policy.grasp_idx] = 0.0
     policy._near_objects(hand_targets(off[:36]), off[36:], action)
-    held = policy.corrections[i][0].copy()
+    held = policy.corrections[i][1].copy()
     action[policy.grasp_idx] = 1.0
     moved = off.copy()
     moved[36:] += 0.05
     got = policy._near_objects(hand_targets(off[:36]), moved[36:], action)
     np.testing.assert_allclose(got[i][2], hand_targets(off[:36])[i][2] + held, atol=1e-12)
     assert np.abs(held).max() > 0.003
+
+    # ee_object_near "surface": near is measured from each object's collision box, and a closed hand
+    # takes each nearer correction, keeps it while it moves off, and lets it go when far from all.
+    policy = make_policy("DollPassing", run, ee_object_near="surface")
+    policy.reset(env=env, seed=0)
+    policy.raw_objects = ep["obs/objects"][t]
+    policy.roots = {k: (p[0], r[0]) for k, (p, r) in root_frames(proprio[t][None], ep["obs/g1_root"][t][None]).items()}
+    centre, half = policy.bounds[:, 0], policy.bounds[:, 1]
+    from duet_envs.tasks.contacts import body_bounds
+
+    np.testing.assert_array_equal(policy.bounds[0], body_bounds(env.model, env.model.body("doll").id))
+    targets = hand_targets(off[:36])
+    relative = off[36:].reshape(4, n_objects, 9)
+
+    def at(position):  # hand i predicted at `position` in the doll's frame, far from the stand
+        r = relative.copy()
+        r[i, :, :3] = 1.0
+        r[i, 0, :3] = position
+        return r.ravel()
+
+    def shift_now():
+        return policy._near_objects(targets, at(position), action)[i][2] - targets[i][2]
+
+    for position, expected_weight in ((centre[0] + half[0] + [0.02, 0, 0], 1.0),   # 2 cm off its box: near
+                                      (centre[0] + [0, 0, half[0][2] + 0.10], 0.5),  # 10 cm above it
+                                      (centre[0] + [0.30, 0, 0], 0.0)):
+        action[policy.grasp_idx] = 0.0
+        shift_now()
+        assert policy.corrections[i][0] == pytest.approx(expected_weight)
+    action[policy.grasp_idx] = 1.0
+    position = centre[0] + [0, 0, half[0][2] + 0.10]
+    half_way = shift_now()  # closed far from the doll, then nearer: the nearer correction is taken
+    assert policy.corrections[i][0] == pytest.approx(0.5) and np.abs(half_way).max() > 1e-3
+    position = centre[0] + [0, 0, half[0][2] + 0.13]
+    np.testing.assert_allclose(shift_now(), half_way, atol=1e-12)  # farther, not far: held
+    position = centre[0] + [0.30, 0, 0]
+    np.testing.assert_allclose(shift_now(), 0.0, atol=1e-12)  # far from every object: let go
     env.close()

@@ -284,6 +284,19 @@ def test_expert_reaches_the_first_milestone(env):
     assert info["object_cleared"] and info["box_held"] and info["g1_cleared"] and not info["vega1_interfered"]
 
 
+def test_box_bounds_hold_its_tabs(env):
+    """contacts.body_bounds: the box's collision box in its own frame reaches from its -x face to
+    its tabs' ends (what ee_objects' "surface" nearness measures from)."""
+    from duet_envs.tasks.contacts import body_bounds
+
+    centre, half = body_bounds(env.model, env.model.body("box").id)
+    low_x, high_x = -bo.BOX_HALF[0], bo.TAB_CENTERS[0][0] + bo.TAB_HALF[0]
+    np.testing.assert_allclose(centre, [(low_x + high_x) / 2, 0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(half, [(high_x - low_x) / 2, bo.BOX_HALF[1], bo.BOX_HALF[2]], atol=1e-9)
+    centre, half = body_bounds(env.model, env.model.body("object").id)  # its black band is visual only
+    np.testing.assert_allclose(half, bo.OBJECT_HALF, atol=1e-9)
+
+
 def test_expert_sweeps_with_one_hand_unless_told_the_nearer(env):
     """The expert sweeps with its left hand toward +y wherever the object lies (one mode for a
     learner to copy); sweep_hand="nearer" picks the hand on the side of the region's nearer edge."""

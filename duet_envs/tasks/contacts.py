@@ -1,4 +1,5 @@
-"""Contact queries the milestones share: is a body held by a hand, is it touching something."""
+"""Contact queries the milestones share (is a body held by a hand, is it touching something), and
+the extent of a body's collision geometry."""
 
 from __future__ import annotations
 
@@ -10,6 +11,27 @@ def body_geoms(model: mujoco.MjModel, body_ids) -> set[int]:
     """Every geom of the given bodies (ids)."""
     wanted = set(int(b) for b in np.atleast_1d(body_ids))
     return {g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in wanted}
+
+
+def body_bounds(model: mujoco.MjModel, body_id: int) -> tuple[np.ndarray, np.ndarray]:
+    """Centre and half-sizes (m, (3,) each) of the box in the body's own frame that holds every
+    collision geom (contype or conaffinity set) of the body itself, children excluded. Each geom
+    contributes the corners of its own bounding box (MuJoCo's geom_aabb); a body without collision
+    geoms gives a zero-size box at its origin."""
+    corners = []
+    for g in body_geoms(model, body_id):
+        if not (model.geom_contype[g] or model.geom_conaffinity[g]):
+            continue
+        centre, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+        rot = np.empty(9)
+        mujoco.mju_quat2Mat(rot, model.geom_quat[g])
+        corners.append(model.geom_pos[g] + (centre + signs * half) @ rot.reshape(3, 3).T)
+    if not corners:
+        return np.zeros(3), np.zeros(3)
+    points = np.concatenate(corners)
+    low, high = points.min(0), points.max(0)
+    return (low + high) / 2, (high - low) / 2
 
 
 def robot_geoms(model: mujoco.MjModel, robot: str) -> set[int]:

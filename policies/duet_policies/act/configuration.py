@@ -17,6 +17,7 @@ N_HANDS = 4  # G1's two and Vega1's two: the env's g1_hands and vega1_hands, 7 n
 EE_FEATURES = 9  # ee_targets, per hand: the grasp site's position (3) and 6D rotation (two columns)
 EE_OBJECT_NEAR_M, EE_OBJECT_FAR_M = 0.05, 0.15  # ee_objects: where an object's frame takes over
 EE_OBJECT_LATCH = 0.2  # ee_objects: a hand whose grasp command is above this holds its correction
+EE_OBJECT_RULES = ("centre", "surface")  # ACTConfig.ee_object_near
 HAND_NEAR_M = 0.05  # m: hand_objects' squashing scale, about a gripper's opening (8 cm)
 
 # Names other modules import from here; the values live in duet_envs.constants.
@@ -122,6 +123,15 @@ class ACTConfig:
     # doll 0.02 where the expert's is 1); in the object's frame that dependence is exact by
     # construction, and what is left to learn is nearly constant.
     ee_objects: bool = False
+    # How ee_objects judges a hand near an object and holds its correction (EE_OBJECT_RULES):
+    # "centre": by the predicted position's distance from the object's origin, and a closed hand
+    # keeps the correction it had when it closed (the rule Doll Passing was measured with);
+    # "surface": by its distance from the box around the object's collision geometry
+    # (`contacts.body_bounds`; Box Organization's box is held by tabs 13 cm from its origin), and a
+    # closed hand takes each correction nearer than the one it holds, and lets it go once it is
+    # predicted far from every object (G1 closes its fists before it sweeps, far from the object, and
+    # pushes the box with them later).
+    ee_object_near: str = "centre"
     # The clock token: the phase of the clip, t / clip length (each modality's own: the paper's
     # human clips are 1.5x shorter), as Fourier features. The scripted experts coordinate by a
     # shared clock, and in their holds (Vega1 holding the box before it carries it, G1 waiting for
@@ -205,6 +215,8 @@ class ACTConfig:
             problems.append("g1_root needs the objects token (the state track)")
         if self.start_objects and self.cameras:
             problems.append("start_objects needs the objects token (the state track)")
+        if self.ee_object_near not in EE_OBJECT_RULES:
+            problems.append(f"ee_object_near must be one of {list(EE_OBJECT_RULES)}, got {self.ee_object_near!r}")
         if self.ee_objects and (self.cameras or not self.ee_targets):
             problems.append("ee_objects needs ee_targets and the objects token (the state track)")
         if self.hand_objects and (self.cameras or not self.proprio_dim):

@@ -36,12 +36,13 @@ import torch
 from duet_envs.constants import BASE_VELOCITY_SLICE
 from duet_envs.datasets.meta import HAND_KEYS, PROPRIO_KEYS
 from duet_policies.act.modeling import CheckpointError, load_model
-from duet_policies.act.configuration import EE_FEATURES, EE_OBJECT_FAR_M, EE_OBJECT_LATCH, EE_OBJECT_NEAR_M, N_HANDS
+from duet_policies.act.configuration import (EE_FEATURES, EE_OBJECT_FAR_M, EE_OBJECT_LATCH, EE_OBJECT_NEAR_M,
+                                             EE_OBJECT_RULES, N_HANDS)
 from duet_policies.act.processing import (Normalizer, clip_steps, hand_targets, images_to_tensor, objects_input,
                                           quat_to_matrix, root_frames, rotation_fraction, six_d_to_matrix,
                                           with_g1_root)
 
-EXECUTION_KEYS = ("n_action_steps", "temporal_ensemble_coeff", "ee_correction", "ee_objects")
+EXECUTION_KEYS = ("n_action_steps", "temporal_ensemble_coeff", "ee_correction", "ee_objects", "ee_object_near")
 EE_IK_ITERATIONS = 3  # as the env's ee control mode
 
 
@@ -89,6 +90,9 @@ class ACTPolicy:
             self.ik = {name: ArmIK(r, frozen=tuple(j for j in r.joints if j not in r.arm_joints))
                        for name, r in ROBOTS.items()}
         self.use_ee_objects = bool(self.ik) and self.config.ee_objects and overrides.get("ee_objects", True)
+        self.ee_object_near = overrides.get("ee_object_near", self.config.ee_object_near)
+        if self.ee_object_near not in EE_OBJECT_RULES:
+            raise ValueError(f"ee_object_near must be one of {list(EE_OBJECT_RULES)}, not {self.ee_object_near!r}")
         # The state track acts on the state observation (it has the objects' poses).
         self.env_kwargs = ({"obs_mode": "rgb", "image_size": self.config.image_size} if self.config.cameras
                            else {"obs_mode": "state"})
@@ -108,7 +112,12 @@ class ACTPolicy:
         self.base_idx = np.arange(base[0].start, base[0].stop)
         self.robot_joint_idx = {s.robot: np.arange(s.start, s.stop) for s in layout.segments if s.kind == "joints"}
         self.grasp_idx = np.concatenate([np.arange(s.start, s.stop) for s in layout.segments if s.kind == "grasp"])
-        self.corrections: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # ee_objects, per hand
+        self.corrections: dict[int, tuple[float, np.ndarray, np.ndarray]] = {}  # ee_objects, per hand
+        if self.use_ee_objects and self.ee_object_near == "surface":
+            from duet_envs.tasks.contacts import body_bounds
+
+            model = env.model
+            self.bounds = np.array([body_bounds(model, model.body(n).id) for n in env.task.object_names])
         self.dt = env.dt
         self.action_size = env.action_space.shape[0]
         self.hold = np.asarray(env.hold_action(), float)
@@ -210,25 +219,34 @@ class ACTPolicy:
     def _near_objects(self, targets, relative: np.ndarray, action: np.ndarray):
         """ee_objects: each hand's root-frame target moved toward the pose predicted in the frame of
         the object it is predicted nearest to (in that frame), by a weight from 1 (within
-        EE_OBJECT_NEAR_M) to 0 (beyond EE_OBJECT_FAR_M); while the hand's grasp command is above
-        EE_OBJECT_LATCH the correction (in the root frame) is the one it had when it closed."""
+        EE_OBJECT_NEAR_M) to 0 (beyond EE_OBJECT_FAR_M). While the hand's grasp command is above
+        EE_OBJECT_LATCH it holds a correction (in the root frame): with ee_object_near "centre" the
+        one it had when it closed; with "surface" the nearest one since it closed, until it is
+        predicted beyond EE_OBJECT_FAR_M of every object."""
         objects = self.raw_objects.reshape(-1, 7)
         rotations = quat_to_matrix(objects[:, 3:])
         relative = relative.reshape(len(targets), len(objects), EE_FEATURES)
+        surface = self.ee_object_near == "surface"
         out = []
         for i, (name, hand, position, rotation) in enumerate(targets):
             root_pos, root_rot = self.roots[name]
             # How near: the hand's predicted position in each object's frame (the root-frame one
-            # carries the error this corrects).
-            distance = np.linalg.norm(relative[i, :, :3], axis=1)
+            # carries the error this corrects), from the origin or from the object's box.
+            offset = relative[i, :, :3]
+            if surface:
+                offset = np.maximum(np.abs(offset - self.bounds[:, 0]) - self.bounds[:, 1], 0.0)
+            distance = np.linalg.norm(offset, axis=1)
             k = int(np.argmin(distance))
-            if action[self.grasp_idx[i]] <= EE_OBJECT_LATCH:
-                weight = float(np.clip((EE_OBJECT_FAR_M - distance[k]) / (EE_OBJECT_FAR_M - EE_OBJECT_NEAR_M), 0, 1))
+            weight = float(np.clip((EE_OBJECT_FAR_M - distance[k]) / (EE_OBJECT_FAR_M - EE_OBJECT_NEAR_M), 0, 1))
+            held = self.corrections.get(i)
+            closed = action[self.grasp_idx[i]] > EE_OBJECT_LATCH
+            if not closed or (surface and (held is None or weight > held[0] or weight == 0.0)):
                 world = objects[k, :3] + rotations[k] @ relative[i, k, :3]
                 to_pos = root_rot.T @ (world - root_pos)
                 to_rot = root_rot.T @ rotations[k] @ six_d_to_matrix(relative[i, k, 3:])
-                self.corrections[i] = (weight * (to_pos - position), rotation_fraction(to_rot @ rotation.T, weight))
-            shift, turn = self.corrections.get(i, (np.zeros(3), np.eye(3)))
+                held = (weight, weight * (to_pos - position), rotation_fraction(to_rot @ rotation.T, weight))
+                self.corrections[i] = held
+            _, shift, turn = held or (0.0, np.zeros(3), np.eye(3))
             out.append((name, hand, position + shift, turn @ rotation))
         return out
 

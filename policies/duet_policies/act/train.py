@@ -74,7 +74,7 @@ from duet_envs.datasets.reader import DatasetError, DemoDataset
 from duet_envs.fingerprint import check_fingerprint, fingerprint_of
 from duet_envs.io import write_json_atomic, write_text_atomic
 from duet_envs.provenance import provenance
-from duet_policies.act.configuration import LR_SCHEDULES, ACTConfig, architecture_mismatch, named_config
+from duet_policies.act.configuration import EE_OBJECT_RULES, LR_SCHEDULES, ACTConfig, architecture_mismatch, named_config
 from duet_policies.act.modeling import (
     IMAGENET_HOWTO,
     CheckpointError,
@@ -135,6 +135,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ee-objects", action=argparse.BooleanOptionalAction, default=None,
                    help="with --ee-targets, also each hand's pose in each object's frame, which takes over near "
                         "the object (ACTConfig.ee_objects; default: the config's, off)")
+    p.add_argument("--ee-object-near", choices=EE_OBJECT_RULES,
+                   help="with --ee-objects, near means near the object's origin (centre) or its collision box "
+                        "(surface) (ACTConfig.ee_object_near; default: the config's, centre)")
     for field, what in STATE_INPUT_OPTIONS.items():
         p.add_argument("--" + field.replace("_", "-"), action=argparse.BooleanOptionalAction, default=None,
                        help=f"the state track's objects token also reads {what} (ACTConfig.{field}; default: "
@@ -273,7 +276,7 @@ def _config_for(args, task: str, joint_dim: int | None, init_config: ACTConfig |
                       ("horizon", "horizon")):
         if getattr(args, arg) is not None:
             changes[name] = getattr(args, arg)
-    for field in ("clock", "ee_targets", "ee_objects", *STATE_INPUT_OPTIONS):
+    for field in ("clock", "ee_targets", "ee_objects", "ee_object_near", *STATE_INPUT_OPTIONS):
         if getattr(args, field, None) is not None:
             changes[field] = getattr(args, field)
     if getattr(args, "lr_schedule", None) is not None:
