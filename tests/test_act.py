@@ -390,6 +390,14 @@ def test_as_a_policy_it_acts_and_refuses_a_mismatch(data, tmp_path):
     np.testing.assert_allclose(first, stepping.predict_chunk()[0])  # the same history, the same chunk
     with pytest.raises(ValueError, match="trained for BoardTilting, not DollPassing"):
         make_policy(task="DollPassing", path=run)
+    # The OOD variant (the paper's generalisation test) takes the same weights unchanged.
+    ood = make_policy(task="BoardTilting-OOD", path=run)
+    ood_env = DuetEnv(task="BoardTilting-OOD", **ood.env_kwargs)
+    obs, _ = ood_env.reset(seed=0)
+    ood.reset(env=ood_env, seed=0)
+    action = ood(obs)
+    assert action.shape == (44,) and np.isfinite(action).all()
+    ood_env.close()
     big = DuetEnv(task="BoardTilting", obs_mode="rgb", image_size=48)
     obs, _ = big.reset(seed=0)
     policy.reset(env=big, seed=0)

@@ -106,3 +106,8 @@ def test_every_task_brings_its_facts(task):
     # The expert and the human plan resolve to classes (import strings, resolved here).
     assert callable(load(cls.expert))
     assert cls.human_plan is not None and callable(load(cls.human_plan))
+    # A variant is its task with other objects: a policy learned on the task acts on it unchanged.
+    if cls.variant_of is not None:
+        base = make_task(cls.variant_of)
+        assert base.variant_of is None and issubclass(cls, base) and cls.name.startswith(base.name + "-")
+        assert cls.object_names == base.object_names and cls.clip_steps() == base.clip_steps()

@@ -88,6 +88,9 @@ class Task(abc.ABC):
 
     Class variables (the task's facts):
         name:                 the registered name ("BoardTilting"; variants "BoardTilting-OOD").
+        variant_of:           a variant's task (the paper's generalisation test: other objects on the
+                              same geometry), whose learned policies act on the variant unchanged;
+                              None for the four tasks themselves.
         scene_file:           the MJCF scene, relative to assets/.
         description:          one sentence: what the two robots do (a dataset's task text).
         episode_seconds:      the paper's robot clip length (s); the episode's step limit.
@@ -117,6 +120,7 @@ class Task(abc.ABC):
     """
 
     name: ClassVar[str]
+    variant_of: ClassVar[str | None] = None
     scene_file: ClassVar[str]
     description: ClassVar[str]
     episode_seconds: ClassVar[float]

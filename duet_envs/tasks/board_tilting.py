@@ -240,6 +240,7 @@ class BoardTiltingOOD(BoardTilting):
     """The paper's out-of-distribution T3: the white board entirely covered by a black cover."""
 
     name = "BoardTilting-OOD"
+    variant_of = "BoardTilting"
 
     @classmethod
     def edit_scene(cls, spec) -> None:

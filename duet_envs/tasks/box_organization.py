@@ -282,6 +282,7 @@ class BoxOrganizationOOD(BoxOrganization):
     0.8). Object: 0.35 kg (against 0.25 kg), sliding friction 1.1 (against 0.8)."""
 
     name = "BoxOrganization-OOD"
+    variant_of = "BoxOrganization"
 
     @classmethod
     def edit_scene(cls, spec) -> None:

@@ -17,7 +17,9 @@ root-frame poses only.
 The run's config says the execution; a RUN/policy.json with "n_action_steps" and/or
 "temporal_ensemble_coeff" overrides it (to compare executions of one trained model).
 
-The checkpoint's training-data fingerprint must be the current env's of the task
+A run acts on the task it was trained for, or on a variant of it (`Task.variant_of`: the OOD
+variants, the paper's generalisation test), with the same weights and normalisation. The
+checkpoint's training-data fingerprint must be the current env's of the trained task
 (`duet_envs.fingerprint`): a run trained on data of other physics, or older than fingerprints,
 is refused with a one-line `StaleFingerprintError` unless allow_stale (`duet eval
 --allow-stale`), which warns.
@@ -52,7 +54,7 @@ class ACTPolicy:
 
     def __init__(self, task: str, path: str | Path, threads: int | None = 1, allow_stale: bool = False,
                  **execution):
-        from duet_envs.registration import canonical_task_name
+        from duet_envs.registration import canonical_task_name, make_task
         from duet_policies.act.train import check_run_fingerprint, run_model_path
 
         if threads:
@@ -61,9 +63,10 @@ class ACTPolicy:
         self.path = run_model_path(path)
         self.model, self.stats, self.meta = load_model(self.path)
         self.config = self.model.config
-        if self.config.task != self.task:
-            raise ValueError(f"{path} was trained for {self.config.task}, not {self.task}")
-        check_run_fingerprint(self.meta, self.task, path, allow_stale)
+        if self.config.task not in (self.task, make_task(self.task).variant_of):
+            raise ValueError(f"{path} was trained for {self.config.task}, not {self.task} "
+                             "(nor a task it is a variant of)")
+        check_run_fingerprint(self.meta, self.config.task, path, allow_stale)
         if "robot" not in self.stats:
             raise CheckpointError(f"{path}: a stage-1 (human-only) run has no trained joint head and no robot stats; "
                                   "finetune it on robot data (--stage finetune --init RUN) before acting with it")
@@ -180,7 +183,7 @@ class ACTPolicy:
         if self.config.proprio_dim:
             proprio = torch.from_numpy(self.normalizer.proprio(self.proprio.astype(np.float32)))[None]
         # The clock: the steps since reset over the clip length, as the training windows' phase.
-        phase = torch.tensor([self.t / clip_steps(self.task, "robot")]) if self.config.clock else None
+        phase = torch.tensor([self.t / clip_steps(self.config.task, "robot")]) if self.config.clock else None
         out = self.model(images, pose, heads=("pose", "joints"), objects=objects, proprio=proprio, phase=phase)
         pose_chunk = self.normalizer.unpose(out["pose"][0].numpy())
         joint_chunk = self.normalizer.unjoints(out["joints"][0].numpy())
