@@ -2,7 +2,7 @@
 
     python benchmarks/reproduce_paper.py --task BoardTilting [--task ...] --root runs/paper
         [--config cpu|state] [--steps N] [--train-seeds 0,1,2] [--val-every N] [--time-limit MIN]
-        [--episodes 50] [--workers 2] [--no-matched-total]
+        [--episodes 50] [--workers 2] [--no-matched-total] [--no-ood]
 
 Per task, the paper's three recipes ("DUET Performance", the evaluation table), and the
 robot-only ones again at DUET's total training steps:
@@ -24,18 +24,22 @@ model per recipe and training seed (`--train-seeds`, three by default); the tabl
 recipe the success rate's mean and standard deviation over seeds, the pooled rate with its 95 %
 Wilson interval, and an exact McNemar p-value against DUET on the same (training seed, test
 seed) trials. Each run keeps `validation.csv` and `curves.png` (training loss and validation
-scores against steps). The robot demos are the scripted expert's (`duet demos record`), the human
-demos the simulated demonstrators' through the paper's pose pipeline (`duet demos record
---source human`); the 30-demo set is recorded with the same seed as the 50-demo one, so it holds
-exactly its first 30 episodes.
+scores against steps). Where a task has an OOD variant (Box Organization, Board Tilting: the
+paper's generalisation test, `Task.variant_of`), every tested checkpoint is also scored on the
+variant, on the same test seeds (rows TASK-OOD; the paper shows these only in a figure, so their
+paper columns are empty; `--no-ood` skips them). The robot demos are the scripted expert's
+(`duet demos record`), the human demos the simulated demonstrators' through the paper's pose
+pipeline (`duet demos record --source human`); the 30-demo set is recorded with the same seed as
+the 50-demo one, so it holds exactly its first 30 episodes.
 
 Every stage is a `duet` command run in a subprocess and skipped when its output is complete, so
 an interrupted run resumes where it stopped: a model whose training command was killed continues
 with `duet train --resume`; one that stopped at `--time-limit` counts as trained (its budget is
 spent). Outputs under ROOT/TASK/: data/*.hdf5, models/<recipe>/seed<S>/ (run dirs),
-eval/<recipe>/seed<S>/results.json; ROOT/reproduce_paper.md and .json hold the table, the
-paper's real-world numbers beside ours, and the collection effort E = N_H AT_H + N_R AT_R
-(minutes) with the paper's amortised times and with the ones measured while recording here.
+eval/<recipe>/seed<S>/results.json (and eval/<TASK-OOD>/<recipe>/seed<S>/ on a variant);
+ROOT/reproduce_paper.md and .json hold the table, the paper's real-world numbers beside ours, and
+the collection effort E = N_H AT_H + N_R AT_R (minutes) with the paper's amortised times and with
+the ones measured while recording here.
 """
 
 from __future__ import annotations
@@ -58,7 +62,7 @@ from duet_envs.constants import HUMAN_DEMO_SEED, ROBOT_DEMO_SEED, TEST_SEED, VAL
 from duet_envs.evaluation import effort
 from duet_envs.evaluation.evaluator import mcnemar_exact, wilson_interval
 from duet_envs.io import write_json_atomic, write_text_atomic
-from duet_envs.registration import canonical_task_name
+from duet_envs.registration import TASKS, canonical_task_name, make_task
 
 # The paper's real-world results (appendix "Detail Evaluation Metrics", 10 trials each):
 # milestone counts (first, second), points, successes.
@@ -180,6 +184,11 @@ def extend(source: Path, run: Path, stage: str, data: Path, args, seed: int, ste
     train(run, stage, data, args, seed, steps=steps)
 
 
+def variants_of(task: str) -> list[str]:
+    """The registered variants of `task` (`Task.variant_of`) that its models are also scored on."""
+    return [name for name in TASKS if make_task(name).variant_of == task]
+
+
 def best_checkpoint_dir(run: Path) -> Path:
     """The checkpoint validation chose (duet_policies.act.train.best_checkpoint, read here without
     importing torch)."""
@@ -206,6 +215,8 @@ def run_task(task: str, root: Path, args) -> dict:
              "--image-size", size, "--out", human, "--resume", "--quiet")
 
     results: dict[str, dict[str, dict]] = {recipe: {} for recipe in ALL_RECIPES}
+    variants = variants_of(task) if args.ood else []
+    variant_results = {v: {recipe: {} for recipe in ALL_RECIPES} for v in variants}
     best_steps: dict[str, dict[str, int]] = {recipe: {} for recipe in ALL_RECIPES}
     for seed in args.train_seeds:
         tag = f"seed{seed}"
@@ -224,16 +235,18 @@ def run_task(task: str, root: Path, args) -> dict:
                 extend(runs[shorter], runs[recipe], "robot-only", robot[n_large if "50" in recipe else n_small],
                        args, seed, total)
         for recipe in ALL_RECIPES if args.matched_total else RECIPES + (ABLATION,):
-            out = evals / RECIPE_DIRS[recipe] / tag
             chosen = best_checkpoint_dir(runs[recipe])
-            if not (out / "results.json").is_file():
-                duet("eval", "--task", task, "--policy", chosen, "--episodes", args.episodes,
-                     "--seed", args.eval_seed, "--workers", args.workers, "--out", out, "--quiet")
-            results[recipe][tag] = json.loads((out / "results.json").read_text())["tasks"][task]
+            for scored, into in ((task, results), *((v, variant_results[v]) for v in variants)):
+                out = (evals if scored == task else evals / scored) / RECIPE_DIRS[recipe] / tag
+                if not (out / "results.json").is_file():
+                    duet("eval", "--task", scored, "--policy", chosen, "--episodes", args.episodes,
+                         "--seed", args.eval_seed, "--workers", args.workers, "--out", out, "--quiet")
+                into[recipe][tag] = json.loads((out / "results.json").read_text())["tasks"][scored]
             best_steps[recipe][tag] = int(chosen.name)
 
     at_robot, at_human = stored_at(robot[n_large]), stored_at(human)
-    return {"results": results, "best_steps": best_steps, "at_robot_s": at_robot, "at_human_s": at_human,
+    return {"results": results, "variants": variant_results, "best_steps": best_steps,
+            "at_robot_s": at_robot, "at_human_s": at_human,
             "train_wall_s": {r: {t: _train_wall(models / RECIPE_DIRS[r] / t) for t in results[r]} for r in ALL_RECIPES},
             "pretrain_wall_s": {f"seed{s}": _train_wall(models / "duet_pretrain" / f"seed{s}") for s in args.train_seeds}}
 
@@ -279,15 +292,19 @@ def table(all_tasks: dict, demos: tuple[int, int, int] = (60, 30, 50)) -> str:
               "| mean points | best steps | paper: success (/10) | paper: points (/10) | effort, paper's AT (min) "
               "| effort, AT measured here (min) |")
     lines = [header, "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for task, entry in all_tasks.items():
-        stats = {recipe: pooled(entry["results"].get(recipe, {})) for recipe in ALL_RECIPES}
+    # Each task's rows, then its variants' (the same models on the variant: no paper numbers).
+    scored = [row for task, entry in all_tasks.items()
+              for row in [(task, task, entry["results"], entry)]
+              + [(variant, task, results, entry) for variant, results in entry.get("variants", {}).items()]]
+    for label, task, task_results, entry in scored:
+        stats = {recipe: pooled(task_results.get(recipe, {})) for recipe in ALL_RECIPES}
         for recipe in ALL_RECIPES:
             st = stats[recipe]
             if not st["seeds"]:
                 continue
             lo, hi = st["ci95"]
             p = None if recipe == "DUET" else paired_p(stats["DUET"], st)
-            paper = PAPER_RESULTS[task].get(recipe)
+            paper = PAPER_RESULTS[task].get(recipe) if label == task else None
             nh, nr = recipe_data[recipe]
             e_paper = effort.effort_seconds(nh, effort.PAPER_AT_HUMAN_S[task], nr, effort.PAPER_AT_ROBOT_S[task]) / 60
             if entry["at_robot_s"] is not None and entry["at_human_s"] is not None:
@@ -296,7 +313,7 @@ def table(all_tasks: dict, demos: tuple[int, int, int] = (60, 30, 50)) -> str:
                 e_ours = "n/a"
             sd = "" if st["seeds"] < 2 else f" ({100 * st['success_sd']:.0f})"
             steps = ", ".join(str(v) for v in entry["best_steps"][recipe].values())
-            lines.append(f"| {task} | {recipe} | {st['seeds']} | {100 * st['success_mean']:.0f} %{sd} | "
+            lines.append(f"| {label} | {recipe} | {st['seeds']} | {100 * st['success_mean']:.0f} %{sd} | "
                          f"{100 * st['success_pooled']:.0f} % ({100 * lo:.0f}-{100 * hi:.0f} %) of {st['episodes']} | "
                          f"{'' if p is None else f'{p:.3g}'} | {st['points_mean']:.2f} | {steps} | "
                          f"{'' if paper is None else f'{paper[3]}/{PAPER_TRIALS}'} | "
@@ -319,6 +336,9 @@ def main(argv=None) -> int:
     parser.add_argument("--no-matched-total", dest="matched_total", action="store_false",
                         help="skip the robot-only models trained as long as DUET's two stages together (the "
                              "costliest two per seed); the table then compares at matched stage-2 steps only")
+    parser.add_argument("--no-ood", dest="ood", action="store_false",
+                        help="do not also score the models on their task's OOD variant (Box Organization, Board "
+                             "Tilting: the paper's generalisation test)")
     parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per model")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--image-size", type=int, default=64, help="recorded image size (the cpu config's 64)")

@@ -48,6 +48,14 @@ def test_recipes_are_pooled_over_seeds_and_compared_on_the_same_trials():
     assert len(rows) == 2  # recipes without results are left out
     assert "| 70 % (14) | 70 % (48-85 %) of 20 |" in rows[0]
     assert f"| {mcnemar_exact(12, 0):.3g} |" in rows[1] and "| 10, 10 |" in rows[1]
+    # The same models scored on the task's OOD variant: rows of their own, no paper numbers.
+    assert reproduce_paper.variants_of("BoardTilting") == ["BoardTilting-OOD"]
+    assert reproduce_paper.variants_of("DollPassing") == []
+    entry["variants"] = {"BoardTilting-OOD": {"DUET": robot}}
+    text = reproduce_paper.table({"BoardTilting": entry})
+    ood = [line for line in text.splitlines() if line.startswith("| BoardTilting-OOD |")]
+    assert len(ood) == 1 and "| 10 % (14) | 10 % (3-30 %) of 20 |" in ood[0]
+    assert "| 7/10 |" in text.splitlines()[2] and "/10 |" not in ood[0]
 
 
 def test_the_training_wall_time_is_read_by_column_name(tmp_path):
