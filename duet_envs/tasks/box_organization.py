@@ -109,6 +109,18 @@ JOINT_NOISE = 0.05  # rad, uniform, on each arm joint around the home posture
 _CORNER_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
 
 
+SWEEP_HANDS = ("left", "right", "nearer")
+
+
+def sweep_sign(sweep_hand: str, object_y: float) -> float:
+    """The side G1's sweep pushes the object to (+1: +y, with the left hand; -1: -y, with the
+    right), by the rule the expert and the simulated people share: "left", "right", or "nearer"
+    (the hand on the side of the region's nearer edge, by the object's world y)."""
+    if sweep_hand not in SWEEP_HANDS:
+        raise ValueError(f"sweep_hand must be one of {list(SWEEP_HANDS)}, not {sweep_hand!r}")
+    return 1.0 if sweep_hand == "left" or (sweep_hand == "nearer" and object_y >= 0.0) else -1.0
+
+
 def box_corners(model, data, geom: int) -> np.ndarray:
     """The eight corners (m, world) of box geom `geom`, (8, 3)."""
     rot = data.geom_xmat[geom].reshape(3, 3)

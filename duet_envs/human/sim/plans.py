@@ -479,7 +479,7 @@ class BoxOrganizationHumans(HumanPlan):
         self.g1_root = np.array([self.g1_stand_x, g1.y, g1.yaw])
         fist = rot_z(g1.yaw)  # approach forward, fingers above and below
         obj = d.body("object").xpos.copy()
-        s = 1.0 if self.sweep_hand == "left" or (self.sweep_hand == "nearer" and obj[1] >= 0.0) else -1.0
+        s = T.sweep_sign(self.sweep_hand, obj[1])
         self.sweep_side = "left" if s > 0 else "right"
         yaw = np.arctan2(d.body("object").xmat[3], d.body("object").xmat[0])
         palm_half_side = GRIP.palm_half[1]

@@ -192,10 +192,7 @@ class BoxOrganizationExpert:
         fist = root_rot  # grasp site axes = pelvis axes: approach forward, fingers above and below
         obj = d.body("object").xpos.copy()
         # Which hand sweeps, and toward which side edge of the region: the left hand pushes to +y.
-        if p.sweep_hand not in ("nearer", "left", "right"):
-            raise ValueError(f"sweep_hand must be 'nearer', 'left' or 'right', not {p.sweep_hand!r}")
-        nearer_left = obj[1] >= 0.0
-        s = 1.0 if p.sweep_hand == "left" or (p.sweep_hand == "nearer" and nearer_left) else -1.0
+        s = T.sweep_sign(p.sweep_hand, obj[1])
         self.sweep_hand = 0 if s > 0 else 1
         yaw = np.arctan2(d.body("object").xmat[3], d.body("object").xmat[0])
         reach_y = T.OBJECT_HALF[0] * (abs(np.cos(yaw)) + abs(np.sin(yaw))) + G1_PALM_HALF_SIDE
