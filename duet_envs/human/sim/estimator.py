@@ -59,7 +59,9 @@ class EstimatorNoise:
 def world_to_optical(points: np.ndarray, camera_pos: np.ndarray, camera_rot: np.ndarray) -> np.ndarray:
     """World points (N, 3) into a camera's optical frame (x right, y down, z forward);
     camera_rot's columns are the optical axes in the world."""
-    return (np.asarray(points) - camera_pos) @ camera_rot
+    # einsum's own loop, not a BLAS matrix product: a mesh's (V, 3) @ (3, 3) starts BLAS threads,
+    # which oversubscribe the cores beside other recorders and trainers.
+    return np.einsum("ni,ij->nj", np.asarray(points, np.float64) - camera_pos, camera_rot)
 
 
 def project(points: np.ndarray, intr: Intrinsics) -> np.ndarray:
