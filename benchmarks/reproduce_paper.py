@@ -1,8 +1,12 @@
 """The paper's central experiment, rerun in simulation: DUET against robot-only baselines.
 
     python benchmarks/reproduce_paper.py --task BoardTilting [--task ...] --root runs/paper
-        [--config cpu|state] [--steps N] [--train-seeds 0,1,2] [--val-every N] [--time-limit MIN]
-        [--episodes 50] [--workers 2] [--no-matched-total] [--no-ood]
+        [--config cpu|state|RECIPE.json] [--steps N] [--train-seeds 0,1,2] [--val-every N]
+        [--time-limit MIN] [--episodes 50] [--workers 2] [--no-matched-total] [--no-ood]
+        [--vary-tempo F] [--perturb-base F]
+
+The state-track recipes that learned each task, with the recording options their robot
+demonstrations need, are in benchmarks/recipes/README.md.
 
 Per task, the paper's three recipes ("DUET Performance", the evaluation table), and the
 robot-only ones again at DUET's total training steps:
@@ -84,9 +88,11 @@ def duet(*args: str) -> None:
     subprocess.run(command, check=True, cwd=REPO)
 
 
-def dataset_complete(path: Path, episodes: int, task: str) -> bool:
+def dataset_complete(path: Path, episodes: int, task: str, diversity: dict[str, float] | None = None) -> bool:
     """`path` holds at least `episodes` episodes recorded in the task's current scene (its
-    fingerprint); a stale dataset is moved aside to PATH.stale, not deleted."""
+    fingerprint); a stale dataset is moved aside to PATH.stale, not deleted. `diversity`: the
+    recorder's options (`duet demos record --vary-tempo ... --perturb-base ...`) the dataset must
+    have been recorded with; one recorded otherwise is an error, left where it is."""
     if not path.is_file():
         return False
     from duet_envs.datasets import DemoDataset
@@ -95,12 +101,17 @@ def dataset_complete(path: Path, episodes: int, task: str) -> bool:
     try:
         with DemoDataset(path) as ds:
             fresh, n = ds.meta.get("fingerprint") == fingerprint_of(task), len(ds)
+            recorded = ds.meta.get("diversity", {})
     except (OSError, ValueError):
         return False  # an interrupted recording: `duet demos record --resume` continues it
     if not fresh:
         print(f"= {path}: recorded in another version of the scene; moved to {path.name}.stale", flush=True)
         path.replace(path.with_name(path.name + ".stale"))
         return False
+    other = {k: recorded.get(k, 0.0) for k, v in (diversity or {}).items() if recorded.get(k, 0.0) != v}
+    if other:
+        raise SystemExit(f"{path}: recorded with {other}, not {({k: diversity[k] for k in other})}: "
+                         "give those options, or move the file away to record it anew")
     return n >= episodes
 
 
@@ -205,10 +216,12 @@ def run_task(task: str, root: Path, args) -> dict:
 
     n_human, n_small, n_large = args.demos
     robot = {n: data / f"robot_{n}.hdf5" for n in (n_small, n_large)}
+    diversity = {"vary_tempo": args.vary_tempo, "perturb_base": args.perturb_base}
     for n, path in robot.items():
-        if not dataset_complete(path, n, task):
+        if not dataset_complete(path, n, task, diversity):
             duet("demos", "record", "--task", task, "--episodes", n, "--seed", args.data_seed,
-                 "--image-size", size, "--out", path, "--resume", "--quiet")
+                 "--image-size", size, "--vary-tempo", args.vary_tempo, "--perturb-base", args.perturb_base,
+                 "--out", path, "--resume", "--quiet")
     human = data / f"human_{n_human}.hdf5"
     if not dataset_complete(human, n_human, task):
         duet("demos", "record", "--task", task, "--source", "human", "--episodes", n_human, "--seed", args.human_seed,
@@ -345,6 +358,10 @@ def main(argv=None) -> int:
     parser.add_argument("--demos", default="60,30,50", metavar="H,R_SMALL,R_LARGE",
                         help="demo counts: human, robot for DUET and the small baseline, robot for the large "
                              "baseline (the paper's 60,30,50; smaller only to smoke-test the pipeline)")
+    parser.add_argument("--vary-tempo", type=float, default=0.1,
+                        help="robot demonstrations: `duet demos record --vary-tempo` (its default 0.1)")
+    parser.add_argument("--perturb-base", type=float, default=0.0,
+                        help="robot demonstrations: `duet demos record --perturb-base` (its default 0)")
     parser.add_argument("--data-seed", type=int, default=ROBOT_DEMO_SEED, help="robot demonstrations' seeds")
     parser.add_argument("--human-seed", type=int, default=HUMAN_DEMO_SEED, help="human demonstrations' seeds")
     parser.add_argument("--train-seeds", default="0,1,2", help="training seeds, one model per recipe and seed "

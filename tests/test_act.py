@@ -152,6 +152,33 @@ def test_output_shapes_and_the_named_configs():
         ACTConfig(history=2, image_history=3)
 
 
+def test_a_config_file_can_start_from_a_named_config_and_the_recipes_do(tmp_path):
+    from pathlib import Path
+
+    from duet_policies.act.configuration import named_config, state_config
+
+    path = tmp_path / "recipe.json"
+    path.write_text(json.dumps({"base": "state", "horizon": 40, "clock": True}))
+    assert named_config(str(path), "DollPassing") == state_config("DollPassing").replace(horizon=40, clock=True)
+    # Without "base", the fields left out take ACTConfig's defaults (the paper's sizes).
+    path.write_text(json.dumps({"horizon": 40}))
+    assert named_config(str(path), "DollPassing") == ACTConfig(task="DollPassing", horizon=40)
+    for text, message in (('{"base": "tiny"}', r"base 'tiny' is not one of \['cpu', 'paper', 'state'\]"),
+                          ("[1, 2]", "expected a JSON object"), ('{"base": "state", "width": 3}', "unknown fields")):
+        path.write_text(text)
+        with pytest.raises(ValueError, match=message):
+            named_config(str(path), "BoardTilting")
+    # The state-track recipes named in benchmarks/recipes/README.md load for their tasks.
+    recipes = Path(__file__).resolve().parents[1] / "benchmarks" / "recipes"
+    readme = (recipes / "README.md").read_text()
+    for name, task in (("box_organization_state.json", "BoxOrganization"), ("doll_passing_state.json", "DollPassing")):
+        assert f"benchmarks/recipes/{name}" in readme
+        values = json.loads((recipes / name).read_text())
+        config = named_config(str(recipes / name), task)
+        assert values.pop("base") == "state" and config == state_config(task).replace(**values)
+        assert config.ee_objects and config.base_frame_objects
+
+
 def test_the_narrow_backbone_keeps_resnet18s_layout_at_a_fraction_of_its_width():
     from torchvision.models import resnet18
 

@@ -67,3 +67,18 @@ def test_the_training_wall_time_is_read_by_column_name(tmp_path):
     (tmp_path / "log.csv").write_text(",".join(LOG_FIELDS) + "\n" + "".join(",".join(r.values()) + "\n" for r in rows))
     assert reproduce_paper._train_wall(tmp_path) == 25.0
     assert reproduce_paper._train_wall(tmp_path / "none") is None
+
+
+def test_a_robot_dataset_recorded_with_other_options_is_refused(tmp_path):
+    from duet_envs.datasets.record import record
+
+    path = tmp_path / "robot_1.hdf5"
+    record("BoardTilting", 1, seed=0, out=path, image_size=0, progress=False, vary_tempo=0.0, perturb_base=0.05)
+    same = {"vary_tempo": 0.0, "perturb_base": 0.05}
+    assert reproduce_paper.dataset_complete(path, 1, "BoardTilting", same)
+    assert not reproduce_paper.dataset_complete(path, 2, "BoardTilting", same)  # too few: recording resumes
+    with pytest.raises(SystemExit, match=r"recorded with \{'vary_tempo': 0.0\}, not \{'vary_tempo': 0.1\}"):
+        reproduce_paper.dataset_complete(path, 1, "BoardTilting", {"vary_tempo": 0.1, "perturb_base": 0.05})
+    with pytest.raises(SystemExit, match="perturb_base"):
+        reproduce_paper.dataset_complete(path, 1, "BoardTilting", {"vary_tempo": 0.0, "perturb_base": 0.0})
+    assert path.is_file()  # left where it is

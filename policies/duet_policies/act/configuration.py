@@ -350,8 +350,10 @@ CONFIGS = {"paper": paper_config, "cpu": cpu_config, "state": state_config}
 
 
 def named_config(name: str, task: str) -> ACTConfig:
-    """A named config ("paper", "cpu") for `task`, or a JSON file of ACTConfig fields (a
-    researcher's own; fields it leaves out take the defaults, which are the paper's sizes)."""
+    """A named config ("paper", "cpu", "state") for `task`, or a JSON file of ACTConfig fields (a
+    researcher's own, or a recipe of benchmarks/recipes/). Fields the file leaves out take the
+    ACTConfig defaults, which are the paper's sizes, or with a "base" key naming a config, that
+    config's values for the task: {"base": "state", "horizon": 40} is `--config state --horizon 40`."""
     if name in CONFIGS:
         return CONFIGS[name](task)
     if name.endswith(".json"):
@@ -365,7 +367,14 @@ def named_config(name: str, task: str) -> ACTConfig:
             values = json.loads(path.read_text())
         except ValueError as err:
             raise ValueError(f"config file {path}: not valid JSON ({err})") from None
-        return ACTConfig.from_dict({**values, "task": task})
+        if not isinstance(values, dict):
+            raise ValueError(f"config file {path}: expected a JSON object of ACTConfig fields")
+        base = values.pop("base", None)
+        if base is None:
+            return ACTConfig.from_dict({**values, "task": task})
+        if base not in CONFIGS:
+            raise ValueError(f"config file {path}: base {base!r} is not one of {sorted(CONFIGS)}")
+        return ACTConfig.from_dict({**CONFIGS[base](task).to_dict(), **values, "task": task})
     raise ValueError(f"unknown ACT config {name!r}; expected one of {sorted(CONFIGS)} or a .json file")
 
 
